@@ -1,0 +1,173 @@
+//! Planar geometry in the world frame: points, poses and the thesis's sensor mount.
+//!
+//! World frame (`interfaces.md`): x east, y north, metres; heading θ in radians,
+//! counter-clockwise from +x. Robot frame: x forward, y left (REP-103).
+
+use core::f32::consts::PI;
+use core::ops::{Add, Mul, Sub};
+
+/// A point or vector in the plane, metres.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Point2 {
+    /// East (world) or forward (robot), metres.
+    pub x: f32,
+    /// North (world) or left (robot), metres.
+    pub y: f32,
+}
+
+impl Point2 {
+    /// A point at (`x`, `y`) metres.
+    pub const fn new(x: f32, y: f32) -> Self {
+        Self { x, y }
+    }
+
+    /// Euclidean length, metres.
+    pub fn norm(self) -> f32 {
+        libm::sqrtf(self.x * self.x + self.y * self.y)
+    }
+
+    /// Distance to `other`, metres.
+    pub fn distance(self, other: Point2) -> f32 {
+        (self - other).norm()
+    }
+
+    /// Dot product, m².
+    pub fn dot(self, other: Point2) -> f32 {
+        self.x * other.x + self.y * other.y
+    }
+
+    /// 2-D cross product (z component), m².
+    pub fn cross(self, other: Point2) -> f32 {
+        self.x * other.y - self.y * other.x
+    }
+
+    /// Direction of the vector, radians counter-clockwise from +x.
+    pub fn angle(self) -> f32 {
+        libm::atan2f(self.y, self.x)
+    }
+
+    /// The vector rotated by `theta` radians counter-clockwise.
+    pub fn rotated(self, theta: f32) -> Point2 {
+        let (s, c) = (libm::sinf(theta), libm::cosf(theta));
+        Point2::new(c * self.x - s * self.y, s * self.x + c * self.y)
+    }
+}
+
+impl Add for Point2 {
+    type Output = Point2;
+    fn add(self, o: Point2) -> Point2 {
+        Point2::new(self.x + o.x, self.y + o.y)
+    }
+}
+
+impl Sub for Point2 {
+    type Output = Point2;
+    fn sub(self, o: Point2) -> Point2 {
+        Point2::new(self.x - o.x, self.y - o.y)
+    }
+}
+
+impl Mul<f32> for Point2 {
+    type Output = Point2;
+    fn mul(self, k: f32) -> Point2 {
+        Point2::new(self.x * k, self.y * k)
+    }
+}
+
+/// A robot pose in the world frame: position in metres, heading in radians (CCW from east).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Pose2 {
+    /// Position of the robot centre, metres.
+    pub position: Point2,
+    /// Heading of the robot's forward axis, radians counter-clockwise from east.
+    pub theta: f32,
+}
+
+impl Pose2 {
+    /// A pose at (`x`, `y`) metres with heading `theta` radians.
+    pub const fn new(x: f32, y: f32, theta: f32) -> Self {
+        Self {
+            position: Point2::new(x, y),
+            theta,
+        }
+    }
+
+    /// Maps a point from the robot frame to the world frame.
+    pub fn transform(&self, p: Point2) -> Point2 {
+        self.position + p.rotated(self.theta)
+    }
+
+    /// Maps a point from the world frame into the robot frame.
+    pub fn inverse_transform(&self, p: Point2) -> Point2 {
+        (p - self.position).rotated(-self.theta)
+    }
+
+    /// Composition `self · other` (other expressed in self's frame).
+    pub fn compose(&self, other: &Pose2) -> Pose2 {
+        Pose2 {
+            position: self.transform(other.position),
+            theta: wrap_angle(self.theta + other.theta),
+        }
+    }
+}
+
+/// Wraps an angle into (−π, π], radians.
+pub fn wrap_angle(a: f32) -> f32 {
+    let mut a = libm::fmodf(a, 2.0 * PI);
+    if a > PI {
+        a -= 2.0 * PI;
+    } else if a <= -PI {
+        a += 2.0 * PI;
+    }
+    a
+}
+
+/// The URG's mount on the youBot (thesis 3.3): 0.3005 m ahead of the robot centre on its forward
+/// axis, 0.0154 m lower, facing forward. In the robot frame (x forward, y left), metres.
+pub const URG_MOUNT: Pose2 = Pose2::new(0.3005, 0.0, 0.0);
+
+/// Half the youBot's length, metres (580 mm body, thesis 3.1).
+pub const BODY_HALF_LENGTH_M: f32 = 0.29;
+/// Half the youBot's width, metres (380 mm body, thesis 3.1).
+pub const BODY_HALF_WIDTH_M: f32 = 0.19;
+
+/// Radius of the circle through the body's corners, metres (≈ 0.345).
+pub fn body_circumradius_m() -> f32 {
+    Point2::new(BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M).norm()
+}
+
+/// True for a scanner-frame point (x forward, y left, metres) that is a return from the robot's
+/// own body: thesis 3.3 drops −0.0677 < x < 0 and −0.2 < y < 0.2, the strip just behind the
+/// scanner's lens that its ±120° field of view can still see.
+pub fn is_self_hit(sensor_point: Point2) -> bool {
+    sensor_point.x > -0.0677 && sensor_point.x < 0.0 && sensor_point.y > -0.2 && sensor_point.y < 0.2
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn transform_round_trips() {
+        let pose = Pose2::new(1.0, -2.0, 0.7);
+        let p = Point2::new(0.3, 0.4);
+        let q = pose.inverse_transform(pose.transform(p));
+        assert!((p - q).norm() < 1e-5);
+        let fwd = Pose2::new(0.0, 0.0, PI / 2.0).transform(Point2::new(1.0, 0.0));
+        assert!((fwd - Point2::new(0.0, 1.0)).norm() < 1e-5);
+    }
+
+    #[test]
+    fn wrap_angle_stays_in_range() {
+        for k in -20..20 {
+            let a = wrap_angle(k as f32 * 0.9);
+            assert!(a > -PI - 1e-6 && a <= PI + 1e-6, "{a}");
+        }
+        assert!((wrap_angle(3.0 * PI) - PI).abs() < 1e-5);
+    }
+
+    #[test]
+    fn circumradius_matches_footprint() {
+        assert!((body_circumradius_m() - 0.3448).abs() < 1e-3);
+    }
+}

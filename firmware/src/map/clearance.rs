@@ -1,0 +1,6 @@
+//! Coarse clearance grid. Work in progress.
+
+/// Coarse clearance grid (placeholder until implemented).
+pub struct ClearanceGrid {
+    _private: (),
+}

@@ -1,0 +1,425 @@
+//! Fine occupancy grid with hit/miss evidence (thesis 4.2.3, extended).
+//!
+//! The thesis marks a cell occupied when a laser return falls in it and never clears it. Rota keeps
+//! two saturating counters per cell instead: *hits* (a return ended in the cell) and *misses* (a beam
+//! crossed it). A cell is occupied when it has a hit and its hits outweigh a quarter of its misses, so
+//! a cell hit once in a noise-free run stays occupied however many beams graze it (the thesis's map),
+//! while a noise spike that later beams see through fades away. A cell no beam has touched is
+//! *unknown*, distinct from *free*.
+//!
+//! Cell indices: `col` grows east, `row` grows south (row 0 is the northern edge), as the thesis's
+//! `(−y·100 + 501, x·100 + 501)` does; the centre cell `(W/2, H/2)` is centred on the grid's centre.
+
+use crate::geometry::{is_self_hit, Point2, Pose2};
+
+/// A cell of the grid: column (east) and row (south), 0-based.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Cell {
+    /// Column index, growing east.
+    pub col: u16,
+    /// Row index, growing south.
+    pub row: u16,
+}
+
+impl Cell {
+    /// The cell at `col`, `row`.
+    pub const fn new(col: u16, row: u16) -> Self {
+        Self { col, row }
+    }
+}
+
+/// A cell whose occupancy flipped during the last scan integration.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CellChange {
+    /// The cell.
+    pub cell: Cell,
+    /// True if it became occupied, false if it became free.
+    pub occupied: bool,
+}
+
+/// Where the grid lies in the world: its centre and cell size.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GridGeometry {
+    /// World position of the centre of the centre cell, metres.
+    pub centre: Point2,
+    /// Edge length of one cell, metres (thesis: 0.01).
+    pub resolution_m: f32,
+}
+
+impl Default for GridGeometry {
+    /// The thesis's map: 1 cm cells centred on the world origin.
+    fn default() -> Self {
+        Self {
+            centre: Point2::new(0.0, 0.0),
+            resolution_m: 0.01,
+        }
+    }
+}
+
+/// One laser return, already decoded: bearing in the scanner frame and range.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScanRay {
+    /// Bearing, radians counter-clockwise from the scanner's forward axis.
+    pub bearing_rad: f32,
+    /// Measured range, metres; `None` for "no return within range" (the beam's cells up to
+    /// `free_range_m` are then seen free, but nothing is hit).
+    pub range_m: Option<f32>,
+}
+
+const HIT_SHIFT: u8 = 4;
+const MASK: u8 = 0x0F;
+/// Cells closest to a return that a beam does not mark as seen-free (quantisation guard).
+const FREE_GUARD_CELLS: i32 = 2;
+
+/// Longest change log kept between two [`OccupancyGrid::clear_changes`] calls; past it
+/// [`OccupancyGrid::changes_overflowed`] is set and consumers rebuild from the whole grid.
+pub const MAX_CHANGES: usize = 8192;
+
+/// Occupancy grid of `W` x `H` cells with a run-time geometry.
+///
+/// About `W·H` bytes; the default 1001 x 1001 is 1 MB, so on a microcontroller it lives in a
+/// `static` and on a host in a `Box` (all-zero bytes are a valid, empty grid: see
+/// [`OccupancyGrid::reset`]).
+pub struct OccupancyGrid<const W: usize = 1001, const H: usize = 1001> {
+    cells: [[u8; W]; H],
+    geometry: GridGeometry,
+    changes: heapless::Vec<CellChange, MAX_CHANGES>,
+    overflowed: bool,
+    occupied_count: u32,
+}
+
+impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
+    /// Grid width in cells.
+    pub const WIDTH: usize = W;
+    /// Grid height in cells.
+    pub const HEIGHT: usize = H;
+
+    /// An empty (all unknown) grid. Large: build it in place ([`Self::reset`]) where the stack is small.
+    pub fn new(geometry: GridGeometry) -> Self {
+        Self {
+            cells: [[0; W]; H],
+            geometry,
+            changes: heapless::Vec::new(),
+            overflowed: false,
+            occupied_count: 0,
+        }
+    }
+
+    /// Forgets everything and sets a new geometry. Works on a zero-initialised value too.
+    pub fn reset(&mut self, geometry: GridGeometry) {
+        for row in self.cells.iter_mut() {
+            row.fill(0);
+        }
+        self.geometry = geometry;
+        self.changes.clear();
+        self.overflowed = false;
+        self.occupied_count = 0;
+    }
+
+    /// Where the grid lies in the world.
+    pub fn geometry(&self) -> GridGeometry {
+        self.geometry
+    }
+
+    /// Edge length of a cell, metres.
+    pub fn resolution_m(&self) -> f32 {
+        self.geometry.resolution_m
+    }
+
+    /// The cell containing world point `p` (metres), or `None` off the grid.
+    pub fn cell_at(&self, p: Point2) -> Option<Cell> {
+        let (c, r) = self.cell_coords(p);
+        if c >= 0 && r >= 0 && (c as usize) < W && (r as usize) < H {
+            Some(Cell::new(c as u16, r as u16))
+        } else {
+            None
+        }
+    }
+
+    /// Signed cell coordinates of `p`, possibly off the grid.
+    pub fn cell_coords(&self, p: Point2) -> (i32, i32) {
+        let g = &self.geometry;
+        let c = libm::floorf((p.x - g.centre.x) / g.resolution_m + 0.5) as i32 + (W / 2) as i32;
+        let r = libm::floorf((g.centre.y - p.y) / g.resolution_m + 0.5) as i32 + (H / 2) as i32;
+        (c, r)
+    }
+
+    /// World position of the centre of `cell`, metres.
+    pub fn cell_centre(&self, cell: Cell) -> Point2 {
+        let g = &self.geometry;
+        Point2::new(
+            g.centre.x + (cell.col as f32 - (W / 2) as f32) * g.resolution_m,
+            g.centre.y - (cell.row as f32 - (H / 2) as f32) * g.resolution_m,
+        )
+    }
+
+    /// True if `cell` holds an obstacle (see the module docs for the evidence rule).
+    pub fn is_occupied(&self, cell: Cell) -> bool {
+        self.cells
+            .get(cell.row as usize)
+            .and_then(|r| r.get(cell.col as usize))
+            .is_some_and(|&v| occupied(v))
+    }
+
+    /// True if no beam has touched `cell` (or it is off the grid).
+    pub fn is_unknown(&self, cell: Cell) -> bool {
+        self.cells
+            .get(cell.row as usize)
+            .and_then(|r| r.get(cell.col as usize))
+            .is_none_or(|&v| v == 0)
+    }
+
+    /// True if signed coordinates (`col`, `row`) are an occupied cell; off-grid is not occupied.
+    pub fn is_occupied_at(&self, col: i32, row: i32) -> bool {
+        col >= 0
+            && row >= 0
+            && self
+                .cells
+                .get(row as usize)
+                .and_then(|r| r.get(col as usize))
+                .is_some_and(|&v| occupied(v))
+    }
+
+    /// Number of occupied cells.
+    pub fn occupied_count(&self) -> u32 {
+        self.occupied_count
+    }
+
+    /// Cells whose occupancy flipped since the last [`Self::clear_changes`].
+    pub fn changes(&self) -> &[CellChange] {
+        &self.changes
+    }
+
+    /// True if more cells changed than the log holds; consumers must then rebuild from the grid.
+    pub fn changes_overflowed(&self) -> bool {
+        self.overflowed
+    }
+
+    /// Empties the change log (after every consumer has read it).
+    pub fn clear_changes(&mut self) {
+        self.changes.clear();
+        self.overflowed = false;
+    }
+
+    /// Iterates over every occupied cell (for rebuilding derived maps and for pictures).
+    pub fn occupied_cells(&self) -> impl Iterator<Item = Cell> + '_ {
+        self.cells.iter().enumerate().flat_map(|(r, row)| {
+            row.iter()
+                .enumerate()
+                .filter(|(_, &v)| occupied(v))
+                .map(move |(c, _)| Cell::new(c as u16, r as u16))
+        })
+    }
+
+    /// Adds one scan: every ray goes through the thesis's chain (robot pose · sensor mount · point),
+    /// self-hits and points off the grid are dropped, crossed cells get a miss and the end cell a hit.
+    ///
+    /// `sensor_pose` is the scanner's pose in the world (robot pose composed with the mount);
+    /// `free_range_m` bounds how far a ray with no return is taken as seen-free.
+    pub fn integrate_scan(
+        &mut self,
+        sensor_pose: &Pose2,
+        rays: impl Iterator<Item = ScanRay>,
+        free_range_m: f32,
+    ) {
+        let (sc, sr) = self.cell_coords(sensor_pose.position);
+        for ray in rays {
+            let (range, hit) = match ray.range_m {
+                Some(r) => (r, true),
+                None => (free_range_m, false),
+            };
+            let local = Point2::new(
+                range * libm::cosf(ray.bearing_rad),
+                range * libm::sinf(ray.bearing_rad),
+            );
+            if hit && is_self_hit(local) {
+                continue;
+            }
+            let end = sensor_pose.transform(local);
+            let (ec, er) = self.cell_coords(end);
+            self.trace_free(sc, sr, ec, er, if hit { FREE_GUARD_CELLS } else { 0 });
+            if hit && ec >= 0 && er >= 0 && (ec as usize) < W && (er as usize) < H {
+                self.update(ec as usize, er as usize, true);
+            }
+        }
+    }
+
+    /// Marks cells on the line from (c0, r0) to (c1, r1) as missed, stopping `guard` cells short
+    /// of the end and at the grid's edge.
+    fn trace_free(&mut self, c0: i32, r0: i32, c1: i32, r1: i32, guard: i32) {
+        let dc = (c1 - c0).abs();
+        let dr = -(r1 - r0).abs();
+        let sc = if c0 < c1 { 1 } else { -1 };
+        let sr = if r0 < r1 { 1 } else { -1 };
+        let steps = dc.max(-dr) - guard;
+        let (mut c, mut r, mut err) = (c0, r0, dc + dr);
+        for _ in 0..steps.max(0) {
+            if c < 0 || r < 0 || c as usize >= W || r as usize >= H {
+                // Rays start on the grid; once one leaves it, it never comes back.
+                if !(0..W as i32).contains(&c0) || !(0..H as i32).contains(&r0) {
+                    // The sensor itself is off the grid: keep walking until the ray enters.
+                } else {
+                    return;
+                }
+            } else {
+                self.update(c as usize, r as usize, false);
+            }
+            let e2 = 2 * err;
+            if e2 >= dr {
+                err += dr;
+                c += sc;
+            }
+            if e2 <= dc {
+                err += dc;
+                r += sr;
+            }
+        }
+    }
+
+    fn update(&mut self, col: usize, row: usize, hit: bool) {
+        let Some(v) = self.cells.get_mut(row).and_then(|r| r.get_mut(col)) else {
+            return;
+        };
+        let before = occupied(*v);
+        let (mut hits, mut misses) = (*v >> HIT_SHIFT, *v & MASK);
+        if hit {
+            if hits == MASK {
+                hits = (hits + 1) / 2;
+                misses = (misses + 1) / 2;
+            }
+            hits += 1;
+        } else {
+            if misses == MASK {
+                hits = hits.div_ceil(2);
+                misses = (misses + 1) / 2;
+            }
+            misses += 1;
+        }
+        *v = (hits << HIT_SHIFT) | misses;
+        let after = occupied(*v);
+        if before != after {
+            if after {
+                self.occupied_count += 1;
+            } else {
+                self.occupied_count = self.occupied_count.saturating_sub(1);
+            }
+            let change = CellChange {
+                cell: Cell::new(col as u16, row as u16),
+                occupied: after,
+            };
+            if self.changes.push(change).is_err() {
+                self.overflowed = true;
+            }
+        }
+    }
+}
+
+fn occupied(v: u8) -> bool {
+    let (hits, misses) = (v >> HIT_SHIFT, v & MASK);
+    hits > 0 && hits * 4 > misses
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    type Small = OccupancyGrid<101, 101>;
+
+    fn grid() -> Small {
+        Small::new(GridGeometry {
+            centre: Point2::new(0.0, 0.0),
+            resolution_m: 0.05,
+        })
+    }
+
+    #[test]
+    fn cell_indexing_matches_thesis_convention() {
+        let g = grid();
+        assert_eq!(g.cell_at(Point2::new(0.0, 0.0)), Some(Cell::new(50, 50)));
+        // North is up: a point north of the centre has a smaller row.
+        assert_eq!(g.cell_at(Point2::new(0.0, 1.0)), Some(Cell::new(50, 30)));
+        assert_eq!(g.cell_at(Point2::new(1.0, 0.0)), Some(Cell::new(70, 50)));
+        assert_eq!(g.cell_at(Point2::new(10.0, 0.0)), None);
+        let c = Cell::new(12, 77);
+        assert_eq!(g.cell_at(g.cell_centre(c)), Some(c));
+    }
+
+    #[test]
+    fn a_return_marks_its_cell_and_clears_the_way() {
+        let mut g = grid();
+        let pose = Pose2::new(0.0, 0.0, 0.0);
+        let rays = [ScanRay {
+            bearing_rad: 0.0,
+            range_m: Some(1.0),
+        }];
+        g.integrate_scan(&pose, rays.into_iter(), 4.0);
+        let hit = g.cell_at(Point2::new(1.0, 0.0)).unwrap();
+        assert!(g.is_occupied(hit));
+        assert_eq!(g.changes().len(), 1);
+        let before = g.cell_at(Point2::new(0.5, 0.0)).unwrap();
+        assert!(!g.is_occupied(before) && !g.is_unknown(before));
+        assert!(g.is_unknown(g.cell_at(Point2::new(0.0, 1.0)).unwrap()));
+    }
+
+    #[test]
+    fn grazing_beams_do_not_erase_a_true_hit_but_see_through_noise() {
+        let mut g = grid();
+        let pose = Pose2::new(0.0, 0.0, 0.0);
+        let target = g.cell_at(Point2::new(1.0, 0.0)).unwrap();
+        g.integrate_scan(
+            &pose,
+            [ScanRay {
+                bearing_rad: 0.0,
+                range_m: Some(1.0),
+            }]
+            .into_iter(),
+            4.0,
+        );
+        // Three misses through the cell: a hit cell stays occupied (1·4 > 3).
+        for _ in 0..3 {
+            g.integrate_scan(
+                &pose,
+                [ScanRay {
+                    bearing_rad: 0.0,
+                    range_m: Some(2.0),
+                }]
+                .into_iter(),
+                4.0,
+            );
+        }
+        assert!(g.is_occupied(target));
+        // Many more and the single hit is judged noise.
+        for _ in 0..10 {
+            g.integrate_scan(
+                &pose,
+                [ScanRay {
+                    bearing_rad: 0.0,
+                    range_m: Some(2.0),
+                }]
+                .into_iter(),
+                4.0,
+            );
+        }
+        assert!(!g.is_occupied(target));
+        assert!(g.changes().iter().any(|c| c.cell == target && !c.occupied));
+    }
+
+    #[test]
+    fn self_hits_and_off_grid_points_are_dropped() {
+        let mut g = grid();
+        let pose = Pose2::new(0.0, 0.0, 0.0);
+        let rays = [
+            // 3 cm behind the lens, beside it: the robot's own body.
+            ScanRay {
+                bearing_rad: 1.9,
+                range_m: Some(0.1),
+            },
+            ScanRay {
+                bearing_rad: 0.0,
+                range_m: Some(30.0),
+            },
+        ];
+        g.integrate_scan(&pose, rays.into_iter(), 4.0);
+        assert_eq!(g.occupied_count(), 0);
+    }
+}

@@ -1,0 +1,1 @@
+//! Clearway, Rota's default planner. Work in progress.

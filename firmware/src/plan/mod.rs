@@ -1,0 +1,110 @@
+//! Route planners, behind one trait so the navigation loop does not care which one runs.
+//!
+//! - [`thesis`]: the thesis's planner as written (skeleton vertices, `configuration_lane`,
+//!   `newmiddle`, the depth-4 backtracking tree). It fails where the thesis says it fails.
+//! - [`clearway`]: Rota's default, complete in unknown terrain (unknown counts as free, re-checked
+//!   every scan, re-planned when blocked, "impossible" only when no route exists).
+//!
+//! A planner owns the whole mission's route logic: it advances through its own waypoints as the
+//! pose reaches them, and after declaring the goal impossible it leads the robot back to the start.
+//! The navigation loop ([`crate::nav`]) only turns and drives towards the target it is given.
+
+pub mod clearway;
+pub mod thesis;
+
+use crate::geometry::{Point2, Pose2};
+use crate::map::{ClearanceGrid, OccupancyGrid};
+
+/// What the planner wants the robot to do this cycle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Decision {
+    /// Drive towards `target` (world frame, metres). `returning` is true once the goal has been
+    /// declared impossible and the robot is on its way back to the start.
+    Drive {
+        /// Next waypoint, metres.
+        target: Point2,
+        /// True on the way back after an "impossible" verdict.
+        returning: bool,
+    },
+    /// Stand still this cycle (nothing safe to do yet, e.g. waiting for a first scan).
+    Hold,
+    /// The goal is reached.
+    Arrived,
+    /// The goal was declared impossible and the robot is back at its start.
+    BackAtStart,
+}
+
+/// The maps a planner reads, all kept by the controller.
+pub struct MapView<'a> {
+    /// The fine occupancy grid; its change log holds this scan's changes while the planner runs.
+    pub grid: &'a OccupancyGrid,
+    /// Distances from planning cells to the nearest obstacle, already updated for this scan.
+    pub clearance: &'a ClearanceGrid,
+}
+
+/// A point a planner wants drawn in pictures.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Marker {
+    /// Position, metres, world frame.
+    pub position: Point2,
+    /// What it is.
+    pub kind: MarkerKind,
+}
+
+/// Kinds of [`Marker`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MarkerKind {
+    /// A waypoint of the current route.
+    Waypoint,
+    /// A node of the thesis planner's backtracking tree that is still open.
+    TreeNode,
+    /// A tree node ruled out (status 3, "impossible").
+    DeadNode,
+}
+
+/// A route planner (see the module docs for the division of work with the navigation loop).
+pub trait Planner {
+    /// Short name, as given to `--planner`.
+    fn name(&self) -> &'static str;
+
+    /// Starts a mission from `start` to `goal`, world frame, metres. Forgets any previous mission.
+    fn begin(&mut self, start: Point2, goal: Point2);
+
+    /// Called once per scan, after the map update, with the robot's current pose estimate.
+    fn step(&mut self, maps: &MapView<'_>, pose: &Pose2) -> Decision;
+
+    /// True once the goal has been declared impossible in this mission.
+    fn impossible_declared(&self) -> bool;
+
+    /// Reports the points worth drawing (route waypoints, tree nodes) to `f`.
+    fn markers(&self, f: &mut dyn FnMut(Marker));
+}
+
+/// The planners that can be chosen at start-up.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum PlannerKind {
+    /// [`clearway`], the default.
+    #[default]
+    Clearway,
+    /// [`thesis`], the thesis's planner.
+    Thesis,
+}
+
+impl PlannerKind {
+    /// Parses a `--planner` name (`clearway` or `thesis`).
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "clearway" | "default" => Some(Self::Clearway),
+            "thesis" => Some(Self::Thesis),
+            _ => None,
+        }
+    }
+
+    /// The `--planner` name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Clearway => "clearway",
+            Self::Thesis => "thesis",
+        }
+    }
+}

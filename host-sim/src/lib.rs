@@ -1,0 +1,14 @@
+//! Rota's simulator: the youBot, its URG, its GP9 and its wheel controllers, emulated byte for byte.
+//!
+//! - [`world`]: worlds (`.toml` scenes, Moving AI `.map` grids, BARN `.csv` cylinders), ray casting
+//!   and footprint collision checks.
+//! - [`devices`]: the emulated URG-04LX (SCIP 2.0), GP9 (binary packets) and TMCM-1632 wheel
+//!   controllers (process data and TMCL), each speaking only bytes through `rota-protocol`.
+//! - [`link`]: in-memory byte links between the firmware and the emulated devices.
+//! - [`runner`]: the lockstep mission runner behind `rota-sim run`.
+#![deny(missing_docs)]
+
+pub mod devices;
+pub mod link;
+pub mod runner;
+pub mod world;

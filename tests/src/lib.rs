@@ -1,0 +1,1 @@
+//! End-to-end tests across Rota's crates live in `tests/tests/`.
