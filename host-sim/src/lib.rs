@@ -5,10 +5,12 @@
 //! - [`devices`]: the emulated URG-04LX (SCIP 2.0), GP9 (binary packets) and TMCM-1632 wheel
 //!   controllers (process data and TMCL), each speaking only bytes through `rota-protocol`.
 //! - [`link`]: in-memory byte links between the firmware and the emulated devices.
+//! - [`picture`]: PNG/SVG pictures of a mission (world, map, trajectory, waypoints).
 //! - [`runner`]: the lockstep mission runner behind `rota-sim run`.
 #![deny(missing_docs)]
 
 pub mod devices;
 pub mod link;
+pub mod picture;
 pub mod runner;
 pub mod world;
