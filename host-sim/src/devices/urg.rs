@@ -31,6 +31,9 @@ const LAST_STEP: u16 = (DEVICE_STEPS - 1) as u16;
 /// One scan every 100 ms at 600 rpm (scip.md §3 "Timing"), microseconds.
 pub const SCAN_PERIOD_US: u64 = 100_000;
 
+/// The measurement callback: fills the raw readings of every step.
+type Measure<'a> = &'a mut dyn FnMut(&mut [u16; DEVICE_STEPS]);
+
 /// Bit rate after power-up and RS, bits per second (R1 `SBPS`).
 const DEFAULT_BIT_RATE: u32 = 19_200;
 
@@ -179,7 +182,7 @@ impl UrgEmulator {
         out.append(&mut self.out);
     }
 
-    fn run_pending(&mut self, mut measure: Option<&mut dyn FnMut(&mut [u16; DEVICE_STEPS])>) {
+    fn run_pending(&mut self, mut measure: Option<Measure<'_>>) {
         while let Some(line) = self.pending.front() {
             let needs_scan = !self.scip1
                 && !self.time_adjust
