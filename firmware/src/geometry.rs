@@ -131,7 +131,7 @@ pub const BODY_HALF_LENGTH_M: f32 = 0.29;
 /// Half the youBot's width, metres (380 mm body, thesis 3.1).
 pub const BODY_HALF_WIDTH_M: f32 = 0.19;
 
-/// Radius of the circle through the body's corners, metres (≈ 0.345).
+/// Radius of the circle through the body's corners, metres (≈ 0.347).
 pub fn body_circumradius_m() -> f32 {
     Point2::new(BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M).norm()
 }
@@ -168,6 +168,6 @@ mod tests {
 
     #[test]
     fn circumradius_matches_footprint() {
-        assert!((body_circumradius_m() - 0.3448).abs() < 1e-3);
+        assert!((body_circumradius_m() - 0.3467).abs() < 1e-3);
     }
 }

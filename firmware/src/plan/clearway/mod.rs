@@ -1,1 +1,274 @@
-//! Clearway, Rota's default planner. Work in progress.
+//! Clearway, Rota's default planner: complete navigation in unknown terrain for an omni base.
+//!
+//! - **Optimistic map.** Unknown space counts as free; only cells the laser has shown occupied
+//!   block. The route is re-checked against the map on every scan and re-planned the moment a
+//!   segment is blocked, so the robot learns the world as it goes.
+//! - **Complete.** A* ([`astar`]) over the whole planning grid, with no depth limit: "impossible" is
+//!   declared only when the search has exhausted every cell reachable from the robot, i.e. no route
+//!   exists even in the optimistic map. Then it plans back to the start.
+//! - **The body's shape, not a disc.** The route is a polyline ([`route`]) whose segments keep half
+//!   the 0.38 m body width plus a margin clear (the robot drives each segment along its long axis)
+//!   and whose corners, where the robot turns, prefer room for the whole 580 x 380 mm footprint
+//!   (its circumradius plus margin). A 0.5 m doorway, which the thesis's 0.35 m dilation closes,
+//!   is passed.
+//! - **Keeps its distance.** Clearance below a preferred radius costs extra, so the route runs down
+//!   the middle of corridors and doorways when that costs little length.
+
+pub mod astar;
+pub mod route;
+
+use crate::geometry::{body_circumradius_m, Point2, Pose2, BODY_HALF_WIDTH_M};
+use crate::map::ClearanceGrid;
+use crate::plan::{Decision, MapView, Marker, MarkerKind, Planner};
+use astar::{AStar, SearchCost, SearchError};
+use route::Route;
+
+/// Longest route, in planning cells, that one search returns.
+pub const MAX_PATH_CELLS: usize = 4096;
+
+/// Clearway's parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClearwayConfig {
+    /// Margin added to the body's half width for straight segments, metres.
+    pub pass_margin_m: f32,
+    /// Margin added to the footprint's circumradius at corners, metres.
+    pub turn_margin_m: f32,
+    /// Clearance from which the route pays no penalty, metres.
+    pub preferred_clearance_m: f32,
+    /// Weight of the clearance penalty (dimensionless).
+    pub clearance_weight: f32,
+    /// Distance at which an intermediate waypoint counts as reached, metres.
+    pub waypoint_tolerance_m: f32,
+    /// Distance at which the goal (or the start, when returning) counts as reached, metres
+    /// (thesis: 0.05).
+    pub goal_tolerance_m: f32,
+}
+
+impl Default for ClearwayConfig {
+    fn default() -> Self {
+        Self {
+            pass_margin_m: 0.03,
+            turn_margin_m: 0.02,
+            preferred_clearance_m: 0.5,
+            clearance_weight: 3.0,
+            waypoint_tolerance_m: 0.08,
+            goal_tolerance_m: 0.05,
+        }
+    }
+}
+
+impl ClearwayConfig {
+    /// Smallest clearance along a segment, metres.
+    pub fn pass_radius_m(&self) -> f32 {
+        BODY_HALF_WIDTH_M + self.pass_margin_m
+    }
+
+    /// Clearance wanted where the robot turns in place, metres.
+    pub fn turn_radius_m(&self) -> f32 {
+        body_circumradius_m() + self.turn_margin_m
+    }
+}
+
+/// Counters for benchmarks and reports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ClearwayStats {
+    /// Searches run.
+    pub searches: u32,
+    /// Searches forced by a blocked route.
+    pub replans: u32,
+    /// Cells expanded by the last search.
+    pub last_expanded: u32,
+    /// Searches that overflowed the open list.
+    pub inconclusive: u32,
+}
+
+/// Clearway planner over a `W` x `H` clearance grid (see the module docs); the [`Planner`]
+/// implementation is for the default size, the one [`MapView`] carries.
+///
+/// Holds the search state (about 2.5 MB by default): build it in place with [`Self::init`] where
+/// the stack is small; all-zero bytes are a valid value for `init`.
+pub struct ClearwayPlanner<const W: usize = 251, const H: usize = 251> {
+    config: ClearwayConfig,
+    search: AStar<W, H>,
+    path: heapless::Vec<(u16, u16), MAX_PATH_CELLS>,
+    route: Route,
+    start: Point2,
+    goal: Point2,
+    has_mission: bool,
+    returning: bool,
+    impossible: bool,
+    done: bool,
+    stats: ClearwayStats,
+}
+
+impl<const W: usize, const H: usize> ClearwayPlanner<W, H> {
+    /// A planner with `config`.
+    pub fn new(config: ClearwayConfig) -> Self {
+        Self {
+            config,
+            search: AStar::new(),
+            path: heapless::Vec::new(),
+            route: Route::new(),
+            start: Point2::default(),
+            goal: Point2::default(),
+            has_mission: false,
+            returning: false,
+            impossible: false,
+            done: false,
+            stats: ClearwayStats::default(),
+        }
+    }
+
+    /// Re-initialises in place (valid on zeroed memory).
+    pub fn init(&mut self, config: ClearwayConfig) {
+        self.config = config;
+        self.path.clear();
+        self.route.clear();
+        self.has_mission = false;
+        self.returning = false;
+        self.impossible = false;
+        self.done = false;
+        self.stats = ClearwayStats::default();
+    }
+
+    /// Counters.
+    pub fn stats(&self) -> ClearwayStats {
+        self.stats
+    }
+
+    /// The current route's vertices, robot end first.
+    pub fn route(&self) -> &[Point2] {
+        self.route.vertices()
+    }
+
+    fn destination(&self) -> Point2 {
+        if self.returning {
+            self.start
+        } else {
+            self.goal
+        }
+    }
+
+    fn plan(&mut self, grid: &ClearanceGrid<W, H>, from: Point2) -> Result<(), SearchError> {
+        self.stats.searches += 1;
+        let to = self.destination();
+        let (Some(s), Some(g)) = (grid.cell_at(from), grid.cell_at(to)) else {
+            return Err(SearchError::OffGrid);
+        };
+        let cost = SearchCost {
+            pass_radius_m: self.config.pass_radius_m(),
+            preferred_radius_m: self.config.preferred_clearance_m,
+            weight: self.config.clearance_weight,
+            escape_radius_m: 0.4,
+        };
+        let result = self.search.search(grid, s, g, &cost, &mut self.path);
+        self.stats.last_expanded = self.search.expanded;
+        if result == Err(SearchError::OpenListFull) {
+            self.stats.inconclusive += 1;
+        }
+        result?;
+        self.route.build(
+            grid,
+            &self.path,
+            from,
+            to,
+            self.config.pass_radius_m(),
+            self.config.turn_radius_m(),
+        );
+        Ok(())
+    }
+}
+
+impl Planner for ClearwayPlanner {
+    fn name(&self) -> &'static str {
+        "clearway"
+    }
+
+    fn begin(&mut self, start: Point2, goal: Point2) {
+        self.start = start;
+        self.goal = goal;
+        self.has_mission = true;
+        self.returning = false;
+        self.impossible = false;
+        self.done = false;
+        self.route.clear();
+    }
+
+    fn step(&mut self, maps: &MapView<'_>, pose: &Pose2) -> Decision {
+        if !self.has_mission {
+            return Decision::Hold;
+        }
+        let grid = maps.clearance;
+        let here = pose.position;
+        if self.done {
+            return if self.returning {
+                Decision::BackAtStart
+            } else {
+                Decision::Arrived
+            };
+        }
+        if here.distance(self.destination()) <= self.config.goal_tolerance_m {
+            self.done = true;
+            return if self.returning {
+                Decision::BackAtStart
+            } else {
+                Decision::Arrived
+            };
+        }
+        // Drop reached waypoints (never the destination itself: it has its own tolerance).
+        while self.route.len() > 1
+            && here.distance(self.route.vertices()[0]) <= self.config.waypoint_tolerance_m
+        {
+            self.route.pop_front();
+        }
+        let blocked = self.route.is_empty()
+            || !self
+                .route
+                .is_clear(grid, here, self.config.pass_radius_m() - 0.005);
+        if blocked {
+            if !self.route.is_empty() {
+                self.stats.replans += 1;
+            }
+            match self.plan(grid, here) {
+                Ok(()) => {}
+                Err(SearchError::NoRoute) | Err(SearchError::OffGrid) => {
+                    if self.returning {
+                        // Even the way back is closed (the map changed): stand still.
+                        self.route.clear();
+                        return Decision::Hold;
+                    }
+                    self.impossible = true;
+                    self.returning = true;
+                    if self.plan(grid, here).is_err() {
+                        self.route.clear();
+                        return Decision::Hold;
+                    }
+                }
+                Err(SearchError::OpenListFull) => {
+                    self.route.clear();
+                    return Decision::Hold;
+                }
+            }
+        }
+        match self.route.vertices().first() {
+            Some(&target) => Decision::Drive {
+                target,
+                returning: self.returning,
+            },
+            None => Decision::Hold,
+        }
+    }
+
+    fn impossible_declared(&self) -> bool {
+        self.impossible
+    }
+
+    fn markers(&self, f: &mut dyn FnMut(Marker)) {
+        for &position in self.route.vertices() {
+            f(Marker {
+                position,
+                kind: MarkerKind::Waypoint,
+            });
+        }
+    }
+}

@@ -1,0 +1,204 @@
+//! A* over the clearance grid's planning cells, 8-connected, with a cost that prefers clearance.
+//!
+//! A cell is passable when its clearance is at least the pass radius (half the body's width plus
+//! margin): the robot centre may be there with its long axis along the direction of travel. Step
+//! cost is the step's length times `1 + w·((r_pref − d)/(r_pref − r_pass))²` for clearance
+//! `d < r_pref`, so routes keep away from obstacles when that costs little length.
+
+use crate::map::ClearanceGrid;
+use heapless::binary_heap::{BinaryHeap, Min};
+
+/// Capacity of the open list. Lazy deletion can push a cell more than once; past this the search
+/// reports [`SearchError::OpenListFull`] rather than a false "no route".
+pub const OPEN_CAPACITY: usize = 1 << 17;
+
+/// Why a search found no route.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SearchError {
+    /// Every cell reachable from the start was searched: no route exists in this map.
+    NoRoute,
+    /// The start or goal lies off the grid.
+    OffGrid,
+    /// The open list overflowed; the search is inconclusive.
+    OpenListFull,
+}
+
+/// Cost parameters of a search.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SearchCost {
+    /// Smallest clearance a passable cell has, metres.
+    pub pass_radius_m: f32,
+    /// Clearance from which no penalty applies, metres.
+    pub preferred_radius_m: f32,
+    /// Penalty weight `w` (dimensionless).
+    pub weight: f32,
+    /// Around the start, within this distance, cells need only the start's own clearance, so a
+    /// robot that ended up closer to an obstacle than the pass radius can still leave, metres.
+    pub escape_radius_m: f32,
+}
+
+const UNSEEN: f32 = f32::INFINITY;
+const NO_PARENT: u8 = 0xFF;
+const NEIGHBOURS: [(i32, i32, f32); 8] = [
+    (1, 0, 1.0),
+    (-1, 0, 1.0),
+    (0, 1, 1.0),
+    (0, -1, 1.0),
+    (1, 1, core::f32::consts::SQRT_2),
+    (1, -1, core::f32::consts::SQRT_2),
+    (-1, 1, core::f32::consts::SQRT_2),
+    (-1, -1, core::f32::consts::SQRT_2),
+];
+
+/// Search state for a `W` x `H` clearance grid: g-costs, parents and the open list (about
+/// `5·W·H + 8·OPEN_CAPACITY` bytes). All-zero bytes are a valid, idle value.
+pub struct AStar<const W: usize, const H: usize> {
+    g: [[f32; W]; H],
+    parent: [[u8; W]; H],
+    open: BinaryHeap<(u32, u32), Min, OPEN_CAPACITY>,
+    /// Number of cells expanded by the last search.
+    pub expanded: u32,
+}
+
+impl<const W: usize, const H: usize> AStar<W, H> {
+    /// Idle search state.
+    pub fn new() -> Self {
+        Self {
+            g: [[UNSEEN; W]; H],
+            parent: [[NO_PARENT; W]; H],
+            open: BinaryHeap::new(),
+            expanded: 0,
+        }
+    }
+
+    /// Searches from `start` to `goal` (planning cells `(col, row)`), writing the cells of the
+    /// route, start first, into `path`. A route longer than `path` holds keeps its first cells and
+    /// the goal is dropped from it (the caller re-plans on the way).
+    pub fn search<const N: usize>(
+        &mut self,
+        grid: &ClearanceGrid<W, H>,
+        start: (usize, usize),
+        goal: (usize, usize),
+        cost: &SearchCost,
+        path: &mut heapless::Vec<(u16, u16), N>,
+    ) -> Result<(), SearchError> {
+        path.clear();
+        if start.0 >= W || start.1 >= H || goal.0 >= W || goal.1 >= H {
+            return Err(SearchError::OffGrid);
+        }
+        for row in self.g.iter_mut() {
+            row.fill(UNSEEN);
+        }
+        self.open.clear();
+        self.expanded = 0;
+        let cell = grid.cell_size_m();
+        let start_clearance = grid.clearance(start.0, start.1);
+        let escape_cells = cost.escape_radius_m / cell;
+        let passable = |c: usize, r: usize| {
+            let d = grid.clearance(c, r);
+            if d >= cost.pass_radius_m {
+                return true;
+            }
+            let (dc, dr) = (c as f32 - start.0 as f32, r as f32 - start.1 as f32);
+            dc * dc + dr * dr <= escape_cells * escape_cells && d >= start_clearance * 0.9
+        };
+        if !passable(goal.0, goal.1) {
+            return Err(SearchError::NoRoute);
+        }
+        let heuristic = |c: usize, r: usize| {
+            let dx = (c as f32 - goal.0 as f32).abs();
+            let dy = (r as f32 - goal.1 as f32).abs();
+            dx.max(dy) + (core::f32::consts::SQRT_2 - 1.0) * dx.min(dy)
+        };
+        self.g[start.1][start.0] = 0.0;
+        self.parent[start.1][start.0] = NO_PARENT;
+        let key = |f: f32| f.to_bits();
+        let idx = |c: usize, r: usize| (r * W + c) as u32;
+        self.open
+            .push((key(heuristic(start.0, start.1)), idx(start.0, start.1)))
+            .map_err(|_| SearchError::OpenListFull)?;
+        let span = (cost.preferred_radius_m - cost.pass_radius_m).max(1e-3);
+        while let Some((f_bits, i)) = self.open.pop() {
+            let (c, r) = (i as usize % W, i as usize / W);
+            let g = self.g[r][c];
+            // Stale entry: a cheaper one for this cell was already expanded.
+            if f32::from_bits(f_bits) > g + heuristic(c, r) + 1e-3 {
+                continue;
+            }
+            self.expanded += 1;
+            if (c, r) == goal {
+                return self.trace(goal, path);
+            }
+            for (k, &(dc, dr, len)) in NEIGHBOURS.iter().enumerate() {
+                let (nc, nr) = (c as i32 + dc, r as i32 + dr);
+                if nc < 0 || nr < 0 || nc as usize >= W || nr as usize >= H {
+                    continue;
+                }
+                let (nc, nr) = (nc as usize, nr as usize);
+                if !passable(nc, nr) {
+                    continue;
+                }
+                // No corner cutting: a diagonal step needs both side cells passable.
+                if dc != 0 && dr != 0 && (!passable(nc, r) || !passable(c, nr)) {
+                    continue;
+                }
+                let d = grid.clearance(nc, nr);
+                let shortfall = ((cost.preferred_radius_m - d) / span).max(0.0);
+                let step = len * (1.0 + cost.weight * shortfall * shortfall);
+                let ng = g + step;
+                if ng < self.g[nr][nc] {
+                    self.g[nr][nc] = ng;
+                    self.parent[nr][nc] = k as u8;
+                    self.open
+                        .push((key(ng + heuristic(nc, nr)), idx(nc, nr)))
+                        .map_err(|_| SearchError::OpenListFull)?;
+                }
+            }
+        }
+        Err(SearchError::NoRoute)
+    }
+
+    fn trace<const N: usize>(
+        &self,
+        goal: (usize, usize),
+        path: &mut heapless::Vec<(u16, u16), N>,
+    ) -> Result<(), SearchError> {
+        // Walk back from the goal, then reverse; a route longer than `path` keeps its start end.
+        let mut len = 0usize;
+        let (mut c, mut r) = goal;
+        loop {
+            len += 1;
+            let p = self.parent[r][c];
+            if p == NO_PARENT || len > W * H {
+                break;
+            }
+            let (dc, dr, _) = NEIGHBOURS[p as usize];
+            c = (c as i32 - dc) as usize;
+            r = (r as i32 - dr) as usize;
+        }
+        let skip = len.saturating_sub(N);
+        let (mut c, mut r) = goal;
+        let mut k = 0usize;
+        loop {
+            if k >= skip {
+                let _ = path.push((c as u16, r as u16));
+            }
+            k += 1;
+            let p = self.parent[r][c];
+            if p == NO_PARENT || k > W * H {
+                break;
+            }
+            let (dc, dr, _) = NEIGHBOURS[p as usize];
+            c = (c as i32 - dc) as usize;
+            r = (r as i32 - dr) as usize;
+        }
+        path.reverse();
+        Ok(())
+    }
+}
+
+impl<const W: usize, const H: usize> Default for AStar<W, H> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
