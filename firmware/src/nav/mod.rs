@@ -1,1 +1,353 @@
-//! Work in progress.
+//! The navigation loop's motion layer: turn, drive, stop, safely.
+//!
+//! The planner says where to go ([`crate::plan::Decision`]); this module turns that into a
+//! robot-frame velocity within the youBot's limits:
+//! - [`NavMode::Thesis`]: the thesis's behaviour (4.2.4): turn in place until the heading is within
+//!   0.05 rad of the target's bearing, then translate straight to it without rotating.
+//! - [`NavMode::Omni`]: the default for the omni base: translate towards the target while turning
+//!   to face it, turning in place first only when the heading is far off.
+//!
+//! Speeds follow a trapezoidal profile (acceleration limits below) that stops on each target. Every
+//! command is checked by [`safety`] against the known obstacles: the footprint swept over the
+//! stopping distance must stay clear, otherwise the command is scaled down, down to a stop.
+
+pub mod safety;
+
+use crate::drivers::base::BodyVelocity;
+use crate::geometry::{wrap_angle, Point2, Pose2};
+use crate::map::OccupancyGrid;
+use crate::plan::Decision;
+use crate::time::Instant;
+
+/// How the robot moves towards a target.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum NavMode {
+    /// Turn in place, then drive straight (the thesis).
+    Thesis,
+    /// Turn while driving (omni base).
+    #[default]
+    Omni,
+}
+
+/// Motion limits and tolerances.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NavConfig {
+    /// Top translation speed, m/s (youBot: 0.8).
+    pub max_speed_m_s: f32,
+    /// Translation acceleration and braking limit, m/s².
+    pub max_accel_m_s2: f32,
+    /// Top rotation rate, rad/s.
+    pub max_omega_rad_s: f32,
+    /// Rotation acceleration limit, rad/s².
+    pub max_alpha_rad_s2: f32,
+    /// Heading error below which the thesis mode starts driving, radians (thesis: 0.05).
+    pub heading_tolerance_rad: f32,
+    /// Heading error above which the omni mode turns in place first, radians.
+    pub turn_in_place_above_rad: f32,
+    /// Extra clearance the safety check keeps around the footprint, metres.
+    pub safety_margin_m: f32,
+}
+
+impl Default for NavConfig {
+    fn default() -> Self {
+        Self {
+            max_speed_m_s: 0.8,
+            max_accel_m_s2: 0.6,
+            max_omega_rad_s: 1.2,
+            max_alpha_rad_s2: 2.5,
+            heading_tolerance_rad: 0.05,
+            turn_in_place_above_rad: 0.35,
+            safety_margin_m: 0.01,
+        }
+    }
+}
+
+/// What the motion layer is doing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Motion {
+    /// No target.
+    Idle,
+    /// Turning in place towards the target's bearing.
+    Turning,
+    /// Translating towards the target.
+    Driving,
+    /// Stopped by the safety check: the commanded motion would reach a known obstacle.
+    Blocked,
+}
+
+/// Velocity control towards a target (see the module docs).
+#[derive(Debug, Clone)]
+pub struct Navigator {
+    config: NavConfig,
+    mode: NavMode,
+    motion: Motion,
+    last: BodyVelocity,
+    last_time: Option<Instant>,
+    aligned: bool,
+    target: Option<Point2>,
+    /// Number of cycles in which the safety check reduced the command.
+    pub safety_interventions: u32,
+}
+
+impl Navigator {
+    /// A navigator in `mode` with `config`.
+    pub const fn new(mode: NavMode, config: NavConfig) -> Self {
+        Self {
+            config,
+            mode,
+            motion: Motion::Idle,
+            last: BodyVelocity {
+                vx_m_s: 0.0,
+                vy_m_s: 0.0,
+                omega_rad_s: 0.0,
+            },
+            last_time: None,
+            aligned: false,
+            target: None,
+            safety_interventions: 0,
+        }
+    }
+
+    /// What the robot is doing.
+    pub fn motion(&self) -> Motion {
+        self.motion
+    }
+
+    /// The last commanded velocity.
+    pub fn last_command(&self) -> BodyVelocity {
+        self.last
+    }
+
+    /// Forgets the motion state and commands a stop from standstill (after a fault or a new mission).
+    pub fn halt(&mut self, now: Instant) {
+        self.last = BodyVelocity::default();
+        self.last_time = Some(now);
+        self.motion = Motion::Idle;
+        self.aligned = false;
+    }
+
+    /// The velocity to command at `now` for `decision`, given the pose estimate and the map.
+    pub fn update<const W: usize, const H: usize>(
+        &mut self,
+        now: Instant,
+        decision: &Decision,
+        pose: &Pose2,
+        grid: &OccupancyGrid<W, H>,
+    ) -> BodyVelocity {
+        let dt = self
+            .last_time
+            .map_or(0.0, |t| now.saturating_since(t).as_secs_f32())
+            .min(0.2);
+        self.last_time = Some(now);
+        let target = match *decision {
+            Decision::Drive { target, .. } => Some(target),
+            _ => None,
+        };
+        if target != self.target {
+            self.target = target;
+            self.aligned = false;
+        }
+        let wanted = match target {
+            None => {
+                self.motion = Motion::Idle;
+                BodyVelocity::default()
+            }
+            Some(t) => self.towards(t, pose),
+        };
+        let limited = self.limit(wanted, dt);
+        let safe = safety::make_safe(grid, pose, limited, &self.config);
+        if safe != limited {
+            self.safety_interventions += 1;
+            if safe.vx_m_s == 0.0 && safe.vy_m_s == 0.0 && safe.omega_rad_s == 0.0 {
+                self.motion = Motion::Blocked;
+            }
+        }
+        self.last = safe;
+        safe
+    }
+
+    fn towards(&mut self, target: Point2, pose: &Pose2) -> BodyVelocity {
+        let local = pose.inverse_transform(target);
+        let distance = local.norm();
+        let bearing = local.angle();
+        let c = &self.config;
+        let speed = (2.0 * c.max_accel_m_s2 * (distance - 0.005).max(0.0))
+            .sqrt()
+            .min(c.max_speed_m_s)
+            .min(1.5 * distance);
+        let dir = if distance > 1e-6 {
+            local * (1.0 / distance)
+        } else {
+            Point2::default()
+        };
+        // Near the target the bearing is meaningless: hold the heading and creep in.
+        let heading_error = if distance < 0.05 {
+            0.0
+        } else {
+            wrap_angle(bearing)
+        };
+        let omega_for = |err: f32| {
+            let w = (2.0 * c.max_alpha_rad_s2 * err.abs()).sqrt().min(c.max_omega_rad_s);
+            (w.min(3.0 * err.abs())).copysign(err)
+        };
+        match self.mode {
+            NavMode::Thesis => {
+                if !self.aligned && heading_error.abs() >= c.heading_tolerance_rad {
+                    self.motion = Motion::Turning;
+                    return BodyVelocity {
+                        vx_m_s: 0.0,
+                        vy_m_s: 0.0,
+                        omega_rad_s: omega_for(heading_error),
+                    };
+                }
+                self.aligned = true;
+                self.motion = Motion::Driving;
+                BodyVelocity {
+                    vx_m_s: dir.x * speed,
+                    vy_m_s: dir.y * speed,
+                    omega_rad_s: 0.0,
+                }
+            }
+            NavMode::Omni => {
+                if heading_error.abs() > c.turn_in_place_above_rad {
+                    self.motion = Motion::Turning;
+                    return BodyVelocity {
+                        vx_m_s: 0.0,
+                        vy_m_s: 0.0,
+                        omega_rad_s: omega_for(heading_error),
+                    };
+                }
+                self.motion = Motion::Driving;
+                BodyVelocity {
+                    vx_m_s: dir.x * speed,
+                    vy_m_s: dir.y * speed,
+                    omega_rad_s: omega_for(heading_error),
+                }
+            }
+        }
+    }
+
+    /// Applies the acceleration limits relative to the previous command.
+    fn limit(&self, wanted: BodyVelocity, dt: f32) -> BodyVelocity {
+        let c = &self.config;
+        let dv = Point2::new(
+            wanted.vx_m_s - self.last.vx_m_s,
+            wanted.vy_m_s - self.last.vy_m_s,
+        );
+        let max_dv = c.max_accel_m_s2 * dt;
+        let dv = if dv.norm() > max_dv && dv.norm() > 0.0 {
+            dv * (max_dv / dv.norm())
+        } else {
+            dv
+        };
+        let max_dw = c.max_alpha_rad_s2 * dt;
+        let dw = (wanted.omega_rad_s - self.last.omega_rad_s).clamp(-max_dw, max_dw);
+        let mut v = BodyVelocity {
+            vx_m_s: self.last.vx_m_s + dv.x,
+            vy_m_s: self.last.vy_m_s + dv.y,
+            omega_rad_s: self.last.omega_rad_s + dw,
+        };
+        // Stopping is never limited: braking harder than planned beats sliding on.
+        let wanted_speed = Point2::new(wanted.vx_m_s, wanted.vy_m_s).norm();
+        if wanted_speed == 0.0 && Point2::new(v.vx_m_s, v.vy_m_s).norm() <= max_dv * 2.0 {
+            v.vx_m_s = 0.0;
+            v.vy_m_s = 0.0;
+        }
+        if wanted.omega_rad_s == 0.0 && v.omega_rad_s.abs() <= max_dw * 2.0 {
+            v.omega_rad_s = 0.0;
+        }
+        let speed = Point2::new(v.vx_m_s, v.vy_m_s).norm();
+        if speed > c.max_speed_m_s {
+            let k = c.max_speed_m_s / speed;
+            v.vx_m_s *= k;
+            v.vy_m_s *= k;
+        }
+        v.omega_rad_s = v.omega_rad_s.clamp(-c.max_omega_rad_s, c.max_omega_rad_s);
+        v
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::map::GridGeometry;
+
+    fn empty() -> Box<OccupancyGrid<101, 101>> {
+        Box::new(OccupancyGrid::new(GridGeometry {
+            centre: Point2::new(0.0, 0.0),
+            resolution_m: 0.05,
+        }))
+    }
+
+    fn drive(target: Point2) -> Decision {
+        Decision::Drive {
+            target,
+            returning: false,
+        }
+    }
+
+    #[test]
+    fn thesis_mode_turns_in_place_then_drives_straight() {
+        let grid = empty();
+        let mut nav = Navigator::new(NavMode::Thesis, NavConfig::default());
+        let pose = Pose2::new(0.0, 0.0, 0.0);
+        let d = drive(Point2::new(0.0, 1.0));
+        let mut t = Instant::ZERO;
+        let v = nav.update(t, &d, &pose, &grid);
+        assert_eq!(nav.motion(), Motion::Turning);
+        assert_eq!((v.vx_m_s, v.vy_m_s), (0.0, 0.0));
+        // Aligned: it translates, without rotating.
+        let pose = Pose2::new(0.0, 0.0, core::f32::consts::FRAC_PI_2 - 0.01);
+        nav.halt(t);
+        for _ in 0..20 {
+            t += crate::time::Duration::from_millis(10);
+            let v = nav.update(t, &d, &pose, &grid);
+            assert_eq!(v.omega_rad_s, 0.0);
+        }
+        assert_eq!(nav.motion(), Motion::Driving);
+        assert!(nav.last_command().vx_m_s > 0.05);
+    }
+
+    #[test]
+    fn acceleration_and_speed_are_limited() {
+        let grid = empty();
+        let config = NavConfig::default();
+        let mut nav = Navigator::new(NavMode::Omni, config);
+        let pose = Pose2::new(0.0, 0.0, 0.0);
+        let d = drive(Point2::new(2.0, 0.0));
+        let mut t = Instant::ZERO;
+        let mut prev = 0.0f32;
+        nav.update(t, &d, &pose, &grid);
+        for _ in 0..300 {
+            t += crate::time::Duration::from_millis(10);
+            let v = nav.update(t, &d, &pose, &grid);
+            assert!(v.vx_m_s - prev <= config.max_accel_m_s2 * 0.01 + 1e-5);
+            assert!(v.vx_m_s <= config.max_speed_m_s + 1e-5);
+            prev = v.vx_m_s;
+        }
+        assert!(prev > 0.7);
+    }
+
+    #[test]
+    fn a_known_obstacle_ahead_stops_the_robot() {
+        let mut grid = empty();
+        // A wall 0.45 m ahead of the robot centre: the front is at 0.29 m.
+        let pose = Pose2::new(0.0, 0.0, 0.0);
+        let rays = (-10..=10).map(|i| crate::map::ScanRay {
+            bearing_rad: i as f32 * 0.05,
+            range_m: Some((0.45 - 0.3005) / libm::cosf(i as f32 * 0.05)),
+        });
+        grid.integrate_scan(&Pose2::new(0.3005, 0.0, 0.0), rays, 4.0);
+        assert!(grid.occupied_count() > 0);
+        let mut nav = Navigator::new(NavMode::Omni, NavConfig::default());
+        let d = drive(Point2::new(3.0, 0.0));
+        let mut t = Instant::ZERO;
+        for _ in 0..100 {
+            t += crate::time::Duration::from_millis(10);
+            let v = nav.update(t, &d, &pose, &grid);
+            // Whatever it commands, the stopping distance must end before the wall.
+            let stop = v.vx_m_s * v.vx_m_s / (2.0 * NavConfig::default().max_accel_m_s2);
+            assert!(0.29 + stop < 0.45, "v {} would hit", v.vx_m_s);
+        }
+    }
+}
