@@ -1,1 +1,322 @@
-//! Work in progress.
+//! `Controller::poll(now, ...)`: one call per cycle, from device bytes to wheel commands.
+//!
+//! Each call, without blocking on any device:
+//! 1. pumps the GP9 and the URG drivers (bytes in and out through their serial ports);
+//! 2. on a new scan: maps it from the current pose estimate, updates the clearance grid, and asks
+//!    the planner for a decision (this is the per-scan work the benchmarks time);
+//! 3. exchanges process data with the base (last command out, encoder ticks in) and moves the
+//!    estimate by the odometry, then blends in a fresh GP9 fix;
+//! 4. computes the velocity for the current decision and hands it to the base for the next cycle.
+//!
+//! A robot that loses its sensors stops: no valid scan for [`ControllerConfig::scan_timeout`] or
+//! no usable GP9 fix (stale, or no lock when one is required) stops the wheels and reports
+//! [`Phase::Fault`] with the reason; the controller resumes by itself when the data is back.
+//!
+//! Storage: the maps and the planner are large (megabytes at the default sizes), so the caller
+//! provides them ([`Maps`], and the planner), in a `static` on a microcontroller or in a `Box` on
+//! a host.
+
+use crate::drivers::base::{BaseLink, BodyVelocity, YoubotBase, YoubotBaseConfig};
+use crate::drivers::gp9::{latlon_to_north_east, GeoPoint, Gp9Config, Gp9Driver};
+use crate::drivers::urg::{UrgConfig, UrgDriver};
+use crate::estimate::{Estimator, EstimatorConfig};
+use crate::geometry::{Point2, Pose2, URG_MOUNT};
+use crate::map::{ClearanceGrid, GridGeometry, OccupancyGrid};
+use crate::nav::{NavConfig, NavMode, Navigator};
+use crate::plan::{Decision, MapView, Planner};
+use crate::time::{Duration, Instant};
+use embedded_hal_nb::serial::{Read, Write};
+
+/// Where the robot is to go.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Goal {
+    /// World frame, metres (x east, y north of the GP9 home).
+    Metres(Point2),
+    /// WGS-84 latitude/longitude, degrees; converted through the GP9's home.
+    LatLon(GeoPoint),
+}
+
+/// Why the controller stopped the robot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FaultReason {
+    /// No valid laser scan within the scan timeout.
+    NoScan,
+    /// No usable GP9 fix (stale, or without a required GPS lock).
+    StalePose,
+    /// The base reported a fault it could not clear.
+    Base,
+}
+
+/// The mission's phase.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Phase {
+    /// Waiting for the first scan, the first fix, the base and (for a lat/lon goal) the GP9 home.
+    Starting,
+    /// On the way to the goal.
+    Seeking,
+    /// The goal was declared impossible; on the way back to the start.
+    Returning,
+    /// At the goal.
+    Arrived,
+    /// Declared impossible, and back at the start.
+    BackAtStart,
+    /// Stopped because of `FaultReason`; resumes by itself when the data is back.
+    Fault(FaultReason),
+}
+
+/// Controller parameters.
+#[derive(Debug, Clone)]
+pub struct ControllerConfig {
+    /// URG driver settings.
+    pub urg: UrgConfig,
+    /// GP9 driver settings.
+    pub gp9: Gp9Config,
+    /// Base driver settings.
+    pub base: YoubotBaseConfig,
+    /// Motion limits.
+    pub nav: NavConfig,
+    /// Turn-then-drive (thesis) or turn-while-driving (omni).
+    pub nav_mode: NavMode,
+    /// Pose filter settings.
+    pub estimator: EstimatorConfig,
+    /// Longest gap between valid scans before the robot stops (issue: 250 ms).
+    pub scan_timeout: Duration,
+    /// How far a beam without a return is taken as seen-free, metres (thesis: 4 m rated range).
+    pub free_range_m: f32,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        Self {
+            urg: UrgConfig::default(),
+            gp9: Gp9Config::default(),
+            base: YoubotBaseConfig::default(),
+            nav: NavConfig::default(),
+            nav_mode: NavMode::Omni,
+            estimator: EstimatorConfig::default(),
+            scan_timeout: Duration::from_millis(250),
+            free_range_m: 4.0,
+        }
+    }
+}
+
+/// The maps the controller keeps: caller-provided storage (about 1.4 MB at the default sizes).
+pub struct Maps {
+    /// Fine occupancy grid.
+    pub grid: OccupancyGrid,
+    /// Clearance of planning cells, derived from `grid`.
+    pub clearance: ClearanceGrid,
+}
+
+impl Maps {
+    /// Empty maps with `geometry` (valid on zeroed memory too).
+    pub fn reset(&mut self, geometry: GridGeometry) {
+        self.grid.reset(geometry);
+        self.clearance.reset(&self.grid);
+    }
+}
+
+/// What one [`Controller::poll`] did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Report {
+    /// The mission's phase after this call.
+    pub phase: Phase,
+    /// True if a new scan was mapped and planned on in this call (the per-scan work ran).
+    pub scan_processed: bool,
+    /// The velocity handed to the base, robot frame.
+    pub command: BodyVelocity,
+    /// The pose estimate, once there is one.
+    pub pose: Option<Pose2>,
+}
+
+/// The navigation controller (see the module docs).
+pub struct Controller<'a, P: Planner> {
+    maps: &'a mut Maps,
+    planner: &'a mut P,
+    urg: UrgDriver,
+    gp9: Gp9Driver,
+    base: YoubotBase,
+    estimator: Estimator,
+    nav: Navigator,
+    config: ControllerConfig,
+    goal: Goal,
+    mission: Option<(Point2, Point2)>,
+    phase: Phase,
+    decision: Decision,
+    last_scan_at: Option<Instant>,
+    last_fix_at: Option<Instant>,
+    scans: u32,
+}
+
+impl<'a, P: Planner> Controller<'a, P> {
+    /// A controller for a mission to `goal`, using `maps` (already reset to the mission's grid
+    /// geometry) and `planner`.
+    pub fn new(config: ControllerConfig, maps: &'a mut Maps, planner: &'a mut P, goal: Goal) -> Self {
+        Self {
+            maps,
+            planner,
+            urg: UrgDriver::new(config.urg.clone()),
+            gp9: Gp9Driver::new(config.gp9.clone()),
+            base: YoubotBase::new(config.base.clone()),
+            estimator: Estimator::new(config.estimator),
+            nav: Navigator::new(config.nav_mode, config.nav),
+            config,
+            goal,
+            mission: None,
+            phase: Phase::Starting,
+            decision: Decision::Hold,
+            last_scan_at: None,
+            last_fix_at: None,
+            scans: 0,
+        }
+    }
+
+    /// One cycle (see the module docs). Call it often (the base expects ~100 Hz or more).
+    pub fn poll<U, G, B>(&mut self, now: Instant, urg: &mut U, gp9: &mut G, base: &mut B) -> Report
+    where
+        U: Read<u8> + Write<u8>,
+        G: Read<u8> + Write<u8>,
+        B: BaseLink,
+    {
+        self.gp9.poll(now, gp9);
+        let mut scan_processed = false;
+        if self.urg.poll(now, urg).is_some() {
+            self.last_scan_at = Some(now);
+            self.scans += 1;
+            scan_processed = self.on_scan(now);
+        }
+        let base_ok = self.base.poll(now, base).is_ok();
+        self.estimator.predict(self.base.odometry().pose);
+        let fix = self.gp9.fix(now);
+        if let Some(fix) = fix {
+            if Some(fix.position_at) != self.last_fix_at {
+                self.last_fix_at = Some(fix.position_at);
+                self.estimator
+                    .correct(Point2::new(fix.east_m, fix.north_m), fix.heading_rad);
+            }
+        }
+        let scan_fresh = self
+            .last_scan_at
+            .is_some_and(|t| now.saturating_since(t) <= self.config.scan_timeout);
+        let fault = if !base_ok {
+            Some(FaultReason::Base)
+        } else if self.mission.is_some() && !scan_fresh {
+            Some(FaultReason::NoScan)
+        } else if self.mission.is_some() && fix.is_none() {
+            Some(FaultReason::StalePose)
+        } else {
+            None
+        };
+        let pose = self.estimator.pose();
+        let command = match (fault, pose) {
+            (Some(reason), _) => {
+                self.phase = Phase::Fault(reason);
+                self.nav.halt(now);
+                self.base.stop();
+                BodyVelocity::default()
+            }
+            (None, Some(pose)) if self.mission.is_some() => {
+                self.phase = self.phase_for(&self.decision);
+                let v = self.nav.update(now, &self.decision, &pose, &self.maps.grid);
+                self.base.command(now, v);
+                v
+            }
+            _ => {
+                self.base.stop();
+                BodyVelocity::default()
+            }
+        };
+        Report {
+            phase: self.phase,
+            scan_processed,
+            command,
+            pose,
+        }
+    }
+
+    /// Maps the latest scan and plans; false if there is no pose to map it from yet.
+    fn on_scan(&mut self, _now: Instant) -> bool {
+        let Some(pose) = self.estimator.pose() else {
+            return false;
+        };
+        if self.mission.is_none() {
+            let goal = match self.goal {
+                Goal::Metres(p) => Some(p),
+                Goal::LatLon(target) => self.gp9.home().map(|home| {
+                    let (n, e) = latlon_to_north_east(home, target);
+                    Point2::new(e as f32, n as f32)
+                }),
+            };
+            let Some(goal) = goal else {
+                return false;
+            };
+            self.mission = Some((pose.position, goal));
+            self.planner.begin(pose.position, goal);
+        }
+        let Some(scan) = self.urg.last_scan() else {
+            return false;
+        };
+        let sensor = pose.compose(&URG_MOUNT);
+        self.maps
+            .grid
+            .integrate_scan(&sensor, scan.rays(), self.config.free_range_m);
+        self.maps.clearance.apply_changes(&self.maps.grid);
+        let view = MapView {
+            grid: &self.maps.grid,
+            clearance: &self.maps.clearance,
+        };
+        self.decision = self.planner.step(&view, &pose);
+        self.maps.grid.clear_changes();
+        true
+    }
+
+    fn phase_for(&self, decision: &Decision) -> Phase {
+        match decision {
+            Decision::Arrived => Phase::Arrived,
+            Decision::BackAtStart => Phase::BackAtStart,
+            Decision::Drive { returning: true, .. } => Phase::Returning,
+            _ if self.planner.impossible_declared() => Phase::Returning,
+            _ => Phase::Seeking,
+        }
+    }
+
+    /// The mission's start and goal, world frame, once known.
+    pub fn mission(&self) -> Option<(Point2, Point2)> {
+        self.mission
+    }
+
+    /// The maps.
+    pub fn maps(&self) -> &Maps {
+        self.maps
+    }
+
+    /// The planner.
+    pub fn planner(&self) -> &P {
+        self.planner
+    }
+
+    /// The URG driver (state, fault counters).
+    pub fn urg(&self) -> &UrgDriver {
+        &self.urg
+    }
+
+    /// The GP9 driver (state, fault counters).
+    pub fn gp9(&self) -> &Gp9Driver {
+        &self.gp9
+    }
+
+    /// The base driver (state, odometry, fault counters).
+    pub fn base(&self) -> &YoubotBase {
+        &self.base
+    }
+
+    /// The navigator (motion state, safety interventions).
+    pub fn nav(&self) -> &Navigator {
+        &self.nav
+    }
+
+    /// Scans received so far.
+    pub fn scans(&self) -> u32 {
+        self.scans
+    }
+}

@@ -6,11 +6,13 @@
 //!   controllers (process data and TMCL), each speaking only bytes through `rota-protocol`.
 //! - [`link`]: in-memory byte links between the firmware and the emulated devices.
 //! - [`picture`]: PNG/SVG pictures of a mission (world, map, trajectory, waypoints).
+//! - [`noise`]: seeded sensor noise models (`--noise none|datasheet`).
 //! - [`runner`]: the lockstep mission runner behind `rota-sim run`.
 #![deny(missing_docs)]
 
 pub mod devices;
 pub mod link;
+pub mod noise;
 pub mod picture;
 pub mod runner;
 pub mod world;
