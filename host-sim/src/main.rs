@@ -1,1 +1,274 @@
-fn main() {}
+//! `rota-sim`: run simulated missions, serve the emulated devices, replay captures.
+//! The command line is Rota's contract (`interfaces.md`); see `rota-sim --help`.
+
+use rota_firmware::plan::{MarkerKind, PlannerKind};
+use rota_host_sim::noise::NoiseModel;
+use rota_host_sim::picture::{write_picture, PictureInput};
+use rota_host_sim::runner::{percentile, run_mission, MissionSpec};
+use rota_host_sim::world::{Pose, World, WorldOptions};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+const USAGE: &str = "\
+rota-sim — Rota's simulator
+
+USAGE:
+  rota-sim run --world PATH [--cell-size M] [--bounds X0,Y0,X1,Y1]
+               [--start X,Y,THETA] [--goal X,Y] [--planner clearway|thesis]
+               [--seed N] [--noise none|datasheet] [--max-sim-time S]
+               [--goal-metres] [--picture PATH.png|.svg] [--json] [--quiet]
+
+  --goal-metres   give the firmware the goal in metres instead of latitude/longitude
+                  (by default it gets latitude/longitude through the GP9 home, as on the robot)
+";
+
+/// A one-line error for the user; exit status 2.
+struct CliError(String);
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let result = match args.first().map(String::as_str) {
+        Some("run") => cmd_run(&args[1..]),
+        Some("-h") | Some("--help") | Some("help") | None => {
+            print!("{USAGE}");
+            return ExitCode::SUCCESS;
+        }
+        Some(other) => Err(CliError(format!("unknown command `{other}` (try --help)"))),
+    };
+    match result {
+        Ok(code) => code,
+        Err(CliError(msg)) => {
+            eprintln!("rota-sim: {msg}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// Splits `--flag value` pairs; flags without a value are listed in `switches`.
+struct Args {
+    pairs: Vec<(String, Option<String>)>,
+}
+
+impl Args {
+    fn parse(args: &[String], switches: &[&str], valued: &[&str]) -> Result<Self, CliError> {
+        let mut pairs = Vec::new();
+        let mut it = args.iter();
+        while let Some(a) = it.next() {
+            if switches.contains(&a.as_str()) {
+                pairs.push((a.clone(), None));
+            } else if valued.contains(&a.as_str()) {
+                let v = it
+                    .next()
+                    .ok_or_else(|| CliError(format!("{a} needs a value")))?;
+                pairs.push((a.clone(), Some(v.clone())));
+            } else {
+                return Err(CliError(format!("unknown argument `{a}` (try --help)")));
+            }
+        }
+        Ok(Self { pairs })
+    }
+
+    fn value(&self, name: &str) -> Option<&str> {
+        self.pairs
+            .iter()
+            .rev()
+            .find(|(k, _)| k == name)
+            .and_then(|(_, v)| v.as_deref())
+    }
+
+    fn flag(&self, name: &str) -> bool {
+        self.pairs.iter().any(|(k, _)| k == name)
+    }
+}
+
+fn numbers<const N: usize>(name: &str, s: &str) -> Result<[f64; N], CliError> {
+    let parts: Vec<&str> = s.split(',').collect();
+    let bad = || CliError(format!("{name} takes {N} comma-separated numbers, got `{s}`"));
+    if parts.len() != N {
+        return Err(bad());
+    }
+    let mut out = [0.0; N];
+    for (o, p) in out.iter_mut().zip(parts) {
+        *o = p.trim().parse::<f64>().map_err(|_| bad())?;
+        if !o.is_finite() {
+            return Err(bad());
+        }
+    }
+    Ok(out)
+}
+
+fn cmd_run(args: &[String]) -> Result<ExitCode, CliError> {
+    let a = Args::parse(
+        args,
+        &["--json", "--quiet", "--goal-metres"],
+        &[
+            "--world",
+            "--cell-size",
+            "--bounds",
+            "--start",
+            "--goal",
+            "--planner",
+            "--seed",
+            "--noise",
+            "--faults",
+            "--max-sim-time",
+            "--capture",
+            "--picture",
+        ],
+    )?;
+    let world_path = PathBuf::from(
+        a.value("--world")
+            .ok_or_else(|| CliError("--world PATH is required".into()))?,
+    );
+    let mut options = WorldOptions::default();
+    if let Some(s) = a.value("--cell-size") {
+        let m: f64 = s
+            .parse()
+            .ok()
+            .filter(|m: &f64| m.is_finite() && *m > 0.0)
+            .ok_or_else(|| CliError(format!("--cell-size takes a positive number, got `{s}`")))?;
+        options.cell_size_m = Some(m);
+    }
+    if let Some(s) = a.value("--bounds") {
+        options.bounds = Some(numbers::<4>("--bounds", s)?);
+    }
+    let world = World::load(&world_path, &options)
+        .map_err(|e| CliError(format!("{}: {e}", world_path.display())))?;
+    let start = match a.value("--start") {
+        Some(s) => {
+            let [x, y, theta] = numbers::<3>("--start", s)?;
+            Pose { x, y, theta }
+        }
+        None => world
+            .start()
+            .ok_or_else(|| CliError("--start X,Y,THETA is required for this world".into()))?,
+    };
+    let goal = match a.value("--goal") {
+        Some(s) => {
+            let [x, y] = numbers::<2>("--goal", s)?;
+            (x, y)
+        }
+        None => world
+            .goal()
+            .ok_or_else(|| CliError("--goal X,Y is required for this world".into()))?,
+    };
+    let planner = match a.value("--planner") {
+        Some(name) => PlannerKind::from_name(name).ok_or_else(|| {
+            CliError(format!("unknown planner `{name}` (clearway, thesis)"))
+        })?,
+        None => PlannerKind::default(),
+    };
+    let noise = match a.value("--noise") {
+        Some(name) => NoiseModel::from_name(name)
+            .ok_or_else(|| CliError(format!("unknown noise `{name}` (none, datasheet)")))?,
+        None => NoiseModel::None,
+    };
+    let seed = match a.value("--seed") {
+        Some(s) => s
+            .parse::<u64>()
+            .map_err(|_| CliError(format!("--seed takes a whole number, got `{s}`")))?,
+        None => 0,
+    };
+    let max_sim_time_s = match a.value("--max-sim-time") {
+        Some(s) => s
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite() && *v > 0.0)
+            .ok_or_else(|| CliError(format!("--max-sim-time takes seconds, got `{s}`")))?,
+        None => 900.0,
+    };
+    if a.value("--faults").is_some() {
+        return Err(CliError("--faults is not supported yet".into()));
+    }
+    if a.value("--capture").is_some() {
+        return Err(CliError("--capture is not supported yet".into()));
+    }
+    let spec = MissionSpec {
+        start,
+        goal,
+        planner,
+        noise,
+        seed,
+        max_sim_time_s,
+        goal_as_latlon: !a.flag("--goal-metres"),
+        progress: !a.flag("--quiet"),
+    };
+    let wall = std::time::Instant::now();
+    let r = run_mission(&world, &spec, None);
+    let wall_time_s = wall.elapsed().as_secs_f64();
+
+    if let Some(p) = a.value("--picture") {
+        let pick = |k: MarkerKind| -> Vec<(f64, f64)> {
+            r.markers
+                .iter()
+                .filter(|(_, m)| *m == k)
+                .map(|(p, _)| *p)
+                .collect()
+        };
+        let title = format!(
+            "{} — {} — {}",
+            world_path.display(),
+            planner.name(),
+            r.outcome.name()
+        );
+        let input = PictureInput {
+            world: &world,
+            map_occupied: &r.map_occupied,
+            map_cell_m: r.map_cell_m,
+            trajectory: &r.trajectory,
+            waypoints: &pick(MarkerKind::Waypoint),
+            tree_nodes: &pick(MarkerKind::TreeNode),
+            dead_nodes: &pick(MarkerKind::DeadNode),
+            start: (start.x, start.y),
+            goal,
+            footprint_at_end: Some(r.final_pose),
+            title: &title,
+        };
+        let path = PathBuf::from(p);
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)
+                .map_err(|e| CliError(format!("{}: {e}", dir.display())))?;
+        }
+        write_picture(&path, &input).map_err(|e| CliError(format!("{p}: {e}")))?;
+    }
+
+    let summary = serde_json::json!({
+        "outcome": r.outcome.name(),
+        "returned_to_start": r.returned_to_start,
+        "path_length_m": round3(r.path_length_m),
+        "sim_time_s": round3(r.sim_time_s),
+        "wall_time_s": round3(wall_time_s),
+        "cycles": r.cycles,
+        "collisions": r.collisions,
+        "min_clearance_m": round3(r.min_clearance_m),
+        "final_error_m": round3(r.final_error_m),
+        "cycle_us_p50": percentile(&r.cycle_us, 50.0),
+        "cycle_us_p99": percentile(&r.cycle_us, 99.0),
+        "cycle_us_max": r.cycle_us.iter().copied().max().unwrap_or(0),
+        "planner": planner.name(),
+        "noise": noise.name(),
+        "seed": seed,
+        "declared_impossible": r.declared_impossible,
+        "safety_interventions": r.safety_interventions,
+        "world": world_path.display().to_string(),
+    });
+    if a.flag("--json") {
+        println!("{summary}");
+    } else {
+        println!(
+            "{}: {} after {:.1} s simulated ({:.2} s wall), {:.2} m driven, final error {:.3} m, min clearance {:.3} m",
+            world_path.display(),
+            r.outcome.name(),
+            r.sim_time_s,
+            wall_time_s,
+            r.path_length_m,
+            r.final_error_m,
+            r.min_clearance_m
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn round3(v: f64) -> f64 {
+    (v * 1000.0).round() / 1000.0
+}

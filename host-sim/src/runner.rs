@@ -1,1 +1,537 @@
-//! Work in progress.
+//! The lockstep mission runner behind `rota-sim run`.
+//!
+//! One process, one simulated clock. Every control cycle (10 ms of simulated time):
+//! 1. the emulated URG and GP9 read what the firmware sent, advance to the current time (the URG
+//!    ray-casts a scan from the scanner's true pose every 100 ms) and queue their replies;
+//! 2. the firmware's [`Controller::poll`] runs once over in-memory byte links and the simulated
+//!    base (its wall time is measured whenever it processed a scan);
+//! 3. the simulated wheel controllers advance, and their wheel speeds move the true robot
+//!    through the mecanum forward kinematics; the footprint's whole motion is checked against the
+//!    world (no tunnelling between steps).
+//!
+//! Nothing here reads the wall clock except to time the firmware, so the same world, goal and seed
+//! give the same bytes on every link.
+
+use crate::devices::base::{SimBase, SimBaseConfig};
+use crate::devices::gp9::{Gp9Emulator, Gp9EmulatorConfig, Gp9Reading};
+use crate::devices::urg::{UrgEmulator, UrgEmulatorConfig, DEVICE_STEPS};
+use crate::link::{ByteLink, DevicePort, HostPort, Tap};
+use crate::noise::{Noise, NoiseModel};
+use crate::world::{Pose, World};
+use rota_firmware::controller::{Controller, ControllerConfig, Goal, Maps, Phase};
+use rota_firmware::drivers::gp9::{north_east_to_latlon, GeoPoint};
+use rota_firmware::geometry::{Point2, BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M, URG_MOUNT};
+use rota_firmware::map::{ClearanceGrid, GridGeometry, OccupancyGrid};
+use rota_firmware::nav::NavMode;
+use rota_firmware::plan::clearway::{ClearwayConfig, ClearwayPlanner};
+use rota_firmware::plan::thesis::{ThesisConfig, ThesisPlanner};
+use rota_firmware::plan::{MarkerKind, Planner, PlannerKind};
+use rota_firmware::time::Instant;
+use std::f64::consts::PI;
+
+/// Simulated time per control cycle, microseconds.
+pub const CYCLE_US: u64 = 10_000;
+/// The URG's range limit (PP DMAX), metres.
+const URG_MAX_RANGE_M: f64 = 5.6;
+
+/// GP9 home used when the world sets none: 38.75° N, 9.125° W (Lisbon). Both are exact in
+/// float32, the GP9's register format, so reading the home back loses nothing.
+pub const DEFAULT_HOME: GeoPoint = GeoPoint {
+    lat_deg: 38.75,
+    lon_deg: -9.125,
+};
+
+/// Everything a mission needs.
+#[derive(Debug, Clone)]
+pub struct MissionSpec {
+    /// Start pose, world frame.
+    pub start: Pose,
+    /// Goal, world frame, metres.
+    pub goal: (f64, f64),
+    /// Which planner.
+    pub planner: PlannerKind,
+    /// Noise model.
+    pub noise: NoiseModel,
+    /// Seed for every noise source.
+    pub seed: u64,
+    /// Longest simulated time before the run ends as `timeout`, seconds.
+    pub max_sim_time_s: f64,
+    /// Give the firmware the goal as latitude/longitude (through the GP9 home), as on the robot.
+    pub goal_as_latlon: bool,
+    /// Print progress to stderr.
+    pub progress: bool,
+}
+
+/// How a mission ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    /// The robot stands at the goal.
+    Reached,
+    /// Declared impossible (see [`MissionResult::returned_to_start`]).
+    Impossible,
+    /// The true footprint touched an obstacle.
+    Collision,
+    /// Out of simulated time.
+    Timeout,
+    /// The firmware stayed in a fault for too long.
+    Fault,
+}
+
+impl Outcome {
+    /// The name used in the JSON output.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Reached => "reached",
+            Self::Impossible => "impossible",
+            Self::Collision => "collision",
+            Self::Timeout => "timeout",
+            Self::Fault => "fault",
+        }
+    }
+}
+
+/// What a mission produced.
+#[derive(Debug, Clone)]
+pub struct MissionResult {
+    /// How it ended.
+    pub outcome: Outcome,
+    /// After `impossible`: true if the robot is back at its start.
+    pub returned_to_start: bool,
+    /// Distance the true robot centre travelled, metres.
+    pub path_length_m: f64,
+    /// Simulated seconds.
+    pub sim_time_s: f64,
+    /// Navigation cycles (scans processed by the firmware).
+    pub cycles: u64,
+    /// Contacts between the true footprint and an obstacle (0 or 1: a contact ends the run).
+    pub collisions: u32,
+    /// Smallest distance between the true footprint and an obstacle, metres.
+    pub min_clearance_m: f64,
+    /// Distance between the true final position and the goal, metres.
+    pub final_error_m: f64,
+    /// Wall time of each per-scan firmware cycle, microseconds.
+    pub cycle_us: Vec<u64>,
+    /// True robot centre, sampled every 2 cm of travel.
+    pub trajectory: Vec<(f64, f64)>,
+    /// Final true pose.
+    pub final_pose: Pose,
+    /// Centres of the firmware's occupied map cells at the end, metres.
+    pub map_occupied: Vec<(f64, f64)>,
+    /// Map cell size, metres.
+    pub map_cell_m: f64,
+    /// Planner markers at the end (waypoints, tree nodes, dead nodes).
+    pub markers: Vec<((f64, f64), MarkerKind)>,
+    /// True once the planner declared the goal impossible.
+    pub declared_impossible: bool,
+    /// Safety-check interventions by the navigator.
+    pub safety_interventions: u32,
+}
+
+/// The fine grid geometry for a world: the thesis's 1 cm cells where the world fits in 10 m,
+/// otherwise the smallest cell that covers the world's bounds.
+pub fn grid_geometry_for(world: &World) -> GridGeometry {
+    let [x0, y0, x1, y1] = world.bounds();
+    let cells = OccupancyGrid::<1001, 1001>::WIDTH as f64 - 1.0;
+    let span = (x1 - x0).max(y1 - y0);
+    let res = (span / cells).max(0.01);
+    // Round up to a tenth of a millimetre so the figure prints cleanly.
+    let res = (res * 1e4).ceil() / 1e4;
+    let centre = if span <= 10.0 {
+        Point2::new(0.0, 0.0)
+    } else {
+        Point2::new(((x0 + x1) / 2.0) as f32, ((y0 + y1) / 2.0) as f32)
+    };
+    GridGeometry {
+        centre,
+        resolution_m: res as f32,
+    }
+}
+
+/// Runs one mission in `world` (see the module docs).
+///
+/// Builds the megabyte-sized maps and planner on a thread with a large stack, so it may be called
+/// from any thread.
+pub fn run_mission(world: &World, spec: &MissionSpec, taps: Option<LinkTaps>) -> MissionResult {
+    std::thread::scope(|s| {
+        std::thread::Builder::new()
+            .stack_size(256 << 20)
+            .spawn_scoped(s, || run_on_this_thread(world, spec, taps))
+            .map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
+            .unwrap_or_else(|e| panic!("cannot spawn the simulation thread: {e}"))
+    })
+}
+
+/// Observers for the three links' bytes (for capture files).
+pub struct LinkTaps {
+    /// URG link.
+    pub urg: Box<dyn Tap + Send>,
+    /// GP9 link.
+    pub gp9: Box<dyn Tap + Send>,
+    /// Base link (process data and mailbox bytes).
+    pub base: Box<dyn Tap + Send>,
+}
+
+fn run_on_this_thread(world: &World, spec: &MissionSpec, taps: Option<LinkTaps>) -> MissionResult {
+    let geometry = grid_geometry_for(world);
+    let mut maps = Box::new(Maps {
+        grid: OccupancyGrid::new(geometry),
+        clearance: ClearanceGrid::new(),
+    });
+    maps.reset(geometry);
+    match spec.planner {
+        PlannerKind::Clearway => {
+            let mut planner = Box::new(ClearwayPlanner::new(ClearwayConfig::default()));
+            simulate(world, spec, taps, &mut maps, &mut *planner, NavMode::Omni)
+        }
+        PlannerKind::Thesis => {
+            let mut planner = Box::new(ThesisPlanner::new(ThesisConfig::default()));
+            simulate(world, spec, taps, &mut maps, &mut *planner, NavMode::Thesis)
+        }
+    }
+}
+
+struct Devices {
+    urg: UrgEmulator,
+    urg_port: DevicePort,
+    gp9: Gp9Emulator,
+    gp9_port: DevicePort,
+    base: SimBase,
+    noise: Noise,
+    scratch: Vec<u8>,
+    ranges: Box<[u16; DEVICE_STEPS]>,
+}
+
+fn simulate<P: Planner>(
+    world: &World,
+    spec: &MissionSpec,
+    taps: Option<LinkTaps>,
+    maps: &mut Maps,
+    planner: &mut P,
+    nav_mode: NavMode,
+) -> MissionResult {
+    let home = world
+        .gp9_home()
+        .map(|(lat_deg, lon_deg)| GeoPoint { lat_deg, lon_deg })
+        .unwrap_or(DEFAULT_HOME);
+    let (urg_link, gp9_link) = match taps {
+        Some(t) => (ByteLink::with_tap(t.urg), ByteLink::with_tap(t.gp9)),
+        None => (ByteLink::new(), ByteLink::new()),
+    };
+    let (mut urg_host, urg_port): (HostPort, DevicePort) = urg_link.split();
+    let (mut gp9_host, gp9_port) = gp9_link.split();
+    let noise = Noise::new(spec.noise, spec.seed);
+    let slip = match spec.noise {
+        NoiseModel::None => 0.0,
+        NoiseModel::Datasheet => 0.02,
+    };
+    let mut dev = Devices {
+        urg: UrgEmulator::new(UrgEmulatorConfig::default()),
+        urg_port,
+        gp9: Gp9Emulator::new(Gp9EmulatorConfig {
+            home,
+            ..Default::default()
+        }),
+        gp9_port,
+        base: SimBase::new(SimBaseConfig {
+            slip,
+            seed: spec.seed,
+            ..Default::default()
+        }),
+        noise,
+        scratch: Vec::with_capacity(4096),
+        ranges: Box::new([0u16; DEVICE_STEPS]),
+    };
+    let goal = if spec.goal_as_latlon {
+        Goal::LatLon(north_east_to_latlon(home, spec.goal.1, spec.goal.0))
+    } else {
+        Goal::Metres(Point2::new(spec.goal.0 as f32, spec.goal.1 as f32))
+    };
+    let config = ControllerConfig {
+        nav_mode,
+        ..Default::default()
+    };
+    let mut controller = Controller::new(config, maps, planner, goal);
+
+    let mut pose = spec.start;
+    let mut result = MissionResult {
+        outcome: Outcome::Timeout,
+        returned_to_start: false,
+        path_length_m: 0.0,
+        sim_time_s: 0.0,
+        cycles: 0,
+        collisions: 0,
+        min_clearance_m: f64::INFINITY,
+        final_error_m: 0.0,
+        cycle_us: Vec::new(),
+        trajectory: vec![(pose.x, pose.y)],
+        final_pose: pose,
+        map_occupied: Vec::new(),
+        map_cell_m: geometry_cell(&controller),
+        markers: Vec::new(),
+        declared_impossible: false,
+        safety_interventions: 0,
+    };
+    let max_us = (spec.max_sim_time_s * 1e6) as u64;
+    let mut now_us = 0u64;
+    let mut fault_since: Option<u64> = None;
+    let wall_start = std::time::Instant::now();
+    let mut last_progress = wall_start;
+    let dt = CYCLE_US as f64 * 1e-6;
+    loop {
+        serve_devices(&mut dev, world, pose, now_us, dt);
+        let t0 = std::time::Instant::now();
+        let report = controller.poll(
+            Instant::from_micros(now_us),
+            &mut urg_host,
+            &mut gp9_host,
+            &mut dev.base,
+        );
+        if report.scan_processed {
+            result.cycle_us.push(t0.elapsed().as_micros() as u64);
+            result.cycles += 1;
+        }
+        // Physics: the wheels move the true robot.
+        dev.base.advance(dt);
+        let (vx, vy, w) = dev.base.body_velocity();
+        let next = integrate(pose, vx, vy, w, dt);
+        if world.swept_collision(
+            pose,
+            next,
+            BODY_HALF_LENGTH_M as f64,
+            BODY_HALF_WIDTH_M as f64,
+        ) {
+            result.collisions += 1;
+            result.outcome = Outcome::Collision;
+            result.min_clearance_m = 0.0;
+            pose = next;
+            now_us += CYCLE_US;
+            break;
+        }
+        let moved = ((next.x - pose.x).powi(2) + (next.y - pose.y).powi(2)).sqrt();
+        result.path_length_m += moved;
+        pose = next;
+        if moved > 0.0 || now_us % 100_000 == 0 {
+            let c = world.footprint_clearance(
+                pose,
+                BODY_HALF_LENGTH_M as f64,
+                BODY_HALF_WIDTH_M as f64,
+            );
+            result.min_clearance_m = result.min_clearance_m.min(c);
+        }
+        if let Some(&(lx, ly)) = result.trajectory.last() {
+            if ((pose.x - lx).powi(2) + (pose.y - ly).powi(2)).sqrt() >= 0.02 {
+                result.trajectory.push((pose.x, pose.y));
+            }
+        }
+        now_us += CYCLE_US;
+        match report.phase {
+            Phase::Arrived => {
+                result.outcome = Outcome::Reached;
+                break;
+            }
+            Phase::BackAtStart => {
+                result.outcome = Outcome::Impossible;
+                result.returned_to_start = true;
+                break;
+            }
+            Phase::Fault(_) => {
+                let since = *fault_since.get_or_insert(now_us);
+                if now_us - since > 5_000_000 {
+                    result.outcome = Outcome::Fault;
+                    break;
+                }
+            }
+            _ => fault_since = None,
+        }
+        if now_us >= max_us {
+            result.outcome = if controller.planner().impossible_declared() {
+                Outcome::Impossible
+            } else {
+                Outcome::Timeout
+            };
+            break;
+        }
+        if spec.progress && last_progress.elapsed().as_millis() >= 500 {
+            last_progress = std::time::Instant::now();
+            eprint!(
+                "\r  sim {:7.1} s  ({:.1}, {:.1})  {:?}        ",
+                now_us as f64 * 1e-6,
+                pose.x,
+                pose.y,
+                report.phase
+            );
+        }
+    }
+    if spec.progress && wall_start.elapsed().as_millis() >= 500 {
+        eprintln!();
+    }
+    result.sim_time_s = now_us as f64 * 1e-6;
+    result.final_pose = pose;
+    result.final_error_m = ((pose.x - spec.goal.0).powi(2) + (pose.y - spec.goal.1).powi(2)).sqrt();
+    result.declared_impossible = controller.planner().impossible_declared();
+    result.safety_interventions = controller.nav().safety_interventions;
+    if result.min_clearance_m.is_infinite() {
+        result.min_clearance_m = world.footprint_clearance(
+            pose,
+            BODY_HALF_LENGTH_M as f64,
+            BODY_HALF_WIDTH_M as f64,
+        );
+    }
+    let grid = &controller.maps().grid;
+    result.map_occupied = grid
+        .occupied_cells()
+        .map(|c| {
+            let p = grid.cell_centre(c);
+            (p.x as f64, p.y as f64)
+        })
+        .collect();
+    let mut markers = Vec::new();
+    controller.planner().markers(&mut |m| {
+        markers.push(((m.position.x as f64, m.position.y as f64), m.kind));
+    });
+    result.markers = markers;
+    result
+}
+
+fn geometry_cell<P: Planner>(c: &Controller<'_, P>) -> f64 {
+    c.maps().grid.resolution_m() as f64
+}
+
+/// Lets the emulated devices read the firmware's bytes, advance to `now_us`, and answer.
+fn serve_devices(dev: &mut Devices, world: &World, pose: Pose, now_us: u64, dt: f64) {
+    dev.scratch.clear();
+    dev.urg_port.read_all(&mut dev.scratch);
+    if !dev.scratch.is_empty() {
+        dev.urg.receive(now_us, &dev.scratch);
+    }
+    let sensor = sensor_pose(pose);
+    let noise = &mut dev.noise;
+    dev.urg.poll(now_us, &mut |ranges: &mut [u16; DEVICE_STEPS]| {
+        measure_scan(world, sensor, noise, ranges);
+    });
+    dev.scratch.clear();
+    dev.urg.drain_output(&mut dev.scratch);
+    dev.urg_port.write(&dev.scratch);
+
+    dev.scratch.clear();
+    dev.gp9_port.read_all(&mut dev.scratch);
+    if !dev.scratch.is_empty() {
+        dev.gp9.receive(now_us, &dev.scratch);
+    }
+    let (en, ee) = dev.noise.gps_error(dt);
+    let (vx, vy, _) = dev.base.body_velocity();
+    let (s, c) = pose.theta.sin_cos();
+    let reading = Gp9Reading {
+        north_m: pose.y + en,
+        east_m: pose.x + ee,
+        up_m: 0.0,
+        roll_rad: 0.0,
+        pitch_rad: 0.0,
+        yaw_ned_rad: wrap(PI / 2.0 - pose.theta + dev.noise.heading_error()),
+        vel_north_m_s: s * vx + c * vy,
+        vel_east_m_s: c * vx - s * vy,
+        gps_status: 3,
+        sats_used: 8,
+        hdop: 1.2,
+    };
+    dev.gp9.poll(now_us, &reading);
+    dev.scratch.clear();
+    dev.gp9.drain_output(&mut dev.scratch);
+    dev.gp9_port.write(&dev.scratch);
+}
+
+/// The scanner's true pose in the world.
+fn sensor_pose(pose: Pose) -> Pose {
+    let (s, c) = pose.theta.sin_cos();
+    let (mx, my) = (URG_MOUNT.position.x as f64, URG_MOUNT.position.y as f64);
+    Pose {
+        x: pose.x + c * mx - s * my,
+        y: pose.y + s * mx + c * my,
+        theta: pose.theta,
+    }
+}
+
+/// Ray-casts one scan: raw URG readings for steps 0..=768 (mm, or error code 0 for no return
+/// within the URG's 5.6 m).
+fn measure_scan(world: &World, sensor: Pose, noise: &mut Noise, out: &mut [u16; DEVICE_STEPS]) {
+    for (step, v) in out.iter_mut().enumerate() {
+        let bearing = (step as f64 - 384.0) * 2.0 * PI / 1024.0;
+        *v = match world.raycast((sensor.x, sensor.y), sensor.theta + bearing, URG_MAX_RANGE_M) {
+            Some(d) => {
+                let mm = (noise.range(d) * 1000.0).round();
+                if mm > 5600.0 {
+                    0
+                } else if mm < 20.0 {
+                    // Too close to measure: the URG's "step cannot be measured" code.
+                    19
+                } else {
+                    mm as u16
+                }
+            }
+            None => 0,
+        };
+    }
+}
+
+/// Moves `pose` by the robot-frame twist (vx, vy, w) held for `dt` seconds (exact for a constant
+/// twist).
+pub fn integrate(pose: Pose, vx: f64, vy: f64, w: f64, dt: f64) -> Pose {
+    let dth = w * dt;
+    let (dx, dy) = if dth.abs() < 1e-9 {
+        (vx * dt, vy * dt)
+    } else {
+        let (s, c) = dth.sin_cos();
+        ((vx * s - vy * (1.0 - c)) / w, (vx * (1.0 - c) + vy * s) / w)
+    };
+    let (s, c) = pose.theta.sin_cos();
+    Pose {
+        x: pose.x + c * dx - s * dy,
+        y: pose.y + s * dx + c * dy,
+        theta: wrap(pose.theta + dth),
+    }
+}
+
+fn wrap(a: f64) -> f64 {
+    let mut a = a % (2.0 * PI);
+    if a > PI {
+        a -= 2.0 * PI;
+    } else if a <= -PI {
+        a += 2.0 * PI;
+    }
+    a
+}
+
+/// The `p`-th percentile (0..=100) of `samples`, or 0 for none.
+pub fn percentile(samples: &[u64], p: f64) -> u64 {
+    if samples.is_empty() {
+        return 0;
+    }
+    let mut v = samples.to_vec();
+    v.sort_unstable();
+    let idx = ((p / 100.0) * (v.len() - 1) as f64).round() as usize;
+    v[idx.min(v.len() - 1)]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn integration_of_a_constant_twist_is_exact() {
+        // A quarter circle of radius 1 m: vx = 1 m/s, w = 1 rad/s, for π/2 s.
+        let p = integrate(Pose { x: 0.0, y: 0.0, theta: 0.0 }, 1.0, 0.0, 1.0, PI / 2.0);
+        assert!((p.x - 1.0).abs() < 1e-9 && (p.y - 1.0).abs() < 1e-9);
+        assert!((p.theta - PI / 2.0).abs() < 1e-9);
+        let q = integrate(Pose { x: 0.0, y: 0.0, theta: PI / 2.0 }, 0.0, 1.0, 0.0, 2.0);
+        assert!((q.x + 2.0).abs() < 1e-9 && q.y.abs() < 1e-9);
+    }
+
+    #[test]
+    fn percentiles() {
+        let v: Vec<u64> = (1..=100).collect();
+        assert_eq!(percentile(&v, 50.0), 51);
+        assert_eq!(percentile(&v, 99.0), 99);
+        assert_eq!(percentile(&v, 100.0), 100);
+        assert_eq!(percentile(&[], 50.0), 0);
+    }
+}
