@@ -171,8 +171,7 @@ impl Navigator {
         let distance = local.norm();
         let bearing = local.angle();
         let c = &self.config;
-        let speed = (2.0 * c.max_accel_m_s2 * (distance - 0.005).max(0.0))
-            .sqrt()
+        let speed = libm::sqrtf(2.0 * c.max_accel_m_s2 * (distance - 0.005).max(0.0))
             .min(c.max_speed_m_s)
             .min(1.5 * distance);
         let dir = if distance > 1e-6 {
@@ -187,7 +186,7 @@ impl Navigator {
             wrap_angle(bearing)
         };
         let omega_for = |err: f32| {
-            let w = (2.0 * c.max_alpha_rad_s2 * err.abs()).sqrt().min(c.max_omega_rad_s);
+            let w = libm::sqrtf(2.0 * c.max_alpha_rad_s2 * err.abs()).min(c.max_omega_rad_s);
             (w.min(3.0 * err.abs())).copysign(err)
         };
         match self.mode {

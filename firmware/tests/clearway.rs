@@ -1,0 +1,214 @@
+//! The default planner on synthetic maps: doorways, dead ends, walled-in goals, and the property
+//! that a planned route never comes closer to a known obstacle than the pass radius.
+
+mod common;
+
+use common::{big_stack, maps, observe, Aabb};
+use proptest::prelude::*;
+use rota_firmware::geometry::{Point2, Pose2};
+use rota_firmware::plan::clearway::{ClearwayConfig, ClearwayPlanner};
+use rota_firmware::plan::{Decision, MapView, Planner};
+
+fn walls_with_door(door_centre: f32, door_width: f32) -> Vec<Aabb> {
+    let half = door_width / 2.0;
+    vec![
+        Aabb::new(-5.0, -0.05, door_centre - half, 0.05),
+        Aabb::new(door_centre + half, -0.05, 5.0, 0.05),
+    ]
+}
+
+fn planner() -> Box<ClearwayPlanner> {
+    Box::new(ClearwayPlanner::new(ClearwayConfig::default()))
+}
+
+/// x where the polyline from `start` through `route` crosses y = 0.
+fn crossing_x(start: Point2, route: &[Point2]) -> Option<f32> {
+    let mut a = start;
+    for &b in route {
+        if (a.y < 0.0) != (b.y < 0.0) {
+            let t = -a.y / (b.y - a.y);
+            return Some(a.x + t * (b.x - a.x));
+        }
+        a = b;
+    }
+    None
+}
+
+#[test]
+fn unknown_space_counts_as_free() {
+    big_stack(|| {
+        let (grid, clearance) = maps();
+        let mut p = planner();
+        let start = Point2::new(0.0, -3.0);
+        let goal = Point2::new(-2.0, 3.0);
+        p.begin(start, goal);
+        let view = MapView {
+            grid: &grid,
+            clearance: &clearance,
+        };
+        let d = p.step(&view, &Pose2::new(start.x, start.y, 1.57));
+        assert_eq!(
+            d,
+            Decision::Drive {
+                target: goal,
+                returning: false
+            }
+        );
+        assert!(!p.impossible_declared());
+    });
+}
+
+#[test]
+fn passes_a_half_metre_doorway_through_its_middle() {
+    big_stack(|| {
+        let (mut grid, mut clearance) = maps();
+        let boxes = walls_with_door(1.0, 0.5);
+        let start = Pose2::new(0.0, -2.0, core::f32::consts::FRAC_PI_2);
+        for pose in [start, Pose2::new(1.0, -1.0, 1.57), Pose2::new(-1.0, -1.0, 1.2)] {
+            observe(&mut grid, &mut clearance, &boxes, &pose);
+        }
+        assert!(grid.occupied_count() > 500);
+        let mut p = planner();
+        p.begin(start.position, Point2::new(0.0, 2.0));
+        let view = MapView {
+            grid: &grid,
+            clearance: &clearance,
+        };
+        let d = p.step(&view, &start);
+        assert!(matches!(d, Decision::Drive { returning: false, .. }), "{d:?}");
+        let x = crossing_x(start.position, p.route()).expect("route crosses the wall line");
+        assert!((x - 1.0).abs() < 0.05, "crosses at x = {x}");
+        assert!(!p.impossible_declared());
+    });
+}
+
+#[test]
+fn a_walled_in_goal_is_impossible_and_the_robot_heads_home() {
+    big_stack(|| {
+        let (mut grid, mut clearance) = maps();
+        // A closed square room around the goal (0, 2).
+        let boxes = vec![
+            Aabb::new(-1.0, 1.0, 1.0, 1.1),
+            Aabb::new(-1.0, 2.9, 1.0, 3.0),
+            Aabb::new(-1.1, 1.0, -1.0, 3.0),
+            Aabb::new(1.0, 1.0, 1.1, 3.0),
+        ];
+        let start = Pose2::new(0.0, -1.0, core::f32::consts::FRAC_PI_2);
+        let mut p = planner();
+        p.begin(start.position, Point2::new(0.0, 2.0));
+        // Walk around the room, re-planning on every scan, as the loop would.
+        let tour = [
+            start,
+            Pose2::new(2.0, 0.0, 2.0),
+            Pose2::new(2.5, 2.0, 2.6),
+            Pose2::new(2.0, 4.0, -2.5),
+            Pose2::new(0.0, 4.2, -1.57),
+            Pose2::new(-2.0, 4.0, -0.7),
+            Pose2::new(-2.5, 2.0, -0.3),
+            Pose2::new(-2.0, 0.0, 0.9),
+        ];
+        let mut declared_at = None;
+        for (i, pose) in tour.iter().enumerate() {
+            observe(&mut grid, &mut clearance, &boxes, pose);
+            let view = MapView {
+                grid: &grid,
+                clearance: &clearance,
+            };
+            let d = p.step(&view, pose);
+            if p.impossible_declared() {
+                declared_at = Some(i);
+                assert_eq!(
+                    d,
+                    Decision::Drive {
+                        target: *p.route().first().unwrap(),
+                        returning: true
+                    }
+                );
+                assert_eq!(*p.route().last().unwrap(), start.position);
+                break;
+            }
+            assert!(matches!(d, Decision::Drive { returning: false, .. }));
+        }
+        // Not before the enclosure has been seen all round.
+        assert!(declared_at.is_some_and(|i| i >= 3), "{declared_at:?}");
+    });
+}
+
+#[test]
+fn arrival_is_reported_within_the_goal_tolerance() {
+    big_stack(|| {
+        let (grid, clearance) = maps();
+        let mut p = planner();
+        p.begin(Point2::new(0.0, 0.0), Point2::new(1.0, 1.0));
+        let view = MapView {
+            grid: &grid,
+            clearance: &clearance,
+        };
+        assert!(matches!(
+            p.step(&view, &Pose2::new(0.9, 1.0, 0.0)),
+            Decision::Drive { .. }
+        ));
+        assert_eq!(p.step(&view, &Pose2::new(0.97, 1.02, 0.0)), Decision::Arrived);
+    });
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
+
+    /// Whatever boxes the robot has seen, every segment of the route it is given keeps the pass
+    /// radius (0.19 m half width + margin) from every known obstacle.
+    #[test]
+    fn a_planned_route_never_crosses_an_inflated_cell(
+        raw in prop::collection::vec((-4.0f32..4.0, -4.0f32..4.0, 0.1f32..1.5, 0.1f32..1.5), 1..8)
+    ) {
+        let ok = big_stack(move || {
+            let start = Pose2::new(0.0, -4.2, core::f32::consts::FRAC_PI_2);
+            let goal = Point2::new(0.0, 4.2);
+            let boxes: Vec<Aabb> = raw
+                .iter()
+                .map(|&(x, y, w, h)| Aabb::new(x, y, x + w, y + h))
+                .filter(|b| {
+                    // Keep start and goal themselves clear.
+                    let far = |p: Point2| {
+                        p.x < b.min.x - 0.6 || p.x > b.max.x + 0.6 || p.y < b.min.y - 0.6 || p.y > b.max.y + 0.6
+                    };
+                    far(start.position) && far(goal)
+                })
+                .collect();
+            let (mut grid, mut clearance) = maps();
+            for pose in [start, Pose2::new(-2.0, -3.0, 1.2), Pose2::new(2.0, -3.0, 1.9)] {
+                observe(&mut grid, &mut clearance, &boxes, &pose);
+            }
+            let config = ClearwayConfig::default();
+            let mut p = planner();
+            p.begin(start.position, goal);
+            let view = MapView { grid: &grid, clearance: &clearance };
+            match p.step(&view, &start) {
+                Decision::Drive { .. } => {}
+                other => return Err(format!("no drive: {other:?}")),
+            }
+            let occupied: Vec<Point2> = grid.occupied_cells().map(|c| grid.cell_centre(c)).collect();
+            let mut a = start.position;
+            for (i, &b) in p.route().iter().enumerate() {
+                let len = a.distance(b);
+                let n = (len / 0.01) as usize + 1;
+                for k in 0..=n {
+                    let q = a + (b - a) * (k as f32 / n as f32);
+                    // The robot's own spot is exempt (it may start near an obstacle).
+                    if i == 0 && q.distance(start.position) < 0.1 {
+                        continue;
+                    }
+                    for o in &occupied {
+                        // Pass radius less the planning grid's quantisation (half a 4 cm cell diagonal).
+                        if o.distance(q) < config.pass_radius_m() - 0.03 {
+                            return Err(format!("segment {i} point {q:?} is {} m from {o:?}", o.distance(q)));
+                        }
+                    }
+                }
+                a = b;
+            }
+            Ok(())
+        });
+        prop_assert!(ok.is_ok(), "{}", ok.unwrap_err());
+    }
+}
