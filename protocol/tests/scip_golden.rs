@@ -400,3 +400,21 @@ fn splitter_accepts_lf_cr_crlf_and_partial_lines() {
     }
     assert_eq!(s.push(b'\n'), Ok(Some(&b"II"[..])));
 }
+
+#[test]
+fn reply_packet_checks_its_buffer() {
+    use rota_protocol::scip::ReplyPacket;
+    let p = ReplyPacket::new_checked(&b"QT\n00P\n\n"[..]).unwrap();
+    assert_eq!(p.reply().unwrap().echo(), b"QT");
+    assert_eq!(
+        ReplyPacket::new_checked(&b"QT\n00Q\n\n"[..]),
+        Err(ReplyError::StatusChecksum {
+            got: b'Q',
+            expected: b'P'
+        })
+    );
+    assert_eq!(
+        ReplyPacket::new_unchecked(&b"QT\n00P\n"[..]).check_len(),
+        Err(ReplyError::Unterminated)
+    );
+}

@@ -28,7 +28,8 @@ pub use framer::{
     MAX_REQUEST_LINE_LEN,
 };
 pub use response::{
-    countdown_echo, Body, InfoLine, Reply, ReplyError, ReplyRepr, ScanData, DATA_LINE_CHARS,
+    countdown_echo, Body, InfoLine, Lines, Reply, ReplyError, ReplyPacket, ReplyRepr, ScanData,
+    DATA_LINE_CHARS,
 };
 pub use status::{Status, StatusLine};
 

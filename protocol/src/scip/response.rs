@@ -475,3 +475,40 @@ impl<'a> ScanData<'a> {
         Ok(self.values)
     }
 }
+
+/// A reply buffer, smoltcp-style: wrap bytes with [`ReplyPacket::new_unchecked`], check them
+/// with [`ReplyPacket::check_len`] (or both at once with [`ReplyPacket::new_checked`]), then
+/// read them through [`ReplyPacket::reply`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ReplyPacket<T: AsRef<[u8]>> {
+    buffer: T,
+}
+
+impl<T: AsRef<[u8]>> ReplyPacket<T> {
+    /// Wraps `buffer` without checking it.
+    pub const fn new_unchecked(buffer: T) -> Self {
+        Self { buffer }
+    }
+
+    /// Wraps `buffer` and checks it as a whole reply.
+    pub fn new_checked(buffer: T) -> Result<Self, ReplyError> {
+        let p = Self::new_unchecked(buffer);
+        p.check_len()?;
+        Ok(p)
+    }
+
+    /// Checks that the buffer holds one whole, well-formed reply (every sum included).
+    pub fn check_len(&self) -> Result<(), ReplyError> {
+        Reply::parse(self.buffer.as_ref()).map(|_| ())
+    }
+
+    /// The checked view.
+    pub fn reply(&self) -> Result<Reply<'_>, ReplyError> {
+        Reply::parse(self.buffer.as_ref())
+    }
+
+    /// The wrapped buffer.
+    pub fn into_inner(self) -> T {
+        self.buffer
+    }
+}
