@@ -174,11 +174,6 @@ impl UrgMachine {
         self.tx.pop_front();
     }
 
-    /// Whether the port should be read now (always: stale bytes are drained too).
-    pub fn wants_bytes(&self) -> bool {
-        true
-    }
-
     /// Notes a byte received at `now`; returns whether it should go to the framer (false while
     /// draining or backing off, when bytes are stale).
     pub fn on_byte(&mut self, now: Instant) -> bool {

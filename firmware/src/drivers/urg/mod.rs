@@ -168,33 +168,31 @@ impl UrgDriver {
         // Read before checking timers, so bytes that waited in the port count as activity.
         self.pump_writes(port);
         let mut completed = false;
-        if self.machine.wants_bytes() {
-            for _ in 0..MAX_READS_PER_POLL {
-                let byte = match port.read() {
-                    Ok(b) => b,
-                    Err(nb::Error::WouldBlock) => break,
-                    Err(nb::Error::Other(_)) => {
-                        self.machine.count_serial_error();
+        for _ in 0..MAX_READS_PER_POLL {
+            let byte = match port.read() {
+                Ok(b) => b,
+                Err(nb::Error::WouldBlock) => break,
+                Err(nb::Error::Other(_)) => {
+                    self.machine.count_serial_error();
+                    break;
+                }
+            };
+            if !self.machine.on_byte(now) {
+                // Draining or backing off: stale bytes are dropped unframed.
+                self.framer.reset();
+                continue;
+            }
+            match self.framer.push(byte) {
+                Ok(Some(reply)) => {
+                    let scan = self.machine.on_reply(now, reply);
+                    self.sync_framer();
+                    if scan {
+                        completed = true;
                         break;
                     }
-                };
-                if !self.machine.on_byte(now) {
-                    // Draining or backing off: stale bytes are dropped unframed.
-                    self.framer.reset();
-                    continue;
                 }
-                match self.framer.push(byte) {
-                    Ok(Some(reply)) => {
-                        let scan = self.machine.on_reply(now, reply);
-                        self.sync_framer();
-                        if scan {
-                            completed = true;
-                            break;
-                        }
-                    }
-                    Ok(None) => {}
-                    Err(_) => self.machine.count_framing_error(),
-                }
+                Ok(None) => {}
+                Err(_) => self.machine.count_framing_error(),
             }
         }
         self.machine.tick(now);
