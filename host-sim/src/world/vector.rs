@@ -1,0 +1,226 @@
+//! Vector worlds (`.toml` scenes and `.csv` cylinders): obstacle shapes bucketed in a uniform
+//! grid so a ray or a footprint query only looks at the shapes near it.
+
+use super::shapes::{clip_ray, exit_distance, inside_distance, Aabb, Rect, Shape};
+
+/// Smallest bucket edge, metres: about a youBot's half length, so a footprint query touches
+/// a handful of buckets and a 4 m ray crosses at most ~32.
+const MIN_BUCKET_M: f64 = 0.25;
+/// Upper bound on the bucket count, so hostile bounds cannot make the index huge.
+const MAX_BUCKETS: f64 = 262_144.0;
+
+/// Obstacle shapes inside closed bounds (everything outside `bounds` is solid).
+#[derive(Debug, Clone)]
+pub(crate) struct VectorScene {
+    shapes: Vec<Shape>,
+    bounds: Aabb,
+    cell: f64,
+    nx: usize,
+    ny: usize,
+    /// CSR index: bucket `k` holds `items[offsets[k]..offsets[k + 1]]`.
+    offsets: Vec<u32>,
+    items: Vec<u32>,
+}
+
+impl VectorScene {
+    /// Builds the index. `bounds` must be finite with x0 < x1, y0 < y1 (checked by the loaders).
+    pub fn new(shapes: Vec<Shape>, bounds: Aabb) -> Self {
+        let w = bounds[2] - bounds[0];
+        let h = bounds[3] - bounds[1];
+        let cell = MIN_BUCKET_M.max((w * h / MAX_BUCKETS).sqrt());
+        let nx = ((w / cell).ceil() as usize).max(1);
+        let ny = ((h / cell).ceil() as usize).max(1);
+        let mut counts = vec![0u32; nx * ny + 1];
+        let mut spans = Vec::with_capacity(shapes.len());
+        for s in &shapes {
+            let span = Self::span_of(bounds, cell, nx, ny, &s.aabb());
+            if let Some((i0, j0, i1, j1)) = span {
+                for j in j0..=j1 {
+                    for i in i0..=i1 {
+                        counts[j * nx + i] += 1;
+                    }
+                }
+            }
+            spans.push(span);
+        }
+        let mut offsets = vec![0u32; nx * ny + 1];
+        for k in 0..nx * ny {
+            offsets[k + 1] = offsets[k] + counts[k];
+        }
+        let mut fill = offsets.clone();
+        let mut items = vec![0u32; offsets[nx * ny] as usize];
+        for (idx, span) in spans.iter().enumerate() {
+            if let Some((i0, j0, i1, j1)) = *span {
+                for j in j0..=j1 {
+                    for i in i0..=i1 {
+                        let k = j * nx + i;
+                        items[fill[k] as usize] = idx as u32;
+                        fill[k] += 1;
+                    }
+                }
+            }
+        }
+        VectorScene {
+            shapes,
+            bounds,
+            cell,
+            nx,
+            ny,
+            offsets,
+            items,
+        }
+    }
+
+    /// Bucket index range (inclusive) covered by a box, or None if it misses the bounds.
+    fn span_of(
+        bounds: Aabb,
+        cell: f64,
+        nx: usize,
+        ny: usize,
+        b: &Aabb,
+    ) -> Option<(usize, usize, usize, usize)> {
+        if b[2] < bounds[0] || b[0] > bounds[2] || b[3] < bounds[1] || b[1] > bounds[3] {
+            return None;
+        }
+        let idx = |v: f64, lo: f64, n: usize| -> usize {
+            let f = ((v - lo) / cell).floor();
+            if f <= 0.0 {
+                0
+            } else {
+                (f as usize).min(n - 1)
+            }
+        };
+        Some((
+            idx(b[0], bounds[0], nx),
+            idx(b[1], bounds[1], ny),
+            idx(b[2], bounds[0], nx),
+            idx(b[3], bounds[1], ny),
+        ))
+    }
+
+    fn bucket(&self, i: usize, j: usize) -> &[u32] {
+        let k = j * self.nx + i;
+        let a = self.offsets[k] as usize;
+        let b = self.offsets[k + 1] as usize;
+        &self.items[a..b]
+    }
+
+    /// The shapes, for pictures.
+    pub fn shapes(&self) -> &[Shape] {
+        &self.shapes
+    }
+
+    /// The free region's box.
+    pub fn bounds(&self) -> Aabb {
+        self.bounds
+    }
+
+    /// True if the point is outside the bounds or inside a shape.
+    pub fn is_blocked(&self, x: f64, y: f64) -> bool {
+        let b = self.bounds;
+        if !(x >= b[0] && x <= b[2] && y >= b[1] && y <= b[3]) {
+            return true;
+        }
+        match Self::span_of(b, self.cell, self.nx, self.ny, &[x, y, x, y]) {
+            Some((i, j, _, _)) => self
+                .bucket(i, j)
+                .iter()
+                .any(|&k| self.shapes[k as usize].contains(x, y)),
+            None => true,
+        }
+    }
+
+    /// Distance along the unit direction (dx, dy) to the first solid surface, if within
+    /// `max_range`. Walks the buckets in ray order (Amanatides–Woo) and stops at the first
+    /// bucket whose exit lies beyond the best hit so far.
+    pub fn raycast(&self, ox: f64, oy: f64, dx: f64, dy: f64, max_range: f64) -> Option<f64> {
+        if self.is_blocked(ox, oy) {
+            return Some(0.0);
+        }
+        let b = self.bounds;
+        let t_wall = exit_distance(&b, ox, oy, dx, dy);
+        let limit = t_wall.min(max_range);
+        let mut best = t_wall;
+        // The origin is inside the bounds (not blocked), so the clip always succeeds.
+        let (_, t_end) = clip_ray(&b, ox, oy, dx, dy).unwrap_or((0.0, 0.0));
+        let limit = limit.min(t_end);
+        let cell = self.cell;
+        let clamp = |f: f64, n: usize| -> i64 { (f.floor().max(0.0) as i64).min(n as i64 - 1) };
+        let mut i = clamp((ox - b[0]) / cell, self.nx);
+        let mut j = clamp((oy - b[1]) / cell, self.ny);
+        let (si, t_dx, mut t_mx) = axis_setup(ox - b[0], dx, i, cell);
+        let (sj, t_dy, mut t_my) = axis_setup(oy - b[1], dy, j, cell);
+        loop {
+            for &k in self.bucket(i as usize, j as usize) {
+                if let Some(t) = self.shapes[k as usize].raycast(ox, oy, dx, dy) {
+                    if t < best {
+                        best = t;
+                    }
+                }
+            }
+            let t_exit = t_mx.min(t_my);
+            if best <= t_exit || t_exit > limit {
+                break;
+            }
+            if t_mx < t_my {
+                i += si;
+                t_mx += t_dx;
+            } else {
+                j += sj;
+                t_my += t_dy;
+            }
+            if i < 0 || j < 0 || i >= self.nx as i64 || j >= self.ny as i64 {
+                break;
+            }
+        }
+        (best <= max_range).then_some(best)
+    }
+
+    /// min(clearance between the rectangle and any solid, `cap`), metres; exact when below `cap`.
+    pub fn clearance_capped(&self, fp: &Rect, cap: f64) -> f64 {
+        let mut best = inside_distance(fp, &self.bounds).min(cap);
+        if best <= 0.0 {
+            return 0.0;
+        }
+        let a = fp.aabb();
+        let win = [a[0] - best, a[1] - best, a[2] + best, a[3] + best];
+        if let Some((i0, j0, i1, j1)) = Self::span_of(self.bounds, self.cell, self.nx, self.ny, &win)
+        {
+            for j in j0..=j1 {
+                for i in i0..=i1 {
+                    for &k in self.bucket(i, j) {
+                        let s = &self.shapes[k as usize];
+                        let sb = s.aabb();
+                        // Cheap reject: the boxes' gap already exceeds the best distance.
+                        let gx = (sb[0] - a[2]).max(a[0] - sb[2]).max(0.0);
+                        let gy = (sb[1] - a[3]).max(a[1] - sb[3]).max(0.0);
+                        if gx * gx + gy * gy >= best * best {
+                            continue;
+                        }
+                        best = best.min(s.rect_distance(fp));
+                        if best <= 0.0 {
+                            return 0.0;
+                        }
+                    }
+                }
+            }
+        }
+        best
+    }
+
+    /// Upper bound on any footprint's clearance: its distance to the bounds.
+    pub fn clearance_upper_bound(&self, fp: &Rect) -> f64 {
+        inside_distance(fp, &self.bounds)
+    }
+}
+
+/// DDA set-up for one axis: (step, parameter per cell, parameter of the first cell boundary).
+pub(crate) fn axis_setup(o: f64, d: f64, i: i64, cell: f64) -> (i64, f64, f64) {
+    if d > 0.0 {
+        (1, cell / d, ((i + 1) as f64 * cell - o) / d)
+    } else if d < 0.0 {
+        (-1, -cell / d, (i as f64 * cell - o) / d)
+    } else {
+        (0, f64::INFINITY, f64::INFINITY)
+    }
+}
