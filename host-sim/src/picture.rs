@@ -196,7 +196,10 @@ impl Canvas {
     }
 
     fn ring(&mut self, cx: f64, cy: f64, r: f64, width: f64, c: Rgb) {
-        let (ro, ri) = ((r + 0.5 * width).powi(2), (r - 0.5 * width).max(0.0).powi(2));
+        let (ro, ri) = (
+            (r + 0.5 * width).powi(2),
+            (r - 0.5 * width).max(0.0).powi(2),
+        );
         let e = r + width;
         for j in (cy - e).floor() as i64..=(cy + e).ceil() as i64 {
             for i in (cx - e).floor() as i64..=(cx + e).ceil() as i64 {
@@ -280,7 +283,10 @@ fn rasterise(view: &View, input: &PictureInput) -> Canvas {
     for pair in pts.windows(2) {
         cv.line(pair[0], pair[1], 2.0, TRAJECTORY);
     }
-    if let Some(p) = input.footprint_at_end.filter(|p| p.x.is_finite() && p.y.is_finite() && p.theta.is_finite()) {
+    if let Some(p) = input
+        .footprint_at_end
+        .filter(|p| p.x.is_finite() && p.y.is_finite() && p.theta.is_finite())
+    {
         let c = footprint_corners(p).map(|(x, y)| view.to_px(x, y));
         for k in 0..4 {
             cv.line(c[k], c[(k + 1) % 4], 1.5, FOOTPRINT);
@@ -333,14 +339,21 @@ fn svg(input: &PictureInput) -> String {
     ));
     // Tiles at integer metres.
     let a = view.area;
-    s.push_str(&format!("<g stroke=\"{}\" stroke-width=\"1\">\n", hex(TILE)));
+    s.push_str(&format!(
+        "<g stroke=\"{}\" stroke-width=\"1\">\n",
+        hex(TILE)
+    ));
     for k in a[0].ceil() as i64..=a[2].floor() as i64 {
         let (x, _) = p(k as f64, 0.0);
-        s.push_str(&format!("<line x1=\"{x:.2}\" y1=\"0\" x2=\"{x:.2}\" y2=\"{h}\"/>\n"));
+        s.push_str(&format!(
+            "<line x1=\"{x:.2}\" y1=\"0\" x2=\"{x:.2}\" y2=\"{h}\"/>\n"
+        ));
     }
     for k in a[1].ceil() as i64..=a[3].floor() as i64 {
         let (_, y) = p(0.0, k as f64);
-        s.push_str(&format!("<line x1=\"0\" y1=\"{y:.2}\" x2=\"{w}\" y2=\"{y:.2}\"/>\n"));
+        s.push_str(&format!(
+            "<line x1=\"0\" y1=\"{y:.2}\" x2=\"{w}\" y2=\"{y:.2}\"/>\n"
+        ));
     }
     s.push_str("</g>\n");
     // Solid outside the bounds: the view minus the bounds.
@@ -426,7 +439,10 @@ fn svg(input: &PictureInput) -> String {
             traj.join(" ")
         ));
     }
-    if let Some(pose) = input.footprint_at_end.filter(|q| q.x.is_finite() && q.y.is_finite() && q.theta.is_finite()) {
+    if let Some(pose) = input
+        .footprint_at_end
+        .filter(|q| q.x.is_finite() && q.y.is_finite() && q.theta.is_finite())
+    {
         let c = footprint_corners(pose).map(|(x, y)| p(x, y));
         s.push_str(&format!(
             "<polygon fill=\"none\" stroke=\"{}\" stroke-width=\"1.5\" points=\"{:.2},{:.2} {:.2},{:.2} {:.2},{:.2} {:.2},{:.2}\"/>\n",

@@ -88,13 +88,19 @@ fn toml_bounds_option_replaces_the_files() {
         bounds: Some([-1.0, -1.0, 1.0, 1.0]),
         ..Default::default()
     };
-    let w = World::parse(SCENE.replace("start = [1.0, 2.0, 0.5]", "").as_str(), WorldFormat::Scene, &opts).unwrap();
+    let w = World::parse(
+        SCENE.replace("start = [1.0, 2.0, 0.5]", "").as_str(),
+        WorldFormat::Scene,
+        &opts,
+    )
+    .unwrap();
     assert_eq!(w.bounds(), [-1.0, -1.0, 1.0, 1.0]);
 }
 
 #[test]
 fn toml_errors_carry_lines() {
-    let bad_key = "bounds = [-5, -5, 5, 5]\n\n[[box]]\ncentre = [0, 0]\nsize = [1, 1]\ncolour = \"red\"\n";
+    let bad_key =
+        "bounds = [-5, -5, 5, 5]\n\n[[box]]\ncentre = [0, 0]\nsize = [1, 1]\ncolour = \"red\"\n";
     let e = World::parse(bad_key, WorldFormat::Scene, &WorldOptions::default()).unwrap_err();
     assert!(e.to_string().contains("colour"), "{e}");
     assert_eq!(parse_line(e), 6);
@@ -252,7 +258,11 @@ fn csv_errors_carry_lines() {
     }
     assert!(World::parse("", WorldFormat::Cylinders, &WorldOptions::default()).is_err());
     assert!(matches!(
-        World::parse("x_m,y_m,radius_m\n", WorldFormat::Cylinders, &WorldOptions::default()),
+        World::parse(
+            "x_m,y_m,radius_m\n",
+            WorldFormat::Cylinders,
+            &WorldOptions::default()
+        ),
         Err(WorldError::Invalid(_))
     ));
     let inverted = WorldOptions {

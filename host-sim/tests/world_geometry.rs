@@ -95,7 +95,10 @@ fn check_rays_against_sampling(w: &World, origins: &[(f64, f64)], max: f64) {
                     // ... and the first one: no blocked sample before it, and a face hit is
                     // seen by the sampling within a sample step (a corner graze may not be).
                     if let Some(s) = want {
-                        assert!(s >= g - 1e-9, "origin {o:?} angle {angle}: ray {g}, sampled {s}");
+                        assert!(
+                            s >= g - 1e-9,
+                            "origin {o:?} angle {angle}: ray {g}, sampled {s}"
+                        );
                     }
                 }
                 None => assert!(
@@ -117,8 +120,16 @@ fn check_rays_against_sampling(w: &World, origins: &[(f64, f64)], max: f64) {
 #[test]
 fn rays_agree_with_sampling_in_vector_and_grid_worlds() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let complex = World::load(&root.join("worlds/thesis-complex.toml"), &WorldOptions::default()).unwrap();
-    check_rays_against_sampling(&complex, &[(0.5, -4.0), (0.3, 0.2), (-4.4, 2.0), (3.0, 1.4)], 4.0);
+    let complex = World::load(
+        &root.join("worlds/thesis-complex.toml"),
+        &WorldOptions::default(),
+    )
+    .unwrap();
+    check_rays_against_sampling(
+        &complex,
+        &[(0.5, -4.0), (0.3, 0.2), (-4.4, 2.0), (3.0, 1.4)],
+        4.0,
+    );
     let arena = World::load(
         &root.join("host-sim/tests/data/arena.map"),
         &WorldOptions {
@@ -203,7 +214,11 @@ fn sampled_clearance(w: &World, p: Pose) -> f64 {
 #[test]
 fn footprint_clearance_agrees_with_sampling() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let w = World::load(&root.join("worlds/thesis-complex.toml"), &WorldOptions::default()).unwrap();
+    let w = World::load(
+        &root.join("worlds/thesis-complex.toml"),
+        &WorldOptions::default(),
+    )
+    .unwrap();
     let poses = [
         pose(0.5, -4.0, 1.2),
         pose(0.2, 0.2, 0.3),

@@ -14,7 +14,12 @@ pub(crate) fn parse(text: &str) -> Result<(Vec<Shape>, Option<Aabb>), WorldError
         match lines.next() {
             Some((_, "")) => continue,
             Some((n, l)) => break (n, l.trim_start_matches('\u{feff}')),
-            None => return Err(err(1, "empty file, expected header `x_m,y_m,radius_m`".into())),
+            None => {
+                return Err(err(
+                    1,
+                    "empty file, expected header `x_m,y_m,radius_m`".into(),
+                ))
+            }
         }
     };
     let cols: Vec<&str> = header.1.split(',').map(str::trim).collect();
@@ -53,7 +58,12 @@ pub(crate) fn parse(text: &str) -> Result<(Vec<Shape>, Option<Aabb>), WorldError
         let a = d.aabb();
         bbox = Some(match bbox {
             None => a,
-            Some(b) => [b[0].min(a[0]), b[1].min(a[1]), b[2].max(a[2]), b[3].max(a[3])],
+            Some(b) => [
+                b[0].min(a[0]),
+                b[1].min(a[1]),
+                b[2].max(a[2]),
+                b[3].max(a[3]),
+            ],
         });
         shapes.push(Shape::Disc(d));
     }

@@ -37,7 +37,12 @@ fn upper(g: &Geometry, fp: &Rect) -> f64 {
 /// Exact clearance: search windows that double until one holds the nearest obstacle; the
 /// distance to the bounds caps the search.
 pub(crate) fn clearance(g: &Geometry, fp: &Rect) -> f64 {
-    if !(fp.cx.is_finite() && fp.cy.is_finite() && fp.cos.is_finite() && fp.hx.is_finite() && fp.hy.is_finite()) {
+    if !(fp.cx.is_finite()
+        && fp.cy.is_finite()
+        && fp.cos.is_finite()
+        && fp.hx.is_finite()
+        && fp.hy.is_finite())
+    {
         return 0.0;
     }
     let top = upper(g, fp);

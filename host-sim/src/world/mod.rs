@@ -157,12 +157,15 @@ impl World {
             .and_then(|e| e.to_str())
             .unwrap_or("")
             .to_string();
-        let format =
-            WorldFormat::from_extension(&ext).ok_or(WorldError::UnknownExtension(ext))?;
+        let format = WorldFormat::from_extension(&ext).ok_or(WorldError::UnknownExtension(ext))?;
         let bytes = std::fs::read(path)?;
         let text = String::from_utf8(bytes).map_err(|e| {
             let offset = e.utf8_error().valid_up_to();
-            let line = e.as_bytes()[..offset].iter().filter(|&&b| b == b'\n').count() + 1;
+            let line = e.as_bytes()[..offset]
+                .iter()
+                .filter(|&&b| b == b'\n')
+                .count()
+                + 1;
             WorldError::Parse {
                 line,
                 message: "not valid UTF-8 text".into(),
@@ -172,7 +175,11 @@ impl World {
     }
 
     /// Parses world text of the given format.
-    pub fn parse(text: &str, format: WorldFormat, options: &WorldOptions) -> Result<World, WorldError> {
+    pub fn parse(
+        text: &str,
+        format: WorldFormat,
+        options: &WorldOptions,
+    ) -> Result<World, WorldError> {
         let clip = options.bounds.map(check_bounds).transpose()?;
         match format {
             WorldFormat::Scene => {
@@ -195,9 +202,7 @@ impl World {
                 let grid = GridMap::parse(text, m, clip)?;
                 let b = grid.bounds();
                 if !(b[0] < b[2] && b[1] < b[3]) {
-                    return Err(WorldError::Invalid(
-                        "bounds do not overlap the map".into(),
-                    ));
+                    return Err(WorldError::Invalid("bounds do not overlap the map".into()));
                 }
                 Ok(World {
                     geometry: Geometry::Grid(grid),
@@ -258,7 +263,9 @@ impl World {
     /// obstacle surface, if within `max_range` (m). `Some(0.0)` when `origin` is inside solid.
     /// Non-finite input gives `None`.
     pub fn raycast(&self, origin: (f64, f64), angle: f64, max_range: f64) -> Option<f64> {
-        if !(origin.0.is_finite() && origin.1.is_finite() && angle.is_finite()) || max_range.is_nan() {
+        if !(origin.0.is_finite() && origin.1.is_finite() && angle.is_finite())
+            || max_range.is_nan()
+        {
             return None;
         }
         if max_range < 0.0 {
@@ -275,7 +282,10 @@ impl World {
     /// the heading, `half_width` across, metres) at `pose` and any obstacle or the bounds;
     /// 0.0 when they overlap or touch.
     pub fn footprint_clearance(&self, pose: Pose, half_length: f64, half_width: f64) -> f64 {
-        collision::clearance(&self.geometry, &collision::footprint(pose, half_length, half_width))
+        collision::clearance(
+            &self.geometry,
+            &collision::footprint(pose, half_length, half_width),
+        )
     }
 
     /// True if the footprint touches an obstacle anywhere on the motion from `from` to `to`:

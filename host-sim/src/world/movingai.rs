@@ -43,7 +43,10 @@ fn perr(line: usize, message: impl Into<String>) -> WorldError {
 impl GridMap {
     /// Parses a `.map` text with `m` metres per cell; `clip` optionally narrows the free region.
     pub fn parse(text: &str, m: f64, clip: Option<Aabb>) -> Result<Self, WorldError> {
-        let mut lines = text.lines().enumerate().map(|(i, l)| (i + 1, l.trim_end_matches('\r')));
+        let mut lines = text
+            .lines()
+            .enumerate()
+            .map(|(i, l)| (i + 1, l.trim_end_matches('\r')));
         let mut height = None;
         let mut width = None;
         let mut saw_type = false;
@@ -82,12 +85,18 @@ impl GridMap {
             return Err(perr(last_line, "missing `height` or `width` line"));
         };
         if w.checked_mul(h).is_none_or(|c| c > MAX_CELLS) {
-            return Err(perr(last_line, format!("map of {w} x {h} cells is too large")));
+            return Err(perr(
+                last_line,
+                format!("map of {w} x {h} cells is too large"),
+            ));
         }
         let mut cells = vec![0u8; w * h];
         for row in 0..h {
             let Some((n, line)) = lines.next() else {
-                return Err(perr(last_line + 1, format!("expected {h} map rows, found {row}")));
+                return Err(perr(
+                    last_line + 1,
+                    format!("expected {h} map rows, found {row}"),
+                ));
             };
             last_line = n;
             if line.len() != w {

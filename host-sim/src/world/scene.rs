@@ -77,7 +77,11 @@ pub(crate) struct Scene {
 /// 1-based line of byte `offset` in `text`.
 pub(crate) fn line_of(text: &str, offset: usize) -> usize {
     let end = offset.min(text.len());
-    text.as_bytes()[..end].iter().filter(|&&b| b == b'\n').count() + 1
+    text.as_bytes()[..end]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count()
+        + 1
 }
 
 /// Checks that a list of numbers is finite.
@@ -158,8 +162,11 @@ pub(crate) fn parse(text: &str) -> Result<Scene, WorldError> {
             (None, Some(r)) => r,
             (None, None) => 0.0,
         };
-        if !finite(&bx.centre) || !rot.is_finite() || !(bx.size[0] > 0.0 && bx.size[1] > 0.0) {
-            return Err(at(sb.span(), "box: finite centre and positive size needed".into()));
+        if !(finite(&bx.centre) && rot.is_finite() && bx.size[0] > 0.0 && bx.size[1] > 0.0) {
+            return Err(at(
+                sb.span(),
+                "box: finite centre and positive size needed".into(),
+            ));
         }
         if !finite(&bx.size) {
             return Err(at(sb.span(), "box: size must be finite".into()));
@@ -174,7 +181,7 @@ pub(crate) fn parse(text: &str) -> Result<Scene, WorldError> {
     }
     for sc in &file.cylinders {
         let c = sc.get_ref();
-        if !finite(&c.centre) || !(c.radius > 0.0 && c.radius.is_finite()) {
+        if !(finite(&c.centre) && c.radius > 0.0 && c.radius.is_finite()) {
             return Err(at(
                 sc.span(),
                 "cylinder: finite centre and positive radius needed".into(),
@@ -200,7 +207,10 @@ pub(crate) fn parse(text: &str) -> Result<Scene, WorldError> {
         let before = shapes.len();
         wall_shapes(&w.points, w.thickness, &mut shapes);
         if shapes.len() == before {
-            return Err(at(sw.span(), "wall: all its segments have zero length".into()));
+            return Err(at(
+                sw.span(),
+                "wall: all its segments have zero length".into(),
+            ));
         }
     }
     Ok(Scene {

@@ -61,7 +61,10 @@ impl Rect {
     fn local(&self, x: f64, y: f64) -> (f64, f64) {
         let dx = x - self.cx;
         let dy = y - self.cy;
-        (self.cos * dx + self.sin * dy, -self.sin * dx + self.cos * dy)
+        (
+            self.cos * dx + self.sin * dy,
+            -self.sin * dx + self.cos * dy,
+        )
     }
 
     /// The four corners, counter-clockwise.

@@ -184,7 +184,8 @@ impl VectorScene {
         }
         let a = fp.aabb();
         let win = [a[0] - best, a[1] - best, a[2] + best, a[3] + best];
-        if let Some((i0, j0, i1, j1)) = Self::span_of(self.bounds, self.cell, self.nx, self.ny, &win)
+        if let Some((i0, j0, i1, j1)) =
+            Self::span_of(self.bounds, self.cell, self.nx, self.ny, &win)
         {
             for j in j0..=j1 {
                 for i in i0..=i1 {
