@@ -2,7 +2,7 @@
 //!
 //! Three file formats (interfaces.md "World files"), chosen by extension:
 //! - `.toml` — Rota's scenes (boxes, cylinders, thick wall polylines, closed bounds; schema in
-//!   `worlds/README.md`), see [`scene`](self) parsing in `scene.rs`;
+//!   `worlds/README.md`), parsed in `scene.rs`;
 //! - `.map` — Moving AI grids, origin at the map centre, `cell_size_m` metres per cell;
 //! - `.csv` — BARN cylinders `x_m,y_m,radius_m`, closed by walls at `bounds`.
 //!
