@@ -284,14 +284,14 @@ impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
         let (mut hits, mut misses) = (*v >> HIT_SHIFT, *v & MASK);
         if hit {
             if hits == MASK {
-                hits = (hits + 1) / 2;
-                misses = (misses + 1) / 2;
+                hits = hits.div_ceil(2);
+                misses = misses.div_ceil(2);
             }
             hits += 1;
         } else {
             if misses == MASK {
                 hits = hits.div_ceil(2);
-                misses = (misses + 1) / 2;
+                misses = misses.div_ceil(2);
             }
             misses += 1;
         }
