@@ -16,8 +16,7 @@ pub mod tmcl;
 
 pub use process::{
     ControllerMode, StatusFlags, WheelCommand, WheelCommandRepr, WheelStatus, WheelStatusRepr,
-    YoubotDriverTail,
-    WHEEL_COMMAND_LEN, WHEEL_STATUS_CERTAIN_LEN, WHEEL_STATUS_YOUBOT_DRIVER_LEN,
+    YoubotDriverTail, WHEEL_COMMAND_LEN, WHEEL_STATUS_CERTAIN_LEN, WHEEL_STATUS_YOUBOT_DRIVER_LEN,
 };
 pub use tmcl::{
     FirmwareVersion, Opcode, TmclReply, TmclReplyRepr, TmclRequest, TmclRequestRepr, TmclStatus,
@@ -42,7 +41,10 @@ impl core::fmt::Display for Error {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
             Error::Truncated { expected, got } => {
-                write!(f, "youBot message truncated: need {expected} bytes, got {got}")
+                write!(
+                    f,
+                    "youBot message truncated: need {expected} bytes, got {got}"
+                )
             }
             Error::BadFirmwareString => write!(f, "firmware-version reply is not <type>V<version>"),
         }

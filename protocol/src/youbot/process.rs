@@ -354,7 +354,10 @@ impl<T: AsRef<[u8]>> WheelStatus<T> {
 
     /// Error/status flags.
     pub fn flags(&self) -> StatusFlags {
-        StatusFlags(u32::from_le_bytes(read4(self.buffer.as_ref(), field::FLAGS)))
+        StatusFlags(u32::from_le_bytes(read4(
+            self.buffer.as_ref(),
+            field::FLAGS,
+        )))
     }
 
     /// The bytes after the certain 16 (may be empty).
@@ -407,9 +410,17 @@ impl<T: AsRef<[u8]> + AsMut<[u8]>> WheelStatus<T> {
         if b.len() < WHEEL_STATUS_YOUBOT_DRIVER_LEN {
             return;
         }
-        write4(b, field::TARGET_POSITION, t.target_position_ticks.to_le_bytes());
+        write4(
+            b,
+            field::TARGET_POSITION,
+            t.target_position_ticks.to_le_bytes(),
+        );
         write4(b, field::TARGET_CURRENT, t.target_current_ma.to_le_bytes());
-        write4(b, field::TARGET_VELOCITY, t.target_velocity_rpm.to_le_bytes());
+        write4(
+            b,
+            field::TARGET_VELOCITY,
+            t.target_velocity_rpm.to_le_bytes(),
+        );
         write4(b, field::RAMP_VELOCITY, t.ramp_velocity_rpm.to_le_bytes());
     }
 }
