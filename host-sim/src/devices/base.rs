@@ -1,1 +1,775 @@
-//! Work in progress.
+//! Four simulated TMCM-1632 wheel controllers behind the firmware's [`BaseLink`], consuming and
+//! producing the exact process-data and TMCL bytes of youbot.md §1.2–§1.7.
+//!
+//! This models youbot_driver's documented behaviour, not the real bus; every modelling choice
+//! below is ours where youbot.md says "unverified":
+//! - Velocity mode (2) follows the setpoint in motor rpm with a ramp limited to
+//!   [`SimBaseConfig::accel_rpm_per_s`] (10 000 rpm/s by default ≈ 1.9 m/s² at the tyre; the
+//!   TMCM's real acceleration parameter was not read). Setpoints are whole rpm (the wire's
+//!   quantisation); the reported velocity is the actual speed rounded to whole rpm.
+//! - Motor stop (0), initialise (7), set-reference (4, zeroes the encoder) and the unmodelled
+//!   modes (position, current, PWM, unknown) all ramp the motor to 0; "no more action" (3) keeps
+//!   the previous target.
+//! - Encoders count 4000 ticks per motor revolution into a wrapping i32.
+//! - Bit 15 (initialised) is set once a wheel has turned [`SimBaseConfig::commutation_revs`]
+//!   motor revolutions (youbot_driver commutates by driving 100 rpm), or after 0.2 s in mode 7.
+//! - Bit 16 (EtherCAT timeout) latches on every wheel when `exchange()` has not been called for
+//!   longer than parameter 90 (GGP/SGP 90, milliseconds; default [`SimBaseConfig::timeout_ms`]).
+//!   While latched a wheel ignores commands and ramps to 0; SAP 158 clears it.
+//! - Bit 17 (I²t) and any other flag come only from [`SimBase::inject_fault`]; I²t and
+//!   over-current stop the motor. I²t is cleared by SAP 29, bit 16 by SAP 158, the others by
+//!   [`SimBase::clear_fault`].
+//! - Wheel slip: each wheel's ground speed is its rim speed times (1 − slip·u), u uniform in
+//!   [0, 1) drawn per wheel per [`SimBase::advance`] from a seeded splitmix64. Encoders see the
+//!   motor, so slip makes odometry overestimate motion.
+//!
+//! The true body velocity comes from this module's own mecanum forward kinematics in f64
+//! (youbot.md §2), written independently of the firmware's f32 code.
+
+use core::convert::Infallible;
+
+use rota_firmware::drivers::base::{BaseLink, LinkError, STATUS_LEN};
+use rota_protocol::youbot::tmcl::param;
+use rota_protocol::youbot::{
+    ControllerMode, FirmwareVersion, Opcode, StatusFlags, TmclReplyRepr, TmclRequestRepr,
+    TmclStatus, WheelCommandRepr, WheelStatusRepr,
+};
+
+/// Wheel radius, metres (youbot_driver `youbot-base.cfg`).
+const WHEEL_RADIUS_M: f64 = 0.0475;
+/// (front–rear + left–right) / 2, metres: (0.47 + 0.30) / 2.
+const LEVER_M: f64 = 0.385;
+/// Motor revolutions per wheel revolution, 9405/364.
+const GEARBOX: f64 = 9405.0 / 364.0;
+/// Encoder ticks per motor revolution.
+const TICKS_PER_MOTOR_REV: f64 = 4000.0;
+/// Time in mode 7 until a wheel reports initialised, seconds (our choice).
+const MODE7_INIT_S: f64 = 0.2;
+/// Reply address of TMCL replies (host address; youbot_driver does not check it).
+const REPLY_ADDRESS: u8 = 2;
+/// Module address in TMCL replies.
+const REPLY_MODULE: u8 = 1;
+
+/// Settings of [`SimBase`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimBaseConfig {
+    /// Wheel slip: 0 = none; the largest fraction of rim speed lost to the ground.
+    pub slip: f64,
+    /// Seed of the slip generator.
+    pub seed: u64,
+    /// Motor acceleration limit, rpm per second.
+    pub accel_rpm_per_s: f64,
+    /// Largest motor speed the controller follows, rpm.
+    pub max_rpm: f64,
+    /// Initial value of global parameter 90 (EtherCAT timeout), milliseconds.
+    pub timeout_ms: i32,
+    /// Motor revolutions of travel before a wheel reports initialised (bit 15).
+    pub commutation_revs: f64,
+    /// Start already commutated (a base that ran before).
+    pub start_initialised: bool,
+    /// What TMCL 136 answers.
+    pub firmware: FirmwareVersion,
+}
+
+impl Default for SimBaseConfig {
+    fn default() -> Self {
+        Self {
+            slip: 0.0,
+            seed: 1,
+            accel_rpm_per_s: 10_000.0,
+            max_rpm: 6000.0,
+            timeout_ms: 100,
+            commutation_revs: 0.5,
+            start_initialised: false,
+            firmware: FirmwareVersion {
+                controller_type: 1632,
+                version: 200,
+            },
+        }
+    }
+}
+
+/// splitmix64: tiny, seeded, deterministic.
+#[derive(Debug, Clone)]
+struct SplitMix(u64);
+
+impl SplitMix {
+    fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in [0, 1).
+    fn next_f64(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// One TMCM-1632.
+#[derive(Debug, Clone)]
+struct Wheel {
+    mode: ControllerMode,
+    setpoint: i32,
+    target_rpm: f64,
+    rpm: f64,
+    /// Motor position, ticks, unwrapped; the wire shows it wrapped into i32.
+    ticks: f64,
+    current_ma: f64,
+    initialised: bool,
+    commutation_travel_rev: f64,
+    mode7_s: f64,
+    /// Latched and injected flags (bits 16, 17 and anything injected).
+    latched: StatusFlags,
+    commutation_mode: i32,
+    encoder_steps: i32,
+    motor_poles: i32,
+    /// Ground speed over rim speed in the last step.
+    grip: f64,
+}
+
+impl Wheel {
+    fn new(initialised: bool) -> Self {
+        Self {
+            mode: ControllerMode::MotorStop,
+            setpoint: 0,
+            target_rpm: 0.0,
+            rpm: 0.0,
+            ticks: 0.0,
+            current_ma: 0.0,
+            initialised,
+            commutation_travel_rev: 0.0,
+            mode7_s: 0.0,
+            latched: StatusFlags::empty(),
+            commutation_mode: 0,
+            encoder_steps: 4000,
+            motor_poles: 16,
+            grip: 1.0,
+        }
+    }
+
+    fn stopped_by_flags(&self) -> bool {
+        self.latched.intersects(
+            StatusFlags::ETHERCAT_TIMEOUT | StatusFlags::I2T_EXCEEDED | StatusFlags::OVER_CURRENT,
+        )
+    }
+
+    fn flags(&self) -> StatusFlags {
+        let mut f = self.latched;
+        match self.mode {
+            ControllerMode::Velocity => f.set(StatusFlags::VELOCITY_MODE, true),
+            ControllerMode::Position => f.set(StatusFlags::POSITION_MODE, true),
+            ControllerMode::Current => f.set(StatusFlags::CURRENT_MODE, true),
+            ControllerMode::Pwm => f.set(StatusFlags::PWM_MODE, true),
+            _ => {}
+        }
+        f.set(StatusFlags::INITIALIZED, self.initialised);
+        f
+    }
+
+    fn status(&self) -> WheelStatusRepr {
+        WheelStatusRepr {
+            // Wrapping i32, like the controller's register.
+            position_ticks: (self.ticks.round() as i64) as i32,
+            current_ma: self.current_ma.round() as i32,
+            velocity_rpm: self.rpm.round() as i32,
+            flags: self.flags(),
+        }
+    }
+
+    fn take_command(&mut self, c: WheelCommandRepr) {
+        if self.latched.contains(StatusFlags::ETHERCAT_TIMEOUT) {
+            return;
+        }
+        self.mode = c.mode;
+        self.setpoint = c.setpoint;
+        match c.mode {
+            ControllerMode::Velocity => self.target_rpm = c.setpoint as f64,
+            ControllerMode::NoMoreAction => {}
+            ControllerMode::SetPositionToReference => {
+                self.ticks = 0.0;
+                self.target_rpm = 0.0;
+            }
+            _ => self.target_rpm = 0.0,
+        }
+        if c.mode != ControllerMode::Initialize {
+            self.mode7_s = 0.0;
+        }
+    }
+
+    /// Advances by `dt` seconds; returns the mean motor speed over the step, rpm.
+    fn advance(&mut self, dt: f64, accel: f64, max_rpm: f64) -> f64 {
+        let target = if self.stopped_by_flags() {
+            0.0
+        } else {
+            self.target_rpm.clamp(-max_rpm, max_rpm)
+        };
+        let before = self.rpm;
+        let step = (target - before).clamp(-accel * dt, accel * dt);
+        self.rpm = before + step;
+        // Exact for a linear ramp inside the step.
+        let mean = 0.5 * (before + self.rpm);
+        let revs = mean * dt / 60.0;
+        self.ticks += revs * TICKS_PER_MOTOR_REV;
+        // Crude: a friction term plus an acceleration term, mA.
+        self.current_ma = if dt > 0.0 {
+            150.0 * self.rpm.signum() * f64::from(self.rpm != 0.0) + step / dt / 20.0
+        } else {
+            self.current_ma
+        };
+        if self.mode == ControllerMode::Initialize {
+            self.mode7_s += dt;
+            if self.mode7_s >= MODE7_INIT_S {
+                self.initialised = true;
+            }
+        }
+        mean
+    }
+}
+
+/// The four wheel controllers of a simulated youBot base, FL, FR, BL, BR.
+#[derive(Debug, Clone)]
+pub struct SimBase {
+    config: SimBaseConfig,
+    wheels: [Wheel; 4],
+    rng: SplitMix,
+    time_s: f64,
+    last_exchange_s: f64,
+    timeout_ms: i32,
+    /// Mean ground speed per wheel over the last step, rad/s.
+    mean_ground_rad_s: [f64; 4],
+    last_dt: f64,
+}
+
+/// Mecanum forward kinematics, f64: wheel rad/s (FL, FR, BL, BR) → (vx, vy, ω).
+fn body_from_wheels(w: [f64; 4]) -> (f64, f64, f64) {
+    let [fl, fr, bl, br] = w;
+    let r4 = WHEEL_RADIUS_M / 4.0;
+    (
+        r4 * (fr + br - fl - bl),
+        r4 * (fl + fr - bl - br),
+        r4 / LEVER_M * (fl + fr + bl + br),
+    )
+}
+
+fn rpm_to_wheel_rad_s(rpm: f64) -> f64 {
+    rpm / GEARBOX * 2.0 * std::f64::consts::PI / 60.0
+}
+
+impl SimBase {
+    /// Four controllers at rest, encoders at 0, time 0.
+    pub fn new(config: SimBaseConfig) -> Self {
+        let w = Wheel::new(config.start_initialised);
+        Self {
+            config,
+            wheels: [w.clone(), w.clone(), w.clone(), w],
+            rng: SplitMix(config.seed),
+            time_s: 0.0,
+            last_exchange_s: 0.0,
+            timeout_ms: config.timeout_ms,
+            mean_ground_rad_s: [0.0; 4],
+            last_dt: 0.0,
+        }
+    }
+
+    /// Simulated time, seconds since [`new`](Self::new).
+    pub fn time_s(&self) -> f64 {
+        self.time_s
+    }
+
+    /// Lets `dt_s` seconds of simulated time pass: timeout latch, ramps, ticks, commutation.
+    pub fn advance(&mut self, dt_s: f64) {
+        let dt = if dt_s.is_finite() { dt_s.max(0.0) } else { 0.0 };
+        self.time_s += dt;
+        let timeout_s = f64::from(self.timeout_ms.max(0)) / 1000.0;
+        if self.timeout_ms > 0 && self.time_s - self.last_exchange_s > timeout_s {
+            for w in &mut self.wheels {
+                w.latched.set(StatusFlags::ETHERCAT_TIMEOUT, true);
+            }
+        }
+        let (accel, max_rpm, slip) = (
+            self.config.accel_rpm_per_s,
+            self.config.max_rpm,
+            self.config.slip,
+        );
+        for (i, w) in self.wheels.iter_mut().enumerate() {
+            let mean_rpm = w.advance(dt, accel, max_rpm);
+            if !w.initialised {
+                w.commutation_travel_rev += (mean_rpm * dt / 60.0).abs();
+                if w.commutation_travel_rev >= self.config.commutation_revs {
+                    w.initialised = true;
+                }
+            }
+            w.grip = if slip > 0.0 {
+                1.0 - slip * self.rng.next_f64()
+            } else {
+                1.0
+            };
+            self.mean_ground_rad_s[i] = rpm_to_wheel_rad_s(mean_rpm) * w.grip;
+        }
+        self.last_dt = dt;
+    }
+
+    /// Wheel (rim) speeds now, rad/s, FL, FR, BL, BR.
+    pub fn wheel_speeds_rad_s(&self) -> [f64; 4] {
+        [0, 1, 2, 3].map(|i| rpm_to_wheel_rad_s(self.wheels[i].rpm))
+    }
+
+    /// True body velocity now (with the last step's slip): vx, vy m/s in the robot frame, ω
+    /// rad/s CCW.
+    pub fn body_velocity(&self) -> (f64, f64, f64) {
+        body_from_wheels(
+            [0, 1, 2, 3].map(|i| rpm_to_wheel_rad_s(self.wheels[i].rpm) * self.wheels[i].grip),
+        )
+    }
+
+    /// True motion during the last [`advance`](Self::advance): the mean body velocity times the
+    /// step, (dx, dy) metres in the robot frame, dθ radians. Integrate it with the midpoint
+    /// heading to follow the true robot.
+    pub fn step_displacement(&self) -> (f64, f64, f64) {
+        let (vx, vy, w) = body_from_wheels(self.mean_ground_rad_s);
+        (vx * self.last_dt, vy * self.last_dt, w * self.last_dt)
+    }
+
+    /// Sets `flags` on wheel `wheel` (0..4) until cleared: bit 17 by SAP 29, bit 16 by SAP 158,
+    /// anything else by [`clear_fault`](Self::clear_fault). Out-of-range wheels are ignored.
+    pub fn inject_fault(&mut self, wheel: usize, flags: u32) {
+        if let Some(w) = self.wheels.get_mut(wheel) {
+            w.latched = w.latched.union(StatusFlags(flags));
+        }
+    }
+
+    /// Clears injected `flags` on wheel `wheel`.
+    pub fn clear_fault(&mut self, wheel: usize, flags: u32) {
+        if let Some(w) = self.wheels.get_mut(wheel) {
+            w.latched = w.latched.difference(StatusFlags(flags));
+        }
+    }
+
+    /// What wheel `wheel` would report now (its certain 16 status bytes, parsed).
+    pub fn wheel_status(&self, wheel: usize) -> Option<WheelStatusRepr> {
+        self.wheels.get(wheel).map(Wheel::status)
+    }
+
+    /// The last command wheel `wheel` accepted: (mode, setpoint).
+    pub fn wheel_command(&self, wheel: usize) -> Option<(ControllerMode, i32)> {
+        self.wheels.get(wheel).map(|w| (w.mode, w.setpoint))
+    }
+
+    fn answer(&mut self, wheel: usize, req: TmclRequestRepr) -> [u8; 8] {
+        let mut reply = TmclReplyRepr {
+            reply_address: REPLY_ADDRESS,
+            module: REPLY_MODULE,
+            status: TmclStatus::Ok,
+            opcode: req.opcode,
+            value: 0,
+        };
+        let timeout_ms = &mut self.timeout_ms;
+        let Some(w) = self.wheels.get_mut(wheel) else {
+            reply.status = TmclStatus::InvalidValue;
+            return reply.to_bytes();
+        };
+        if req.module != 0 {
+            // Module 1 is the arm's gripper: nothing on a base wheel.
+            reply.status = TmclStatus::InvalidCommand;
+            return reply.to_bytes();
+        }
+        let status = match req.opcode {
+            Opcode::FirmwareVersion => return self.config.firmware.to_bytes(),
+            Opcode::Sap => match req.type_number {
+                param::CLEAR_ETHERCAT_TIMEOUT => {
+                    w.latched.set(StatusFlags::ETHERCAT_TIMEOUT, false);
+                    TmclStatus::Ok
+                }
+                param::CLEAR_I2T => {
+                    w.latched.set(StatusFlags::I2T_EXCEEDED, false);
+                    TmclStatus::Ok
+                }
+                param::COMMUTATION_MODE => {
+                    w.commutation_mode = req.value;
+                    TmclStatus::Ok
+                }
+                param::ENCODER_STEPS => {
+                    w.encoder_steps = req.value;
+                    TmclStatus::Ok
+                }
+                param::MOTOR_POLES => {
+                    w.motor_poles = req.value;
+                    TmclStatus::Ok
+                }
+                param::STATUS_FLAGS | param::INITIALIZE_JOINT => TmclStatus::WriteProtected,
+                _ => TmclStatus::WrongType,
+            },
+            Opcode::Gap => {
+                let v = match req.type_number {
+                    param::INITIALIZE_JOINT => Some(i32::from(w.initialised)),
+                    param::STATUS_FLAGS => Some(w.flags().bits() as i32),
+                    param::COMMUTATION_MODE => Some(w.commutation_mode),
+                    param::ENCODER_STEPS => Some(w.encoder_steps),
+                    param::MOTOR_POLES => Some(w.motor_poles),
+                    _ => None,
+                };
+                match v {
+                    Some(v) => {
+                        reply.value = v;
+                        TmclStatus::Ok
+                    }
+                    None => TmclStatus::WrongType,
+                }
+            }
+            Opcode::Sgp | Opcode::Ggp => {
+                if req.type_number == param::MOTOR_CONTROLLER_TIMEOUT && req.bank == 0 {
+                    if req.opcode == Opcode::Sgp {
+                        *timeout_ms = req.value;
+                    }
+                    reply.value = *timeout_ms;
+                    TmclStatus::Ok
+                } else {
+                    TmclStatus::WrongType
+                }
+            }
+            Opcode::Unknown(_) => TmclStatus::InvalidCommand,
+            // Real TMCL instructions this model does not implement.
+            _ => TmclStatus::CommandNotAvailable,
+        };
+        reply.status = status;
+        reply.to_bytes()
+    }
+}
+
+impl BaseLink for SimBase {
+    type Error = Infallible;
+
+    fn exchange(
+        &mut self,
+        commands: &[[u8; 5]; 4],
+        statuses: &mut [[u8; STATUS_LEN]; 4],
+    ) -> Result<(), LinkError<Infallible>> {
+        self.last_exchange_s = self.time_s;
+        for ((w, c), s) in self
+            .wheels
+            .iter_mut()
+            .zip(commands.iter())
+            .zip(statuses.iter_mut())
+        {
+            // A 5-byte array always parses.
+            if let Ok(cmd) =
+                WheelCommandRepr::parse(&rota_protocol::youbot::WheelCommand::new_unchecked(&c[..]))
+            {
+                w.take_command(cmd);
+            }
+            *s = w.status().to_bytes();
+        }
+        Ok(())
+    }
+
+    fn mailbox(
+        &mut self,
+        wheel: usize,
+        request: &[u8; 8],
+    ) -> Result<[u8; 8], LinkError<Infallible>> {
+        if wheel >= self.wheels.len() {
+            return Err(LinkError::InvalidWheel { wheel });
+        }
+        match TmclRequestRepr::from_bytes(request) {
+            Ok(req) => Ok(self.answer(wheel, req)),
+            Err(_) => Err(LinkError::MailboxTimeout),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! The firmware's `YoubotBase` against the simulated controllers. Wire constants are
+    //! re-declared from youbot.md.
+
+    use super::*;
+    use rota_firmware::drivers::base::{
+        BaseFault, BaseState, BodyVelocity, YoubotBase, YoubotBaseConfig,
+    };
+    use rota_firmware::time::Instant;
+
+    const BIT_INIT: u32 = 1 << 15;
+    const BIT_TIMEOUT: u32 = 1 << 16;
+    const BIT_I2T: u32 = 1 << 17;
+    const DT_MS: u64 = 10;
+
+    /// Firmware and simulator in lockstep, 10 ms cycles.
+    struct Rig {
+        base: YoubotBase,
+        sim: SimBase,
+        t_ms: u64,
+        /// The true pose, integrated from the sim's step displacements (midpoint heading).
+        truth: (f64, f64, f64),
+    }
+
+    impl Rig {
+        fn new(config: SimBaseConfig) -> Self {
+            Self {
+                base: YoubotBase::new(YoubotBaseConfig::default()),
+                sim: SimBase::new(config),
+                t_ms: 0,
+                truth: (0.0, 0.0, 0.0),
+            }
+        }
+
+        fn cycle(&mut self, command: Option<BodyVelocity>) {
+            let now = Instant::from_millis(self.t_ms);
+            if let Some(v) = command {
+                self.base.command(now, v);
+            }
+            let _ = self.base.poll(now, &mut self.sim);
+            self.sim.advance(DT_MS as f64 / 1000.0);
+            let (dx, dy, dth) = self.sim.step_displacement();
+            let mid = self.truth.2 + 0.5 * dth;
+            self.truth.0 += mid.cos() * dx - mid.sin() * dy;
+            self.truth.1 += mid.sin() * dx + mid.cos() * dy;
+            self.truth.2 += dth;
+            self.t_ms += DT_MS;
+        }
+
+        fn bring_up(&mut self) {
+            for _ in 0..300 {
+                self.cycle(None);
+                if self.base.state() == BaseState::Ready {
+                    return;
+                }
+            }
+            panic!("not ready after 3 s: {:?}", self.base.state());
+        }
+    }
+
+    #[test]
+    fn bring_up_commutates_then_drives_the_commanded_velocity() {
+        let mut rig = Rig::new(SimBaseConfig::default());
+        // The sim starts uncommutated; the timeout latches before the firmware's first exchange
+        // only if time passes, so let it.
+        rig.sim.advance(0.5);
+        assert!(rig.sim.wheel_status(0).unwrap().flags.bits() & BIT_TIMEOUT != 0);
+        rig.bring_up();
+        for i in 0..4 {
+            let f = rig.sim.wheel_status(i).unwrap().flags.bits();
+            assert!(f & BIT_INIT != 0, "wheel {i} initialised");
+            assert_eq!(f & BIT_TIMEOUT, 0, "wheel {i} timeout cleared");
+        }
+        // Commutation turned the wheels: every encoder moved forward.
+        for i in 0..4 {
+            assert!(rig.sim.wheel_status(i).unwrap().position_ticks > 1000);
+        }
+        assert!(rig.base.faults().ethercat_timeouts == 0);
+        let v = BodyVelocity::new(0.3, -0.1, 0.4);
+        for _ in 0..100 {
+            rig.cycle(Some(v));
+        }
+        assert_eq!(rig.base.state(), BaseState::Ready);
+        let (vx, vy, w) = rig.sim.body_velocity();
+        // Quantisation: ±0.5 motor rpm per wheel ≈ 0.1 mm/s at the tyre.
+        assert!((vx - 0.3).abs() < 5e-4, "vx {vx}");
+        assert!((vy + 0.1).abs() < 5e-4, "vy {vy}");
+        assert!((w - 0.4).abs() < 2e-3, "w {w}");
+        // The wheels got mode 2 (velocity) and the sim reports bit 9.
+        for i in 0..4 {
+            assert_eq!(
+                rig.sim.wheel_command(i).unwrap().0,
+                ControllerMode::Velocity
+            );
+            assert!(rig.sim.wheel_status(i).unwrap().flags.bits() & (1 << 9) != 0);
+        }
+        // The firmware's sensed velocity agrees.
+        let o = rig.base.odometry().velocity;
+        assert!((f64::from(o.vx_m_s) - vx).abs() < 1e-3);
+        // Watchdog: no more commands, the base stops within 200 ms + ramp.
+        for _ in 0..60 {
+            rig.cycle(None);
+        }
+        let (vx, vy, w) = rig.sim.body_velocity();
+        assert!(vx.abs() < 1e-9 && vy.abs() < 1e-9 && w.abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_timeout_latch_trips_without_exchanges_and_the_firmware_clears_it() {
+        let mut rig = Rig::new(SimBaseConfig::default());
+        rig.bring_up();
+        let v = BodyVelocity::new(0.5, 0.0, 0.0);
+        for _ in 0..50 {
+            rig.cycle(Some(v));
+        }
+        assert!(rig.sim.body_velocity().0 > 0.49);
+        // 150 ms without exchange > 100 ms timeout.
+        rig.sim.advance(0.15);
+        for i in 0..4 {
+            assert!(rig.sim.wheel_status(i).unwrap().flags.bits() & BIT_TIMEOUT != 0);
+        }
+        let before = rig.base.faults().ethercat_timeouts;
+        rig.t_ms += 150;
+        // The latched wheels ignore the setpoint and slow down...
+        rig.cycle(Some(v));
+        assert_eq!(rig.base.faults().ethercat_timeouts, before + 4);
+        for i in 0..4 {
+            assert_eq!(
+                rig.sim.wheel_status(i).unwrap().flags.bits() & BIT_TIMEOUT,
+                0
+            );
+        }
+        // ...and follow it again once cleared.
+        for _ in 0..50 {
+            rig.cycle(Some(v));
+        }
+        assert!((rig.sim.body_velocity().0 - 0.5).abs() < 5e-4);
+    }
+
+    #[test]
+    fn odometry_matches_the_integral_of_the_true_velocity() {
+        let mut rig = Rig::new(SimBaseConfig::default());
+        rig.bring_up();
+        for k in 0..400 {
+            let v = if k < 200 {
+                BodyVelocity::new(0.4, 0.0, 0.5)
+            } else {
+                BodyVelocity::new(0.1, 0.3, -0.3)
+            };
+            rig.cycle(Some(v));
+        }
+        // One more poll so the firmware has read the last step's ticks.
+        let now = Instant::from_millis(rig.t_ms);
+        rig.base.poll(now, &mut rig.sim).unwrap();
+        let p = rig.base.odometry().pose;
+        let (x, y, th) = rig.truth;
+        assert!(x.hypot(y) > 1.0, "it went somewhere: {x} {y}");
+        assert!((f64::from(p.position.x) - x).abs() < 5e-3, "{p:?} vs {x}");
+        assert!((f64::from(p.position.y) - y).abs() < 5e-3, "{p:?} vs {y}");
+        let dth = (f64::from(p.theta) - th + std::f64::consts::PI)
+            .rem_euclid(2.0 * std::f64::consts::PI)
+            - std::f64::consts::PI;
+        assert!(dth.abs() < 5e-3, "{} vs {th}", p.theta);
+    }
+
+    #[test]
+    fn slip_makes_odometry_overestimate_and_is_deterministic() {
+        let cfg = SimBaseConfig {
+            slip: 0.2,
+            seed: 42,
+            ..Default::default()
+        };
+        let run = || {
+            let mut rig = Rig::new(cfg);
+            rig.bring_up();
+            for _ in 0..200 {
+                rig.cycle(Some(BodyVelocity::new(0.5, 0.0, 0.0)));
+            }
+            rig
+        };
+        let a = run();
+        let b = run();
+        assert_eq!(a.truth, b.truth);
+        assert_eq!(a.base.odometry().pose, b.base.odometry().pose);
+        let true_x = a.truth.0;
+        let odo_x = f64::from(a.base.odometry().pose.position.x);
+        // Mean grip 0.9: the truth is about 10 % short of the odometry.
+        assert!(
+            true_x < 0.95 * odo_x && true_x > 0.85 * odo_x,
+            "{true_x} vs {odo_x}"
+        );
+    }
+
+    #[test]
+    fn i2t_injection_is_handled_end_to_end() {
+        let mut rig = Rig::new(SimBaseConfig::default());
+        rig.bring_up();
+        let v = BodyVelocity::new(0.2, 0.0, 0.0);
+        for _ in 0..30 {
+            rig.cycle(Some(v));
+        }
+        rig.sim.inject_fault(2, BIT_I2T);
+        rig.cycle(Some(v));
+        assert_eq!(
+            rig.base.state(),
+            BaseState::Fault(BaseFault::I2tExceeded { wheel: 2 })
+        );
+        // Cool-down 1 s, then SAP 29 clears it and the base drives again.
+        for _ in 0..120 {
+            rig.cycle(Some(v));
+        }
+        assert_eq!(rig.base.state(), BaseState::Ready);
+        assert_eq!(rig.base.faults().i2t_clears, 1);
+        assert_eq!(rig.sim.wheel_status(2).unwrap().flags.bits() & BIT_I2T, 0);
+        assert!((rig.sim.body_velocity().0 - 0.2).abs() < 5e-4);
+    }
+
+    #[test]
+    fn tmcl_answers() {
+        let mut sim = SimBase::new(SimBaseConfig::default());
+        let fw = sim.mailbox(0, &[0, 136, 0, 0, 0, 0, 0, 0]).unwrap();
+        assert_eq!(&fw, b"1632V200");
+        // GGP 90 → 100 ms; SGP 90 = 300; GGP 90 → 300 (big-endian values).
+        let r = sim.mailbox(1, &[0, 10, 90, 0, 0, 0, 0, 0]).unwrap();
+        assert_eq!(r, [2, 1, 100, 10, 0, 0, 0, 100]);
+        let r = sim.mailbox(1, &[0, 9, 90, 0, 0, 0, 0x01, 0x2C]).unwrap();
+        assert_eq!(r[2], 100);
+        let r = sim.mailbox(3, &[0, 10, 90, 0, 0, 0, 0, 0]).unwrap();
+        assert_eq!(&r[4..], &[0, 0, 0x01, 0x2C]);
+        // 0.25 s without exchange no longer trips with a 300 ms timeout.
+        sim.advance(0.25);
+        assert_eq!(sim.wheel_status(0).unwrap().flags.bits() & BIT_TIMEOUT, 0);
+        sim.advance(0.1);
+        assert!(sim.wheel_status(0).unwrap().flags.bits() & BIT_TIMEOUT != 0);
+        // GAP 156 = the flags; SAP 158 clears bit 16.
+        let r = sim.mailbox(0, &[0, 6, 156, 0, 0, 0, 0, 0]).unwrap();
+        assert_eq!(
+            u32::from_be_bytes([r[4], r[5], r[6], r[7]]) & BIT_TIMEOUT,
+            BIT_TIMEOUT
+        );
+        let r = sim.mailbox(0, &[0, 5, 158, 0, 0, 0, 0, 1]).unwrap();
+        assert_eq!(r[2..4], [100, 5]);
+        assert_eq!(sim.wheel_status(0).unwrap().flags.bits() & BIT_TIMEOUT, 0);
+        // Unknown opcode → 2, unknown parameter → 3, read-only → 8, unmodelled MVP → 6.
+        assert_eq!(sim.mailbox(0, &[0, 99, 0, 0, 0, 0, 0, 0]).unwrap()[2], 2);
+        assert_eq!(sim.mailbox(0, &[0, 6, 200, 0, 0, 0, 0, 0]).unwrap()[2], 3);
+        assert_eq!(sim.mailbox(0, &[0, 5, 156, 0, 0, 0, 0, 0]).unwrap()[2], 8);
+        assert_eq!(sim.mailbox(0, &[0, 4, 0, 0, 0, 0, 0, 0]).unwrap()[2], 6);
+        assert_eq!(
+            sim.mailbox(4, &[0, 136, 0, 0, 0, 0, 0, 0]),
+            Err(LinkError::InvalidWheel { wheel: 4 })
+        );
+    }
+
+    #[test]
+    fn velocity_mode_ramps_and_counts_ticks() {
+        let mut sim = SimBase::new(SimBaseConfig {
+            start_initialised: true,
+            ..Default::default()
+        });
+        // 1000 rpm on FR only: ramp 10 000 rpm/s reaches it in 0.1 s.
+        let mut cmds = [[0, 0, 0, 0, 2]; 4];
+        cmds[1] = [0xE8, 0x03, 0, 0, 2];
+        let mut st = [[0u8; STATUS_LEN]; 4];
+        sim.exchange(&cmds, &mut st).unwrap();
+        sim.advance(0.05);
+        sim.exchange(&cmds, &mut st).unwrap();
+        assert_eq!(
+            i32::from_le_bytes([st[1][8], st[1][9], st[1][10], st[1][11]]),
+            500
+        );
+        for _ in 0..95 {
+            sim.advance(0.01);
+            sim.exchange(&cmds, &mut st).unwrap();
+        }
+        // 1 s total: 0.1 s ramp (avg 500 rpm) + 0.9 s at 1000 rpm = 15.833 rev = 63 333 ticks.
+        let ticks = i32::from_le_bytes([st[1][0], st[1][1], st[1][2], st[1][3]]);
+        assert!((ticks - 63_333).abs() <= 1, "{ticks}");
+        assert_eq!(
+            i32::from_le_bytes([st[1][8], st[1][9], st[1][10], st[1][11]]),
+            1000
+        );
+        assert_eq!(
+            i32::from_le_bytes([st[0][0], st[0][1], st[0][2], st[0][3]]),
+            0
+        );
+        let w = sim.wheel_speeds_rad_s();
+        assert!(
+            (w[1] - 1000.0 / (9405.0 / 364.0) * 2.0 * std::f64::consts::PI / 60.0).abs() < 1e-9
+        );
+    }
+}
