@@ -279,7 +279,7 @@ pub struct BaseFaults {
 }
 
 /// Settings of [`YoubotBase`].
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct YoubotBaseConfig {
     /// Limit on the linear speed √(vx² + vy²), m/s (thesis: 0.8).
     pub max_linear_m_s: f32,

@@ -557,3 +557,41 @@ fn odometry_follows_wrapping_ticks() {
     assert!((p.position.x - circ).abs() < 1e-3, "{p:?}");
     assert!((p.position.y - circ).abs() < 1e-3, "{p:?}");
 }
+
+#[test]
+fn startup_mailbox_errors_are_retried_then_fault() {
+    let cfg = YoubotBaseConfig {
+        startup_mailbox_attempts: 2,
+        ..Default::default()
+    };
+    let mut base = YoubotBase::new(cfg);
+    let mut link = ScriptLink::new();
+    for w in 0..4 {
+        link.mailbox(w, req(OP_FW, 0, 0), *b"1632V200");
+    }
+    link.same(cmd(0, MODE_STOP), status(0, 0, 0));
+    // Status 4 (invalid value) twice on wheel 0's SAP 158.
+    let refused = [2, 1, 4, OP_SAP, 0, 0, 0, 0];
+    link.mailbox(0, req(OP_SAP, P_CLEAR_TIMEOUT, 1), refused);
+    link.same(cmd(0, MODE_STOP), status(0, 0, 0));
+    link.mailbox(0, req(OP_SAP, P_CLEAR_TIMEOUT, 1), refused);
+    link.same(cmd(0, MODE_STOP), status(0, 0, 0));
+    base.poll(ms(0), &mut link).unwrap();
+    let err = Err(BaseError::MailboxStatus {
+        wheel: 0,
+        opcode: OP_SAP,
+        status: 4,
+    });
+    assert_eq!(base.poll(ms(10), &mut link), err);
+    assert_eq!(base.state(), BaseState::Initialising);
+    assert_eq!(base.poll(ms(20), &mut link), err);
+    assert_eq!(
+        base.state(),
+        BaseState::Fault(BaseFault::StartupMailbox {
+            wheel: 0,
+            opcode: OP_SAP
+        })
+    );
+    assert_eq!(base.faults().mailbox_errors, 2);
+    link.done();
+}
