@@ -17,9 +17,10 @@
 //! SAP 158 whenever it is seen; I²t (bit 17) stops the base, waits
 //! [`YoubotBaseConfig::i2t_cooldown`] and then clears it with SAP 29; over-current, voltage,
 //! temperature and sensor flags stop the base for as long as any wheel reports them. Those are
-//! transient faults: the base returns to [`BaseState::Ready`] by itself. A firmware mismatch, a
-//! commutation timeout, a failed start-up mailbox or a lost link are permanent: the base sends
-//! motor-stop commands from then on.
+//! transient faults: the base returns to [`BaseState::Ready`] by itself. So does a lost link
+//! ([`BaseFault::LinkLost`], zero setpoints while it lasts) once exchanges succeed again. A
+//! firmware mismatch, a commutation timeout or a failed start-up mailbox are permanent: the base
+//! sends motor-stop commands from then on.
 
 pub mod kinematics;
 pub mod odometry;
@@ -185,7 +186,8 @@ pub enum BaseFault {
         /// Bit i set: wheel i not initialised.
         uninitialised: u8,
     },
-    /// Too many consecutive failed exchanges.
+    /// Too many consecutive failed exchanges: transient, the next good exchange ends it
+    /// (latched EtherCAT-timeout flags are then cleared as usual).
     LinkLost {
         /// Consecutive failures counted.
         consecutive_errors: u16,
@@ -225,6 +227,7 @@ impl BaseFault {
                 | BaseFault::I2tExceeded { .. }
                 | BaseFault::Power { .. }
                 | BaseFault::Sensor { .. }
+                | BaseFault::LinkLost { .. }
         )
     }
 }
@@ -479,6 +482,13 @@ impl YoubotBase {
         match link.exchange(&commands, &mut raw) {
             Ok(()) => {
                 self.faults.consecutive_link_errors = 0;
+                if let BaseState::Fault(BaseFault::LinkLost { .. }) = self.state {
+                    self.state = if self.step == InitStep::Done {
+                        BaseState::Ready
+                    } else {
+                        BaseState::Initialising
+                    };
+                }
                 let r = self.take_statuses(now, &raw, link);
                 result = result.and(r);
             }

@@ -489,7 +489,8 @@ fn link_loss_becomes_a_fault() {
     link.fails().fails();
     link.same(cmd(0, MODE_VELOCITY), status(0, 0, ready_flags()));
     link.fails().fails().fails();
-    link.same(cmd(0, MODE_STOP), status(0, 0, ready_flags()));
+    // While lost: zero setpoints, even with a fresh command; a good exchange ends it.
+    link.same(cmd(0, MODE_VELOCITY), status(0, 0, ready_flags()));
     for t in 0..2 {
         assert_eq!(
             base.poll(ms(30 + t), &mut link),
@@ -507,7 +508,9 @@ fn link_loss_becomes_a_fault() {
             consecutive_errors: 3
         })
     );
+    base.command(ms(60), BodyVelocity::new(0.5, 0.0, 0.0));
     base.poll(ms(60), &mut link).unwrap();
+    assert_eq!(base.state(), BaseState::Ready);
     link.done();
     assert_eq!(base.faults().link_errors, 5);
 }
@@ -594,4 +597,49 @@ fn startup_mailbox_errors_are_retried_then_fault() {
     );
     assert_eq!(base.faults().mailbox_errors, 2);
     link.done();
+}
+
+mod props {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #[test]
+        fn fk_inverts_ik(vx in -2.0f32..2.0, vy in -2.0f32..2.0, w in -4.0f32..4.0) {
+            let v = forward_kinematics(inverse_kinematics(BodyVelocity::new(vx, vy, w)));
+            prop_assert!((v.vx_m_s - vx).abs() < 1e-4);
+            prop_assert!((v.vy_m_s - vy).abs() < 1e-4);
+            prop_assert!((v.omega_rad_s - w).abs() < 1e-4);
+        }
+
+        #[test]
+        fn commands_respect_every_limit(vx in -10.0f32..10.0, vy in -10.0f32..10.0, w in -10.0f32..10.0) {
+            let mut base = YoubotBase::new(YoubotBaseConfig::default());
+            base.command(ms(0), BodyVelocity::new(vx, vy, w));
+            let s = base.setpoint();
+            let c = base.config();
+            prop_assert!(libm::sqrtf(s.vx_m_s * s.vx_m_s + s.vy_m_s * s.vy_m_s) <= c.max_linear_m_s + 1e-5);
+            prop_assert!(s.omega_rad_s.abs() <= c.max_angular_rad_s + 1e-6);
+            for x in inverse_kinematics(s) {
+                prop_assert!(x.abs() <= c.max_wheel_rad_s + 1e-3);
+            }
+            // Same direction as asked (a positive multiple of the linear part).
+            prop_assert!(s.vx_m_s * vx >= 0.0 && s.vy_m_s * vy >= 0.0);
+        }
+
+        #[test]
+        fn odometry_ignores_where_the_ticks_start(offset in any::<i32>(), d in proptest::array::uniform4(-200_000i32..200_000)) {
+            let run = |start: i32| {
+                let mut o = OdometryTracker::new();
+                o.update(ms(0), [start; 4], [0; 4]);
+                o.update(ms(10), d.map(|x| start.wrapping_add(x)), [0; 4]);
+                o.odometry().pose
+            };
+            let a = run(0);
+            let b = run(offset);
+            prop_assert!((a.position.x - b.position.x).abs() < 1e-6);
+            prop_assert!((a.position.y - b.position.y).abs() < 1e-6);
+            prop_assert!((a.theta - b.theta).abs() < 1e-6);
+        }
+    }
 }
