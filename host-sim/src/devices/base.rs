@@ -699,6 +699,49 @@ mod tests {
     }
 
     #[test]
+    fn firmware_148_commutates_with_mode_7_and_a_mismatch_faults() {
+        let mut rig = Rig::new(SimBaseConfig {
+            firmware: FirmwareVersion {
+                controller_type: 174,
+                version: 148,
+            },
+            ..Default::default()
+        });
+        rig.cycle(None);
+        rig.cycle(None);
+        // Mode 7 (initialise) on every wheel, not the 100 rpm drive.
+        for i in 0..4 {
+            assert_eq!(
+                rig.sim.wheel_command(i).unwrap().0,
+                ControllerMode::Initialize
+            );
+        }
+        rig.bring_up();
+        assert_eq!(rig.sim.wheel_status(0).unwrap().position_ticks, 0);
+
+        let mut odd = Rig::new(SimBaseConfig {
+            firmware: FirmwareVersion {
+                controller_type: 1610,
+                version: 200,
+            },
+            ..Default::default()
+        });
+        odd.cycle(Some(BodyVelocity::new(0.3, 0.0, 0.0)));
+        odd.cycle(Some(BodyVelocity::new(0.3, 0.0, 0.0)));
+        assert!(matches!(
+            odd.base.state(),
+            BaseState::Fault(BaseFault::FirmwareMismatch {
+                controller_type: 1610,
+                ..
+            })
+        ));
+        assert_eq!(
+            odd.sim.wheel_command(0).unwrap(),
+            (ControllerMode::MotorStop, 0)
+        );
+    }
+
+    #[test]
     fn tmcl_answers() {
         let mut sim = SimBase::new(SimBaseConfig::default());
         let fw = sim.mailbox(0, &[0, 136, 0, 0, 0, 0, 0, 0]).unwrap();
