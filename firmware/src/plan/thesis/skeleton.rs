@@ -1,0 +1,474 @@
+//! The thesis's obstacle "vertices" (4.2.3, 4.2.4): the blocking obstacle's 8-connected component
+//! in the dilated map (`bwlabel(…, 8)`), cropped, thinned to a one-pixel skeleton
+//! (`bwmorph(…, 'skel', inf)`) and its branch ends (`bwmorph(…, 'endpoints')`).
+//!
+//! Thinning: sequential hit-or-miss thinning with two 3x3 elements (a flat edge and a corner) and
+//! their four rotations, applied in turn until nothing changes. Like MATLAB's `skel` (which also runs
+//! a fixed sequence of directional lookup tables) it keeps branches out to the convex corners of a
+//! rectangle, which is what makes the thesis's branch ends usable as vertices; Zhang–Suen thinning
+//! would not (it leaves a rectangle only its centre line). A disc keeps a few short spurs that end
+//! well inside it, which [`super`] filters out by asking that a vertex touch the obstacle's
+//! boundary — giving the cylinder behaviour the thesis reports (no vertices).
+//!
+//! Only the cropped window of one component is thinned (thinning is local, so this equals
+//! cropping the skeleton of the whole map). All-zero bytes are a valid empty state.
+
+use super::dilation::{Dilation, GRID_H, GRID_W};
+
+/// Pixels the cropped image can hold: the whole grid plus a one-pixel background border.
+pub const IMAGE_CAP: usize = (GRID_W + 2) * (GRID_H + 2);
+/// Seeds the flood fill keeps at once; on overflow it rescans its box for missed cells.
+pub const FILL_STACK: usize = 4096;
+const BITMAP_WORDS: usize = (GRID_W * GRID_H).div_ceil(32);
+
+// Neighbour bits, clockwise from north: a 90° clockwise turn is a 2-bit rotation.
+const N: u8 = 1;
+const NE: u8 = 1 << 1;
+const E: u8 = 1 << 2;
+const SE: u8 = 1 << 3;
+const S: u8 = 1 << 4;
+const SW: u8 = 1 << 5;
+const W: u8 = 1 << 6;
+const NW: u8 = 1 << 7;
+
+/// Thinning elements as (neighbours that must be set, neighbours that must be clear).
+const EDGE: (u8, u8) = (SW | S | SE, NW | N | NE);
+const CORNER: (u8, u8) = (W | S, N | NE | E);
+
+/// A binary image (the cropped window), row-major, 1 = object.
+pub struct Image {
+    px: [u8; IMAGE_CAP],
+    w: usize,
+    h: usize,
+}
+
+impl Image {
+    /// An empty 0 x 0 image, equal to all-zero bytes.
+    pub const EMPTY: Self = Self {
+        px: [0; IMAGE_CAP],
+        w: 0,
+        h: 0,
+    };
+
+    /// Clears to a `w` x `h` background image; false (and empty) if it does not fit.
+    pub fn clear(&mut self, w: usize, h: usize) -> bool {
+        if w.checked_mul(h).is_none_or(|n| n > IMAGE_CAP) {
+            self.w = 0;
+            self.h = 0;
+            return false;
+        }
+        self.w = w;
+        self.h = h;
+        if let Some(s) = self.px.get_mut(..w * h) {
+            s.fill(0);
+        }
+        true
+    }
+
+    /// Width, pixels.
+    pub fn width(&self) -> usize {
+        self.w
+    }
+
+    /// Height, pixels.
+    pub fn height(&self) -> usize {
+        self.h
+    }
+
+    /// True if (`x`, `y`) is an object pixel; outside the image is background.
+    pub fn get(&self, x: i32, y: i32) -> bool {
+        if x < 0 || y < 0 || x as usize >= self.w || y as usize >= self.h {
+            return false;
+        }
+        self.px
+            .get(y as usize * self.w + x as usize)
+            .is_some_and(|&v| v != 0)
+    }
+
+    /// Sets (`x`, `y`) to object (`on`) or background; ignored outside the image.
+    pub fn set(&mut self, x: i32, y: i32, on: bool) {
+        if x < 0 || y < 0 || x as usize >= self.w || y as usize >= self.h {
+            return;
+        }
+        if let Some(v) = self.px.get_mut(y as usize * self.w + x as usize) {
+            *v = u8::from(on);
+        }
+    }
+
+    /// The 8-neighbour code of (`x`, `y`) (bits clockwise from north).
+    pub fn neighbours(&self, x: i32, y: i32) -> u8 {
+        let mut code = 0;
+        let offs = [
+            (0, -1),
+            (1, -1),
+            (1, 0),
+            (1, 1),
+            (0, 1),
+            (-1, 1),
+            (-1, 0),
+            (-1, -1),
+        ];
+        for (bit, (dx, dy)) in offs.iter().enumerate() {
+            if self.get(x + dx, y + dy) {
+                code |= 1 << bit;
+            }
+        }
+        code
+    }
+
+    /// Number of object pixels.
+    pub fn count(&self) -> usize {
+        self.px
+            .get(..self.w * self.h)
+            .map_or(0, |s| s.iter().filter(|&&v| v != 0).count())
+    }
+}
+
+/// Thins `img` in place to a one-pixel skeleton (`skel`, `inf`); returns the number of rounds.
+pub fn skeletonise(img: &mut Image) -> usize {
+    let (w, h) = (img.w as i32, img.h as i32);
+    let mut rounds = 0;
+    loop {
+        rounds += 1;
+        let mut changed = false;
+        for turn in 0..4u32 {
+            for (ones, zeros) in [EDGE, CORNER] {
+                let (ones, zeros) = (ones.rotate_left(2 * turn), zeros.rotate_left(2 * turn));
+                // Parallel within one element: mark with 2 (still object for the neighbour codes).
+                let mut marked = false;
+                for y in 0..h {
+                    for x in 0..w {
+                        let i = (y * w + x) as usize;
+                        if img.px.get(i).copied().unwrap_or(0) == 0 {
+                            continue;
+                        }
+                        let code = img.neighbours(x, y);
+                        if code & ones == ones && code & zeros == 0 {
+                            if let Some(v) = img.px.get_mut(i) {
+                                *v = 2;
+                            }
+                            marked = true;
+                        }
+                    }
+                }
+                if marked {
+                    changed = true;
+                    if let Some(s) = img.px.get_mut(..img.w * img.h) {
+                        for v in s.iter_mut().filter(|v| **v == 2) {
+                            *v = 0;
+                        }
+                    }
+                }
+            }
+        }
+        if !changed {
+            return rounds;
+        }
+    }
+}
+
+/// True if (`x`, `y`) is a branch end of a skeleton: one neighbour, or two adjacent ones.
+pub fn is_endpoint(img: &Image, x: i32, y: i32) -> bool {
+    if !img.get(x, y) {
+        return false;
+    }
+    let code = img.neighbours(x, y);
+    match code.count_ones() {
+        1 => true,
+        2 => code & code.rotate_left(1) != 0,
+        _ => false,
+    }
+}
+
+/// Calls `f(x, y)` for every branch end, in MATLAB `find` order (column by column, top to bottom).
+pub fn endpoints(img: &Image, mut f: impl FnMut(i32, i32)) {
+    for x in 0..img.w as i32 {
+        for y in 0..img.h as i32 {
+            if is_endpoint(img, x, y) {
+                f(x, y);
+            }
+        }
+    }
+}
+
+/// Bounding box of a component, grid cells, inclusive.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct BBox {
+    /// Westmost column.
+    pub col0: usize,
+    /// Northmost row.
+    pub row0: usize,
+    /// Eastmost column.
+    pub col1: usize,
+    /// Southmost row.
+    pub row1: usize,
+}
+
+/// One 8-connected component of the dilated map, as a bit per grid cell (about 125 kB).
+pub struct Component {
+    bits: [u32; BITMAP_WORDS],
+    stack: [(u16, u16); FILL_STACK],
+    bbox: BBox,
+}
+
+impl Component {
+    /// An empty component, equal to all-zero bytes.
+    pub const EMPTY: Self = Self {
+        bits: [0; BITMAP_WORDS],
+        stack: [(0, 0); FILL_STACK],
+        bbox: BBox {
+            col0: 0,
+            row0: 0,
+            col1: 0,
+            row1: 0,
+        },
+    };
+
+    /// True if grid cell (`col`, `row`) belongs to the component last labelled.
+    pub fn contains(&self, col: i32, row: i32) -> bool {
+        if col < 0 || row < 0 || col as usize >= GRID_W || row as usize >= GRID_H {
+            return false;
+        }
+        let i = row as usize * GRID_W + col as usize;
+        self.bits
+            .get(i / 32)
+            .is_some_and(|w| w & (1 << (i % 32)) != 0)
+    }
+
+    fn mark(&mut self, col: usize, row: usize) {
+        let i = row * GRID_W + col;
+        if let Some(w) = self.bits.get_mut(i / 32) {
+            *w |= 1 << (i % 32);
+        }
+    }
+
+    /// The component's bounding box.
+    pub fn bbox(&self) -> BBox {
+        self.bbox
+    }
+
+    /// Labels the component of dilated cells 8-connected to `seed` (col, row); its box, or `None` if
+    /// the seed is not dilated.
+    pub fn label(&mut self, dil: &Dilation, seed: (i32, i32)) -> Option<BBox> {
+        if !dil.is_dilated(seed.0, seed.1) {
+            return None;
+        }
+        self.bits.fill(0);
+        let (sc, sr) = (seed.0 as usize, seed.1 as usize);
+        self.bbox = BBox {
+            col0: sc,
+            row0: sr,
+            col1: sc,
+            row1: sr,
+        };
+        let mut len = 0usize;
+        let mut overflow = false;
+        self.mark(sc, sr);
+        if let Some(s) = self.stack.get_mut(0) {
+            *s = (sc as u16, sr as u16);
+            len = 1;
+        }
+        loop {
+            while len > 0 {
+                len -= 1;
+                let Some(&(c, r)) = self.stack.get(len) else {
+                    break;
+                };
+                let (c, r) = (c as i32, r as i32);
+                for dr in -1..=1 {
+                    for dc in -1..=1 {
+                        let (nc, nr) = (c + dc, r + dr);
+                        if !dil.is_dilated(nc, nr) || self.contains(nc, nr) {
+                            continue;
+                        }
+                        let (uc, ur) = (nc as usize, nr as usize);
+                        self.mark(uc, ur);
+                        self.grow(uc, ur);
+                        if let Some(s) = self.stack.get_mut(len) {
+                            *s = (uc as u16, ur as u16);
+                            len += 1;
+                        } else {
+                            overflow = true;
+                        }
+                    }
+                }
+            }
+            if !overflow {
+                return Some(self.bbox);
+            }
+            // Some marked cells were never expanded: find marked cells with unmarked dilated
+            // neighbours in (and just around) the box and start again from them.
+            overflow = false;
+            let b = self.bbox;
+            for r in b.row0..=b.row1 {
+                for c in b.col0..=b.col1 {
+                    let (ci, ri) = (c as i32, r as i32);
+                    if !self.contains(ci, ri) {
+                        continue;
+                    }
+                    let open = (-1..=1).any(|dr| {
+                        (-1..=1).any(|dc| {
+                            dil.is_dilated(ci + dc, ri + dr) && !self.contains(ci + dc, ri + dr)
+                        })
+                    });
+                    if open {
+                        if let Some(s) = self.stack.get_mut(len) {
+                            *s = (c as u16, r as u16);
+                            len += 1;
+                        } else {
+                            overflow = true;
+                        }
+                    }
+                }
+            }
+            if len == 0 {
+                return Some(self.bbox);
+            }
+        }
+    }
+
+    fn grow(&mut self, c: usize, r: usize) {
+        let b = &mut self.bbox;
+        b.col0 = b.col0.min(c);
+        b.col1 = b.col1.max(c);
+        b.row0 = b.row0.min(r);
+        b.row1 = b.row1.max(r);
+    }
+
+    /// Copies the component into `img` with a one-pixel border: image (x, y) is grid
+    /// (`col0 + x − 1`, `row0 + y − 1`). False if it does not fit.
+    pub fn crop_into(&self, img: &mut Image) -> bool {
+        let b = self.bbox;
+        let (w, h) = (b.col1 - b.col0 + 3, b.row1 - b.row0 + 3);
+        if !img.clear(w, h) {
+            return false;
+        }
+        for r in b.row0..=b.row1 {
+            for c in b.col0..=b.col1 {
+                if self.contains(c as i32, r as i32) {
+                    img.set((c - b.col0 + 1) as i32, (r - b.row0 + 1) as i32, true);
+                }
+            }
+        }
+        true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::dilation::tests::boxed_zeroed;
+    use super::*;
+    use std::vec::Vec;
+
+    fn fill(img: &mut Image, w: usize, h: usize, inside: impl Fn(i32, i32) -> bool) {
+        assert!(img.clear(w, h));
+        for y in 0..h as i32 {
+            for x in 0..w as i32 {
+                img.set(x, y, inside(x, y));
+            }
+        }
+    }
+
+    fn ends(img: &Image) -> Vec<(i32, i32)> {
+        let mut v = Vec::new();
+        endpoints(img, |x, y| v.push((x, y)));
+        v
+    }
+
+    #[test]
+    fn rectangle_skeleton_ends_at_its_corners() {
+        let mut img = boxed_zeroed::<Image>();
+        // A 120 x 60 rectangle at (5..125, 5..65).
+        fill(&mut img, 130, 70, |x, y| {
+            (5..125).contains(&x) && (5..65).contains(&y)
+        });
+        skeletonise(&mut img);
+        let e = ends(&img);
+        assert_eq!(e.len(), 4, "{e:?}");
+        for corner in [(5, 5), (124, 5), (5, 64), (124, 64)] {
+            assert!(
+                e.iter()
+                    .any(|&(x, y)| (x - corner.0).abs() <= 2 && (y - corner.1).abs() <= 2),
+                "no end near {corner:?}: {e:?}"
+            );
+        }
+        // One pixel thin: no 2x2 block of object pixels survives.
+        for y in 0..69 {
+            for x in 0..129 {
+                let block = img.get(x, y)
+                    && img.get(x + 1, y)
+                    && img.get(x, y + 1)
+                    && img.get(x + 1, y + 1);
+                assert!(!block, "thick at ({x},{y})");
+            }
+        }
+        // Still connected through the middle: the centre line is kept.
+        assert!((40..90).all(|x| img.get(x, 34) || img.get(x, 35)));
+    }
+
+    #[test]
+    fn disc_skeleton_has_no_ends_near_its_boundary() {
+        let mut img = boxed_zeroed::<Image>();
+        let (cx, cy, r) = (60i32, 60i32, 50i32);
+        fill(&mut img, 121, 121, |x, y| {
+            (x - cx).pow(2) + (y - cy).pow(2) <= r * r
+        });
+        skeletonise(&mut img);
+        assert!(img.count() > 0 && img.count() < 400);
+        for (x, y) in ends(&img) {
+            let d = (((x - cx).pow(2) + (y - cy).pow(2)) as f32).sqrt();
+            // Thinning spurs stop well inside: nothing within 3 cells of the rim.
+            assert!(d < (r - 3) as f32, "end at ({x},{y}) d={d}");
+        }
+    }
+
+    #[test]
+    fn endpoints_of_a_line_and_a_cross() {
+        let mut img = boxed_zeroed::<Image>();
+        fill(&mut img, 20, 20, |x, y| y == 10 && (3..17).contains(&x));
+        assert_eq!(ends(&img), [(3, 10), (16, 10)]);
+        fill(&mut img, 20, 20, |x, y| {
+            (y == 10 && (3..17).contains(&x)) || (x == 10 && (3..17).contains(&y))
+        });
+        assert_eq!(ends(&img).len(), 4);
+    }
+
+    #[test]
+    fn component_labelling_is_eight_connected_and_survives_stack_overflow() {
+        use super::super::dilation::tests::{empty_grid, hit};
+        use crate::geometry::Point2;
+        let mut grid = empty_grid();
+        // A long diagonal staircase of hits dilated by 1 cm: one component only through corners.
+        for i in 0..300 {
+            hit(
+                &mut grid,
+                Point2::new(-1.5 + i as f32 * 0.01, -1.5 + i as f32 * 0.01),
+            );
+        }
+        // A separate blob.
+        hit(&mut grid, Point2::new(3.0, -3.0));
+        let mut dil = boxed_zeroed::<Dilation>();
+        dil.update(&grid, 0.3);
+        let mut comp = boxed_zeroed::<Component>();
+        let seed = grid.cell_at(Point2::new(-1.5, -1.5)).unwrap();
+        let b = comp
+            .label(&dil, (seed.col as i32, seed.row as i32))
+            .unwrap();
+        let far = grid.cell_at(Point2::new(1.49, 1.49)).unwrap();
+        assert!(comp.contains(far.col as i32, far.row as i32));
+        let blob = grid.cell_at(Point2::new(3.0, -3.0)).unwrap();
+        assert!(!comp.contains(blob.col as i32, blob.row as i32));
+        assert_eq!(b.col1 - b.col0, 299 + 60);
+        // Every dilated cell in the box along the staircase is labelled (the band holds ~20 000
+        // cells, so the depth-first fill may run out of stack and fall back to its rescans).
+        let mut missed = 0;
+        for r in b.row0..=b.row1 {
+            for c in b.col0..=b.col1 {
+                if dil.is_dilated(c as i32, r as i32) != comp.contains(c as i32, r as i32) {
+                    missed += 1;
+                }
+            }
+        }
+        assert_eq!(missed, 0);
+    }
+}

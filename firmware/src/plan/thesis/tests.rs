@@ -1,0 +1,273 @@
+//! End-to-end tests: a synthetic world of boxes, scans integrated into the real grid, the planner
+//! stepped once per scan and the robot moved towards its target like the thesis's base.
+
+use super::dilation::tests::{boxed_zeroed, empty_grid};
+use super::tree::IMPOSSIBLE;
+use super::*;
+use crate::geometry::URG_MOUNT;
+use crate::map::ScanRay;
+use std::boxed::Box;
+use std::vec::Vec;
+
+/// Axis-aligned boxes (x0, y0, x1, y1), metres.
+struct World {
+    boxes: Vec<(f32, f32, f32, f32)>,
+}
+
+impl World {
+    /// Distance along the unit ray `o + t·d` to the first box, if any.
+    fn cast(&self, o: Point2, d: Point2) -> Option<f32> {
+        let mut best: Option<f32> = None;
+        for &(x0, y0, x1, y1) in &self.boxes {
+            let (mut tmin, mut tmax) = (0.0f32, f32::MAX);
+            for (o, d, lo, hi) in [(o.x, d.x, x0, x1), (o.y, d.y, y0, y1)] {
+                if d.abs() < 1e-9 {
+                    if o < lo || o > hi {
+                        tmin = f32::MAX;
+                    }
+                } else {
+                    let (a, b) = ((lo - o) / d, (hi - o) / d);
+                    tmin = tmin.max(a.min(b));
+                    tmax = tmax.min(a.max(b));
+                }
+            }
+            if tmin <= tmax && tmin > 0.0 && best.is_none_or(|b| tmin < b) {
+                best = Some(tmin);
+            }
+        }
+        best
+    }
+
+    fn distance_to_boxes(&self, p: Point2) -> f32 {
+        self.boxes
+            .iter()
+            .map(|&(x0, y0, x1, y1)| {
+                let dx = (x0 - p.x).max(p.x - x1).max(0.0);
+                let dy = (y0 - p.y).max(p.y - y1).max(0.0);
+                (dx * dx + dy * dy).sqrt()
+            })
+            .fold(f32::MAX, f32::min)
+    }
+
+    /// One URG scan (240°, 682 steps, 4 m) from the robot at `pose`, into `grid`.
+    fn scan(&self, grid: &mut OccupancyGrid, pose: &Pose2) {
+        let sensor = pose.compose(&URG_MOUNT);
+        let rays: Vec<ScanRay> = (0..682)
+            .map(|i| {
+                let bearing = (-120.0 + 240.0 * i as f32 / 681.0).to_radians();
+                let dir = Point2::new(1.0, 0.0).rotated(sensor.theta + bearing);
+                let range = self.cast(sensor.position, dir).filter(|&r| r < 4.0);
+                ScanRay {
+                    bearing_rad: bearing,
+                    range_m: range,
+                }
+            })
+            .collect();
+        grid.integrate_scan(&sensor, rays.into_iter(), 4.0);
+    }
+}
+
+struct Run {
+    decisions: Vec<Decision>,
+    path: Vec<Point2>,
+    last: Decision,
+    min_clearance: f32,
+}
+
+/// Runs a mission: scan, step, clear the log (the controller's job), move at most 0.08 m.
+fn run(
+    world: &World,
+    planner: &mut ThesisPlanner,
+    start: Point2,
+    goal: Point2,
+    steps: usize,
+) -> Run {
+    let mut grid = empty_grid();
+    let mut pose = Pose2::new(start.x, start.y, (goal - start).angle());
+    planner.begin(start, goal);
+    let mut out = Run {
+        decisions: Vec::new(),
+        path: vec![start],
+        last: Decision::Hold,
+        min_clearance: f32::MAX,
+    };
+    for _ in 0..steps {
+        world.scan(&mut grid, &pose);
+        let d = planner.step_grid(&grid, &pose);
+        grid.clear_changes();
+        out.decisions.push(d);
+        out.last = d;
+        match d {
+            Decision::Drive { target, .. } => {
+                let v = target - pose.position;
+                let dist = v.norm();
+                if dist > 1e-6 {
+                    // The thesis's base: turn in place, then a straight line, 0.08 m per scan.
+                    pose.theta = v.angle();
+                    pose.position = pose.position + v * (dist.min(0.08) / dist);
+                }
+                out.path.push(pose.position);
+                out.min_clearance = out
+                    .min_clearance
+                    .min(world.distance_to_boxes(pose.position));
+            }
+            Decision::Arrived | Decision::BackAtStart => break,
+            Decision::Hold => panic!("held at {:?}", pose.position),
+        }
+    }
+    out
+}
+
+fn planner() -> Box<ThesisPlanner> {
+    let mut p = boxed_zeroed::<ThesisPlanner>();
+    p.init(ThesisConfig::default());
+    p
+}
+
+fn targets(run: &Run) -> Vec<Point2> {
+    let mut t: Vec<Point2> = Vec::new();
+    for d in &run.decisions {
+        if let Decision::Drive { target, .. } = *d {
+            if t.last() != Some(&target) {
+                t.push(target);
+            }
+        }
+    }
+    t
+}
+
+#[test]
+fn zeroed_planner_holds_until_initialised_and_a_mission_begins() {
+    let grid = empty_grid();
+    let mut p = boxed_zeroed::<ThesisPlanner>();
+    let pose = Pose2::new(0.0, 0.0, 0.0);
+    assert_eq!(p.step_grid(&grid, &pose), Decision::Hold);
+    p.init(ThesisConfig::default());
+    assert_eq!(p.step_grid(&grid, &pose), Decision::Hold);
+    p.begin(Point2::new(0.0, 0.0), Point2::new(1.0, 0.0));
+    assert_eq!(
+        p.step_grid(&grid, &pose),
+        Decision::Drive {
+            target: Point2::new(1.0, 0.0),
+            returning: false
+        }
+    );
+    assert_eq!(p.name(), "thesis");
+}
+
+#[test]
+fn one_box_one_detour_at_its_vertex() {
+    // The thesis's simple test: one obstacle between the start and the goal (−2, 3). The box's
+    // east end crosses the direct route, so its north-east corner sees both ends.
+    let world = World {
+        boxes: vec![(-2.0, -0.3, -0.9, 0.3)],
+    };
+    let (start, goal) = (Point2::new(0.0, -3.0), Point2::new(-2.0, 3.0));
+    let mut p = planner();
+    let run = run(&world, &mut p, start, goal, 400);
+    assert_eq!(run.last, Decision::Arrived, "{:?}", targets(&run));
+    assert!(!p.impossible_declared());
+    let t = targets(&run);
+    // The box is in view from the first scan: one detour, then the goal.
+    assert_eq!(t, [t[0], goal], "{t:?}");
+    let v = t[0];
+    // The north-east corner of the box dilated by 0.35 m is (−0.55, 0.65); the vertex lies just
+    // beyond it (0.2 m more in x and y).
+    assert!(
+        (v.x - -0.35).abs() < 0.05 && (v.y - 0.85).abs() < 0.05,
+        "detour at {v:?}"
+    );
+    // A tree of two levels: the root, the chosen vertex (2,1) and its sibling (2,2).
+    let tree = p.tree();
+    assert_eq!(tree.depth_used(), 2);
+    assert_eq!(tree.node(2, 1).unwrap().position, v);
+    let sibling = tree.node(2, 2).unwrap();
+    assert!(
+        sibling.has_position && sibling.position.x < -2.0,
+        "{sibling:?}"
+    );
+    assert_eq!(tree.node(1, 1).unwrap().status, super::tree::TWO_LEFT);
+    // Never closer to the box than the dilation allows (one cell of rounding).
+    assert!(run.min_clearance > 0.33, "{}", run.min_clearance);
+    // Markers: the three nodes and the target.
+    let mut kinds = Vec::new();
+    p.markers(&mut |m| kinds.push(m.kind));
+    assert_eq!(
+        kinds.iter().filter(|k| **k == MarkerKind::TreeNode).count(),
+        3
+    );
+    assert!(!kinds.contains(&MarkerKind::DeadNode));
+}
+
+#[test]
+fn walled_in_goal_is_impossible_and_the_robot_returns_to_start() {
+    // A closed room around the goal: 0.1 m thick walls, 2.4 m square.
+    let (gx, gy) = (-2.0, 3.0);
+    let h = 1.2;
+    let world = World {
+        boxes: vec![
+            (gx - h, gy - h, gx + h, gy - h + 0.1),
+            (gx - h, gy + h - 0.1, gx + h, gy + h),
+            (gx - h, gy - h, gx - h + 0.1, gy + h),
+            (gx + h - 0.1, gy - h, gx + h, gy + h),
+        ],
+    };
+    let (start, goal) = (Point2::new(0.0, -3.0), Point2::new(gx, gy));
+    let mut p = planner();
+    let run = run(&world, &mut p, start, goal, 4000);
+    assert_eq!(run.last, Decision::BackAtStart, "{:?}", targets(&run));
+    assert!(p.impossible_declared());
+    assert!(p.tree().is_impossible());
+    assert_eq!(p.tree().node(1, 1).unwrap().status, IMPOSSIBLE);
+    let end = *run.path.last().unwrap();
+    assert!(
+        (end.x - start.x).abs() < 0.05 && (end.y - start.y).abs() < 0.05,
+        "{end:?}"
+    );
+    let returning = run
+        .decisions
+        .iter()
+        .filter(|d| {
+            matches!(
+                d,
+                Decision::Drive {
+                    returning: true,
+                    ..
+                }
+            )
+        })
+        .count();
+    assert!(returning > 0);
+    // Once returning, never seeking again.
+    let first_ret = run
+        .decisions
+        .iter()
+        .position(|d| {
+            matches!(
+                d,
+                Decision::Drive {
+                    returning: true,
+                    ..
+                }
+            )
+        })
+        .unwrap();
+    assert!(run.decisions[first_ret..].iter().all(|d| matches!(
+        d,
+        Decision::Drive {
+            returning: true,
+            ..
+        } | Decision::BackAtStart
+    )));
+    assert!(run.min_clearance > 0.33, "{}", run.min_clearance);
+    // Dead nodes are drawn as such.
+    let mut dead = 0;
+    p.markers(&mut |m| dead += usize::from(m.kind == MarkerKind::DeadNode));
+    assert!(dead >= 1);
+    // After the end the planner keeps saying so.
+    let grid = empty_grid();
+    assert_eq!(
+        p.step_grid(&grid, &Pose2::new(end.x, end.y, 0.0)),
+        Decision::BackAtStart
+    );
+}
