@@ -6,6 +6,7 @@ use super::tree::IMPOSSIBLE;
 use super::*;
 use crate::geometry::URG_MOUNT;
 use crate::map::ScanRay;
+use core::f32::consts::PI;
 use std::boxed::Box;
 use std::vec::Vec;
 
@@ -83,6 +84,9 @@ fn run(
     steps: usize,
 ) -> Run {
     let mut grid = empty_grid();
+    // The planner reads only the grid, but goes through the trait like the controller's call.
+    let mut clearance = boxed_zeroed::<crate::map::ClearanceGrid>();
+    clearance.reset(&grid);
     let mut pose = Pose2::new(start.x, start.y, (goal - start).angle());
     planner.begin(start, goal);
     let mut out = Run {
@@ -93,7 +97,13 @@ fn run(
     };
     for _ in 0..steps {
         world.scan(&mut grid, &pose);
-        let d = planner.step_grid(&grid, &pose);
+        let d = planner.step(
+            &MapView {
+                grid: &grid,
+                clearance: &clearance,
+            },
+            &pose,
+        );
         grid.clear_changes();
         out.decisions.push(d);
         out.last = d;
@@ -260,6 +270,15 @@ fn walled_in_goal_is_impossible_and_the_robot_returns_to_start() {
         } | Decision::BackAtStart
     )));
     assert!(run.min_clearance > 0.33, "{}", run.min_clearance);
+    // The way back retraces points the robot actually drove through.
+    for d in &run.decisions[first_ret..] {
+        if let Decision::Drive { target, .. } = *d {
+            assert!(
+                run.path.iter().any(|q| q.distance(target) < 1e-4),
+                "{target:?} not on the path"
+            );
+        }
+    }
     // Dead nodes are drawn as such.
     let mut dead = 0;
     p.markers(&mut |m| dead += usize::from(m.kind == MarkerKind::DeadNode));
@@ -270,4 +289,105 @@ fn walled_in_goal_is_impossible_and_the_robot_returns_to_start() {
         p.step_grid(&grid, &Pose2::new(end.x, end.y, 0.0)),
         Decision::BackAtStart
     );
+}
+
+/// Hits every centimetre along the outline of the box (x0, y0, x1, y1).
+fn outline(grid: &mut OccupancyGrid, b: (f32, f32, f32, f32)) {
+    use super::dilation::tests::hit;
+    let (x0, y0, x1, y1) = b;
+    let nx = ((x1 - x0) / 0.01) as usize;
+    let ny = ((y1 - y0) / 0.01) as usize;
+    for i in 0..=nx {
+        let x = x0 + i as f32 * 0.01;
+        hit(grid, Point2::new(x, y0));
+        hit(grid, Point2::new(x, y1));
+    }
+    for i in 0..=ny {
+        let y = y0 + i as f32 * 0.01;
+        hit(grid, Point2::new(x0, y));
+        hit(grid, Point2::new(x1, y));
+    }
+}
+
+fn near(p: Option<Point2>, x: f32, y: f32) -> bool {
+    p.is_some_and(|p| (p.x - x).abs() < 0.03 && (p.y - y).abs() < 0.03)
+}
+
+#[test]
+fn newmiddle_picks_extreme_visible_vertices_top_or_right_first() {
+    let mut grid = empty_grid();
+    // Box 1.0 x 0.6 m: dilated corners at (±0.85, ±0.65), vertices 0.2 m further out.
+    outline(&mut grid, (-0.5, -0.3, 0.5, 0.3));
+    let mut p = planner();
+    p.begin(Point2::new(-3.0, 0.0), Point2::new(3.0, 0.5));
+    p.dilation.update(&grid, 0.35);
+    let blocker = lane::configuration_lane(
+        &grid,
+        &p.dilation,
+        Point2::new(-3.0, 0.0),
+        Point2::new(3.0, 0.5),
+        0.195,
+    )
+    .expect("box blocks the route");
+    // From the west with |dx| > |dy|: the two west corners are the visible ones; top first.
+    let (a, b) = p.newmiddle(&grid, Point2::new(-3.0, 0.0), blocker);
+    assert!(near(a, -1.05, 0.85), "{a:?}");
+    assert!(near(b, -1.05, -0.85), "{b:?}");
+
+    // From the south with |dy| > |dx|: the two south corners; the right one first.
+    p.begin(Point2::new(0.2, -3.0), Point2::new(0.0, 3.0));
+    let blocker = lane::configuration_lane(
+        &grid,
+        &p.dilation,
+        Point2::new(0.2, -3.0),
+        Point2::new(0.0, 3.0),
+        0.195,
+    )
+    .expect("box blocks the route");
+    let (a, b) = p.newmiddle(&grid, Point2::new(0.2, -3.0), blocker);
+    assert!(near(a, 1.05, -0.85), "{a:?}");
+    assert!(near(b, -1.05, -0.85), "{b:?}");
+
+    // Standing on the south-east vertex: it is ignored; from there the north-east and south-west
+    // corners are visible along the box's sides, and with |dy| > |dx| the rightmost (north-east,
+    // ties go north) comes first.
+    let robot = Point2::new(1.05, -0.85);
+    p.begin(robot, Point2::new(0.5, 3.0));
+    let (a, b) = p.newmiddle(&grid, robot, blocker);
+    assert!(near(a, 1.05, 0.85), "{a:?}");
+    assert!(near(b, -1.05, -0.85), "{b:?}");
+}
+
+#[test]
+fn newmiddle_finds_no_vertex_on_a_cylinder() {
+    use super::dilation::tests::hit;
+    let mut grid = empty_grid();
+    // A cylinder of radius 0.5 m, seen all round; dilated with the thesis's 3x3 mask it becomes a
+    // rounded square whose skeleton ends stay inside it.
+    for i in 0..720 {
+        let a = i as f32 * PI / 360.0;
+        hit(&mut grid, Point2::new(0.5 * a.cos(), 0.5 * a.sin()));
+    }
+    let mut p = planner();
+    p.begin(Point2::new(0.0, -3.0), Point2::new(0.0, 3.0));
+    p.dilation.update(&grid, 0.35);
+    let blocker = lane::configuration_lane(
+        &grid,
+        &p.dilation,
+        Point2::new(0.0, -3.0),
+        Point2::new(0.0, 3.0),
+        0.195,
+    )
+    .expect("cylinder blocks the route");
+    let (a, b) = p.newmiddle(&grid, Point2::new(0.0, -3.0), blocker);
+    assert_eq!((a, b), (None, None));
+    // Hence the node is ruled out at once, as the thesis reports for cylinders.
+    let mut grid2 = empty_grid();
+    for i in 0..720 {
+        let a = i as f32 * PI / 360.0;
+        hit(&mut grid2, Point2::new(0.5 * a.cos(), 0.5 * a.sin()));
+    }
+    let d = p.step_grid(&grid2, &Pose2::new(0.0, -3.0, 0.0));
+    assert!(p.impossible_declared());
+    assert_eq!(d, Decision::BackAtStart);
 }
