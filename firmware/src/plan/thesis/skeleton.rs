@@ -17,6 +17,9 @@ use super::dilation::{Dilation, GRID_H, GRID_W};
 
 /// Pixels the cropped image can hold: the whole grid plus a one-pixel background border.
 pub const IMAGE_CAP: usize = (GRID_W + 2) * (GRID_H + 2);
+/// Edge of the tiles [`skeletonise`] tracks changes in, pixels.
+pub const TILE: usize = 32;
+const MAX_TILES: usize = (GRID_W + 2).div_ceil(TILE) * (GRID_H + 2).div_ceil(TILE);
 /// Seeds the flood fill keeps at once; on overflow it rescans its box for missed cells.
 pub const FILL_STACK: usize = 4096;
 const BITMAP_WORDS: usize = (GRID_W * GRID_H).div_ceil(32);
@@ -116,6 +119,24 @@ impl Image {
         code
     }
 
+    /// The 8-neighbour code of in-image pixel (`x`, `y`), fast when it is not on the edge.
+    fn code(&self, x: usize, y: usize) -> u8 {
+        let w = self.w;
+        if x == 0 || y == 0 || x + 1 >= w || y + 1 >= self.h {
+            return self.neighbours(x as i32, y as i32);
+        }
+        let i = y * w + x;
+        let at = |j: usize| u8::from(self.px.get(j).is_some_and(|&v| v != 0));
+        at(i - w)
+            | at(i - w + 1) << 1
+            | at(i + 1) << 2
+            | at(i + w + 1) << 3
+            | at(i + w) << 4
+            | at(i + w - 1) << 5
+            | at(i - 1) << 6
+            | at(i - w - 1) << 7
+    }
+
     /// Number of object pixels.
     pub fn count(&self) -> usize {
         self.px
@@ -124,25 +145,56 @@ impl Image {
     }
 }
 
-/// Thins `img` in place to a one-pixel skeleton (`skel`, `inf`); returns the number of rounds.
+/// Thins `img` in place to a one-pixel skeleton (`skel`, `inf`); returns the number of element
+/// passes run.
+///
+/// The image is swept in tiles of [`TILE`] pixels. An element is only re-applied to a tile when the
+/// tile or a neighbour changed since that element last ran there: otherwise every 3x3
+/// neighbourhood in it is as it was then, so the answer would be the same. The result equals a
+/// full sweep of every element over the whole image, at a fraction of the cost on sparse windows.
 pub fn skeletonise(img: &mut Image) -> usize {
-    let (w, h) = (img.w as i32, img.h as i32);
-    let mut rounds = 0;
-    loop {
-        rounds += 1;
-        let mut changed = false;
-        for turn in 0..4u32 {
-            for (ones, zeros) in [EDGE, CORNER] {
-                let (ones, zeros) = (ones.rotate_left(2 * turn), zeros.rotate_left(2 * turn));
-                // Parallel within one element: mark with 2 (still object for the neighbour codes).
+    let (w, h) = (img.w, img.h);
+    let (tw, th) = (w.div_ceil(TILE), h.div_ceil(TILE));
+    let tiles = tw * th;
+    let mut last_change = [0u32; MAX_TILES];
+    if tiles > MAX_TILES {
+        return 0;
+    }
+    for t in last_change.iter_mut().take(tiles) {
+        *t = 1;
+    }
+    let mut pass: u32 = 0;
+    let mut quiet = 0;
+    let elements = [EDGE, CORNER];
+    while quiet < 8 {
+        let k = pass as usize % 8;
+        pass += 1;
+        let turn = (k / 2) as u32;
+        let (ones, zeros) = elements[k % 2];
+        let (ones, zeros) = (ones.rotate_left(2 * turn), zeros.rotate_left(2 * turn));
+        let mut changed_any = false;
+        for ty in 0..th {
+            for tx in 0..tw {
+                let mut recent = 0;
+                for ny in ty.saturating_sub(1)..(ty + 2).min(th) {
+                    for nx in tx.saturating_sub(1)..(tx + 2).min(tw) {
+                        recent = recent.max(last_change.get(ny * tw + nx).copied().unwrap_or(0));
+                    }
+                }
+                // Changed at or after this element's last run here (8 passes ago): run it again.
+                if recent + 8 < pass {
+                    continue;
+                }
+                let (x0, y0) = (tx * TILE, ty * TILE);
+                let (x1, y1) = ((x0 + TILE).min(w), (y0 + TILE).min(h));
                 let mut marked = false;
-                for y in 0..h {
-                    for x in 0..w {
-                        let i = (y * w + x) as usize;
+                for y in y0..y1 {
+                    for x in x0..x1 {
+                        let i = y * w + x;
                         if img.px.get(i).copied().unwrap_or(0) == 0 {
                             continue;
                         }
-                        let code = img.neighbours(x, y);
+                        let code = img.code(x, y);
                         if code & ones == ones && code & zeros == 0 {
                             if let Some(v) = img.px.get_mut(i) {
                                 *v = 2;
@@ -152,19 +204,41 @@ pub fn skeletonise(img: &mut Image) -> usize {
                     }
                 }
                 if marked {
-                    changed = true;
-                    if let Some(s) = img.px.get_mut(..img.w * img.h) {
-                        for v in s.iter_mut().filter(|v| **v == 2) {
-                            *v = 0;
+                    // Tiles are swept in order, so a later tile's codes must still see these as
+                    // object: they are cleared after the whole pass (parallel within an element).
+                    if let Some(t) = last_change.get_mut(ty * tw + tx) {
+                        *t = pass + 1;
+                    }
+                    changed_any = true;
+                }
+            }
+        }
+        if changed_any {
+            for ty in 0..th {
+                for tx in 0..tw {
+                    if last_change.get(ty * tw + tx) != Some(&(pass + 1)) {
+                        continue;
+                    }
+                    if let Some(t) = last_change.get_mut(ty * tw + tx) {
+                        *t = pass;
+                    }
+                    let (x0, y0) = (tx * TILE, ty * TILE);
+                    for y in y0..(y0 + TILE).min(h) {
+                        let row = y * w;
+                        if let Some(s) = img.px.get_mut(row + x0..row + (x0 + TILE).min(w)) {
+                            for v in s.iter_mut().filter(|v| **v == 2) {
+                                *v = 0;
+                            }
                         }
                     }
                 }
             }
-        }
-        if !changed {
-            return rounds;
+            quiet = 0;
+        } else {
+            quiet += 1;
         }
     }
+    pass as usize
 }
 
 /// True if (`x`, `y`) is a branch end of a skeleton: one neighbour, or two adjacent ones.
@@ -419,6 +493,69 @@ mod tests {
             let d = (((x - cx).pow(2) + (y - cy).pow(2)) as f32).sqrt();
             // Thinning spurs stop well inside: nothing within 3 cells of the rim.
             assert!(d < (r - 3) as f32, "end at ({x},{y}) d={d}");
+        }
+    }
+
+    /// The plain definition: every element over every pixel, rounds until nothing changes.
+    fn reference_thinning(img: &mut Image) {
+        let (w, h) = (img.w as i32, img.h as i32);
+        loop {
+            let mut changed = false;
+            for turn in 0..4u32 {
+                for (ones, zeros) in [EDGE, CORNER] {
+                    let (ones, zeros) = (ones.rotate_left(2 * turn), zeros.rotate_left(2 * turn));
+                    let mut del = Vec::new();
+                    for y in 0..h {
+                        for x in 0..w {
+                            let c = img.neighbours(x, y);
+                            if img.get(x, y) && c & ones == ones && c & zeros == 0 {
+                                del.push((x, y));
+                            }
+                        }
+                    }
+                    changed |= !del.is_empty();
+                    for (x, y) in del {
+                        img.set(x, y, false);
+                    }
+                }
+            }
+            if !changed {
+                return;
+            }
+        }
+    }
+
+    #[test]
+    fn tiled_thinning_equals_the_plain_definition() {
+        let mut a = boxed_zeroed::<Image>();
+        let mut b = boxed_zeroed::<Image>();
+        let mut seed: u32 = 7;
+        for _ in 0..6 {
+            // Unions of random squares, as dilated scan points look, some crossing tile edges.
+            let mut squares = Vec::new();
+            for _ in 0..12 {
+                seed = seed.wrapping_mul(1_103_515_245).wrapping_add(12345);
+                let x = (seed >> 8) % 150;
+                seed = seed.wrapping_mul(1_103_515_245).wrapping_add(12345);
+                let y = (seed >> 8) % 90;
+                seed = seed.wrapping_mul(1_103_515_245).wrapping_add(12345);
+                let r = 3 + (seed >> 8) % 20;
+                squares.push((x as i32 + 10, y as i32 + 10, r as i32));
+            }
+            let inside = |x: i32, y: i32| {
+                squares
+                    .iter()
+                    .any(|&(cx, cy, r)| (x - cx).abs() <= r && (y - cy).abs() <= r)
+            };
+            fill(&mut a, 180, 120, inside);
+            fill(&mut b, 180, 120, inside);
+            skeletonise(&mut a);
+            reference_thinning(&mut b);
+            for y in 0..120 {
+                for x in 0..180 {
+                    assert_eq!(a.get(x, y), b.get(x, y), "({x},{y})");
+                }
+            }
         }
     }
 
