@@ -22,8 +22,9 @@
 //! - Collisions are tested against the dilated map (the configuration space), so a skeleton end,
 //!   which lies inside the dilated obstacle, is never reachable as such. A vertex is therefore the
 //!   skeleton end pushed outwards along its branch until it leaves the dilated obstacle, then a
-//!   further `vertex_clearance_m` (0.2 m) in the dominant axis, so that the lane's side lines
-//!   (±0.195 m) end clear of the corner. Only ends within 2 cells of the obstacle's boundary count
+//!   further `vertex_clearance_m` (0.25 m) in the dominant axis, so that the lane's side lines
+//!   (±0.195 m) end clear of the corner, with a few cells to spare for lanes that run along the
+//!   obstacle's side. Only ends within 2 cells of the obstacle's boundary count
 //!   (branches out to a corner; thinning spurs inside round shapes do not: the cylinder case).
 //! - One visible vertex is inserted as a single child (the thesis's `ins_tree(newpos, [])`), none is
 //!   treated like two duplicates (the node is impossible). Ties between extreme vertices go to the
@@ -61,8 +62,8 @@ pub struct ThesisConfig {
     pub reach_tolerance_m: f32,
     /// Vertices within this of the robot in x and in y are ignored, metres (thesis: 0.2).
     pub ignore_radius_m: f32,
-    /// How far beyond the dilated obstacle a vertex is placed, metres (this project: 0.2, just over
-    /// the half width; see the module docs).
+    /// How far beyond the dilated obstacle a vertex is placed, metres (this project: 0.25, the half
+    /// width and a few cells; see the module docs).
     pub vertex_clearance_m: f32,
 }
 
@@ -74,7 +75,7 @@ impl Default for ThesisConfig {
             duplicate_radius_m: 0.2,
             reach_tolerance_m: 0.05,
             ignore_radius_m: 0.2,
-            vertex_clearance_m: 0.2,
+            vertex_clearance_m: 0.25,
         }
     }
 }

@@ -182,9 +182,9 @@ fn one_box_one_detour_at_its_vertex() {
     assert_eq!(t, [t[0], goal], "{t:?}");
     let v = t[0];
     // The north-east corner of the box dilated by 0.35 m is (−0.55, 0.65); the vertex lies just
-    // beyond it (0.2 m more in x and y).
+    // beyond it (0.25 m more in x and y; the branch's direction is estimated, hence 4 cm).
     assert!(
-        (v.x - -0.35).abs() < 0.05 && (v.y - 0.85).abs() < 0.05,
+        (v.x - -0.30).abs() < 0.04 && (v.y - 0.90).abs() < 0.04,
         "detour at {v:?}"
     );
     // A tree of two levels: the root, the chosen vertex (2,1) and its sibling (2,2).
@@ -316,7 +316,7 @@ fn near(p: Option<Point2>, x: f32, y: f32) -> bool {
 #[test]
 fn newmiddle_picks_extreme_visible_vertices_top_or_right_first() {
     let mut grid = empty_grid();
-    // Box 1.0 x 0.6 m: dilated corners at (±0.85, ±0.65), vertices 0.2 m further out.
+    // Box 1.0 x 0.6 m: dilated corners at (±0.85, ±0.65), vertices 0.25 m further out.
     outline(&mut grid, (-0.5, -0.3, 0.5, 0.3));
     let mut p = planner();
     p.begin(Point2::new(-3.0, 0.0), Point2::new(3.0, 0.5));
@@ -331,8 +331,8 @@ fn newmiddle_picks_extreme_visible_vertices_top_or_right_first() {
     .expect("box blocks the route");
     // From the west with |dx| > |dy|: the two west corners are the visible ones; top first.
     let (a, b) = p.newmiddle(&grid, Point2::new(-3.0, 0.0), blocker);
-    assert!(near(a, -1.05, 0.85), "{a:?}");
-    assert!(near(b, -1.05, -0.85), "{b:?}");
+    assert!(near(a, -1.10, 0.90), "{a:?}");
+    assert!(near(b, -1.10, -0.90), "{b:?}");
 
     // From the south with |dy| > |dx|: the two south corners; the right one first.
     p.begin(Point2::new(0.2, -3.0), Point2::new(0.0, 3.0));
@@ -345,17 +345,17 @@ fn newmiddle_picks_extreme_visible_vertices_top_or_right_first() {
     )
     .expect("box blocks the route");
     let (a, b) = p.newmiddle(&grid, Point2::new(0.2, -3.0), blocker);
-    assert!(near(a, 1.05, -0.85), "{a:?}");
-    assert!(near(b, -1.05, -0.85), "{b:?}");
+    assert!(near(a, 1.10, -0.90), "{a:?}");
+    assert!(near(b, -1.10, -0.90), "{b:?}");
 
     // Standing on the south-east vertex: it is ignored; from there the north-east and south-west
     // corners are visible along the box's sides, and with |dy| > |dx| the rightmost (north-east,
     // ties go north) comes first.
-    let robot = Point2::new(1.05, -0.85);
+    let robot = Point2::new(1.10, -0.90);
     p.begin(robot, Point2::new(0.5, 3.0));
     let (a, b) = p.newmiddle(&grid, robot, blocker);
-    assert!(near(a, 1.05, 0.85), "{a:?}");
-    assert!(near(b, -1.05, -0.85), "{b:?}");
+    assert!(near(a, 1.10, 0.90), "{a:?}");
+    assert!(near(b, -1.10, -0.90), "{b:?}");
 }
 
 #[test]
@@ -390,4 +390,41 @@ fn newmiddle_finds_no_vertex_on_a_cylinder() {
     let d = p.step_grid(&grid2, &Pose2::new(0.0, -3.0, 0.0));
     assert!(p.impossible_declared());
     assert_eq!(d, Decision::BackAtStart);
+}
+
+#[test]
+fn dead_end_on_the_right_backtracks_to_the_root_and_goes_left() {
+    // A wall across the route running east to the world's edge: the first (rightmost) vertex is the
+    // east end of the part seen from the start, a dead end once more of the wall is seen. The
+    // robot rules it out, drives back to the root and takes the west vertex, as in the thesis's
+    // complex test.
+    let world = World {
+        boxes: vec![(-1.0, 0.0, 4.9, 0.1)],
+    };
+    let (start, goal) = (Point2::new(0.0, -3.0), Point2::new(0.0, 3.0));
+    let mut p = planner();
+    let run = run(&world, &mut p, start, goal, 1500);
+    assert_eq!(run.last, Decision::Arrived, "{:?}", targets(&run));
+    assert!(!p.impossible_declared());
+    let t = targets(&run);
+    assert_eq!(t.len(), 5, "{t:?}");
+    let tree = p.tree();
+    let node = |l, s| *tree.node(l, s).unwrap();
+    // East vertex first (right explored first), then back to the root, then the west vertex,
+    // then past the wall's west end to the goal.
+    assert!(t[0].x > 3.0 && t[0].y < 0.0, "{t:?}");
+    assert_eq!(t[0], node(2, 1).position);
+    assert_eq!(t[1], start);
+    assert_eq!(t[2], node(2, 2).position);
+    assert!(t[2].x < -1.35 && t[2].y < 0.0, "{t:?}");
+    assert_eq!(t[3], node(3, 3).position);
+    assert!(t[3].x < -1.35 && t[3].y > 0.45, "{t:?}");
+    assert_eq!(t[4], goal);
+    // The east branch is ruled out (its candidates were duplicates: empty placeholders).
+    assert_eq!(node(2, 1).status, IMPOSSIBLE);
+    assert!(!node(3, 1).has_position && !node(3, 2).has_position);
+    assert_eq!(node(1, 1).status, super::tree::ONE_LEFT);
+    assert_eq!(node(2, 2).status, super::tree::ONE_LEFT);
+    assert_eq!(tree.depth_used(), 3);
+    assert!(run.min_clearance > 0.33, "{}", run.min_clearance);
 }
