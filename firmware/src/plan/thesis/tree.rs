@@ -274,6 +274,9 @@ impl<const DEPTH: usize> Tree<DEPTH> {
     /// left 2·sel−1 instead, so the open one is looked for, 2·sel first. False if none is open.
     pub fn descend(&mut self) -> bool {
         let (l, s) = self.pointer();
+        if l == 0 || s == 0 {
+            return false;
+        }
         for child in [2 * s, 2 * s - 1] {
             let open = self
                 .node(l + 1, child)
@@ -408,5 +411,55 @@ mod tests {
         assert!(t.current().is_none());
         assert!(!t.is_impossible());
         assert_eq!(t.depth_used(), 0);
+        // Operations on an empty tree do nothing (and do not panic).
+        let mut t = t;
+        assert!(!t.descend());
+        t.remove();
+        t.set_status(IMPOSSIBLE);
+        assert_eq!(
+            t.insert(Point2::new(1.0, 1.0), None, 0.2),
+            Insertion::Neither
+        );
+        assert_eq!(t.pointer(), (0, 0));
+        assert!(t.current().is_none());
+    }
+
+    proptest::proptest! {
+        /// Any sequence of the main switch's operations keeps the pointer on a written node with a
+        /// position, statuses within 0..=3 and children written in pairs.
+        #[test]
+        fn random_operations_keep_the_tree_consistent(ops in proptest::collection::vec((0u8..4, -40i32..40, -40i32..40, proptest::bool::ANY), 0..200)) {
+            let mut t: Tree<4> = Tree::new();
+            t.reset(p(0.0, 0.0));
+            for (op, x, y, two) in ops {
+                let (a, b) = (p(x as f32 * 0.1, y as f32 * 0.1), p(y as f32 * 0.1, x as f32 * 0.13));
+                match op {
+                    0 => {
+                        t.insert(a, two.then_some(b), 0.2);
+                    }
+                    1 => {
+                        if !t.descend() {
+                            t.set_status(IMPOSSIBLE);
+                            t.remove();
+                        }
+                    }
+                    2 => t.remove(),
+                    _ => {
+                        t.set_status(IMPOSSIBLE);
+                        t.remove();
+                    }
+                }
+                let (l, s) = t.pointer();
+                proptest::prop_assert!((1..=4).contains(&l) && s >= 1 && s <= 1 << (l - 1));
+                proptest::prop_assert!(t.current().is_some_and(|n| n.has_position));
+                t.for_each(|_, _, n| assert!(n.status <= IMPOSSIBLE));
+                // Siblings are never written alone.
+                for l in 2..=4 {
+                    for s in (1..=1usize << (l - 1)).step_by(2) {
+                        proptest::prop_assert_eq!(t.node(l, s).is_some(), t.node(l, s + 1).is_some());
+                    }
+                }
+            }
+        }
     }
 }
