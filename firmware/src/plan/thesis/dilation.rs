@@ -178,8 +178,17 @@ pub(crate) mod tests {
     /// are integers, floats, bools and arrays of them).
     #[allow(unsafe_code)]
     pub(crate) fn boxed_zeroed<T>() -> Box<T> {
-        // SAFETY: callers only use types whose all-zero bit pattern is a valid value.
-        unsafe { Box::<T>::new_zeroed().assume_init() }
+        let layout = std::alloc::Layout::new::<T>();
+        assert!(layout.size() > 0);
+        // SAFETY: non-zero-sized layout of T; callers only use types whose all-zero bit pattern
+        // is a valid value, so the zeroed allocation is a valid T the Box may own.
+        unsafe {
+            let ptr = std::alloc::alloc_zeroed(layout).cast::<T>();
+            if ptr.is_null() {
+                std::alloc::handle_alloc_error(layout);
+            }
+            Box::from_raw(ptr)
+        }
     }
 
     pub(crate) fn empty_grid() -> Box<OccupancyGrid> {

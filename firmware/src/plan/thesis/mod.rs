@@ -33,8 +33,10 @@
 //!
 //! Memory: about 3.2 MB (dilation counters 2 MB, crop image 1 MB, component bitmap 125 kB), all in
 //! the struct. All-zero bytes are a valid, empty, uninitialised planner (it holds only integers,
-//! floats, bools and arrays of them): a host allocates it zeroed (`Box::new_zeroed`) and calls
-//! [`ThesisPlanner::init`]; a microcontroller puts it in a zeroed `static`.
+//! floats, bools and arrays of them): a host calls `ThesisPlanner::boxed` (std feature; it
+//! allocates zeroed memory and calls [`ThesisPlanner::init`]), a microcontroller puts it in a zeroed
+//! `static` and calls `init`. [`ThesisPlanner::new`] builds it on the stack, which a 2 MB test
+//! thread cannot hold.
 
 pub mod dilation;
 pub mod lane;
@@ -154,6 +156,25 @@ impl<const DEPTH: usize> ThesisPlanner<DEPTH> {
                 waypoint: Point2::new(0.0, 0.0),
             }; MAX_VERTICES],
             newmiddle_calls: 0,
+        };
+        p.init(config);
+        p
+    }
+
+    /// A ready planner built directly on the heap (no 3 MB stack value), for hosts.
+    #[cfg(any(test, feature = "std"))]
+    #[allow(unsafe_code)]
+    pub fn boxed(config: ThesisConfig) -> std::boxed::Box<Self> {
+        let layout = std::alloc::Layout::new::<Self>();
+        // SAFETY: the layout is the non-zero-sized `Self`'s own. Every field is an integer, float,
+        // bool, `Point2` (two floats) or an array or struct of those, for which all-zero bytes are
+        // a valid value, so the zeroed allocation is a valid `Self` that the Box may own.
+        let mut p = unsafe {
+            let ptr = std::alloc::alloc_zeroed(layout).cast::<Self>();
+            if ptr.is_null() {
+                std::alloc::handle_alloc_error(layout);
+            }
+            std::boxed::Box::from_raw(ptr)
         };
         p.init(config);
         p

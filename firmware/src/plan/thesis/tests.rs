@@ -129,9 +129,7 @@ fn run(
 }
 
 fn planner() -> Box<ThesisPlanner> {
-    let mut p = boxed_zeroed::<ThesisPlanner>();
-    p.init(ThesisConfig::default());
-    p
+    ThesisPlanner::boxed(ThesisConfig::default())
 }
 
 fn targets(run: &Run) -> Vec<Point2> {
