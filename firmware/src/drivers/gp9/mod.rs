@@ -39,7 +39,7 @@ use crate::time::{Duration, Instant};
 const MAX_READ_PER_POLL: usize = 1024;
 
 /// Driver settings.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Gp9Config {
     /// Refuse a fix unless DREG_HEALTH reports a good GPS lock (GPS_ST = 3).
     pub require_gps_lock: bool,
