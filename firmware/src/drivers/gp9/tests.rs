@@ -440,3 +440,33 @@ fn port_errors_are_counted() {
     d.poll(ms(0), &mut Broken);
     assert_eq!(d.faults().port_errors, 2);
 }
+
+proptest::proptest! {
+    /// Hostile bytes in any chunking never panic the driver, and the good packets among
+    /// them still make a fix.
+    #[test]
+    fn random_bytes_around_good_packets_never_break_decoding(
+        junk in proptest::collection::vec(proptest::prelude::any::<u8>(), 0..300),
+        split in 0usize..300,
+    ) {
+        let mut port = configured_script();
+        let mut d = Gp9Driver::new(Gp9Config::default());
+        run(&mut d, &mut port, 0, 10, 10);
+        let at = split.min(junk.len());
+        port.inject(&junk[..at]);
+        d.poll(ms(200), &mut port);
+        port.inject(&junk[at..]);
+        d.poll(ms(201), &mut port);
+        // A run of non-sync bytes ends whatever candidate the junk left open.
+        port.inject(&[0u8; 67]);
+        port.inject(&HEALTH_GOOD);
+        port.inject(&EULER_YAW_90);
+        port.inject(&POSITION);
+        d.poll(ms(202), &mut port);
+        let f = d.fix(ms(202));
+        proptest::prop_assert!(f.is_some());
+        let f = f.unwrap();
+        proptest::prop_assert_eq!((f.north_m, f.east_m), (1.5, -2.25));
+        proptest::prop_assert_eq!(d.state(), Gp9State::Running);
+    }
+}
