@@ -198,7 +198,6 @@ struct Devices {
     base: SimBase,
     noise: Noise,
     scratch: Vec<u8>,
-    ranges: Box<[u16; DEVICE_STEPS]>,
 }
 
 fn simulate<P: Planner>(
@@ -239,7 +238,6 @@ fn simulate<P: Planner>(
         }),
         noise,
         scratch: Vec::with_capacity(4096),
-        ranges: Box::new([0u16; DEVICE_STEPS]),
     };
     let goal = if spec.goal_as_latlon {
         Goal::LatLon(north_east_to_latlon(home, spec.goal.1, spec.goal.0))

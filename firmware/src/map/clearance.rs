@@ -196,20 +196,24 @@ impl<const W: usize, const H: usize> ClearanceGrid<W, H> {
         }
     }
 
-    /// Recomputes the clearance of every planning cell within reach of fine cell (fc, fr).
+    /// Recomputes the clearance of the planning cells within reach of fine cell (fc, fr) whose
+    /// clearance that cell may have set: those whose stored value equals their distance to it.
+    /// Every other cell's nearest obstacle is elsewhere and still there.
     fn recompute_around(&mut self, fc: i32, fr: i32) {
         let (c, r) = (fc / CELL_FACTOR as i32, fr / CELL_FACTOR as i32);
         let reach = self.reach_cells();
+        let half = (CELL_FACTOR as f32 - 1.0) / 2.0;
         for pr in (r - reach).max(0)..=(r + reach).min(H as i32 - 1) {
+            let dy = (pr * CELL_FACTOR as i32) as f32 + half - fr as f32;
             for pc in (c - reach).max(0)..=(c + reach).min(W as i32 - 1) {
-                let d = self.compute(pc, pr, reach);
-                if let Some(v) = self
-                    .dist
-                    .get_mut(pr as usize)
-                    .and_then(|row| row.get_mut(pc as usize))
-                {
-                    *v = d;
+                let dx = (pc * CELL_FACTOR as i32) as f32 + half - fc as f32;
+                let via_removed = fixed_clearance(dx, dy);
+                let stored = self.dist[pr as usize][pc as usize];
+                if stored < via_removed || stored >= self.cap {
+                    continue;
                 }
+                let d = self.compute(pc, pr, reach);
+                self.dist[pr as usize][pc as usize] = d;
             }
         }
     }

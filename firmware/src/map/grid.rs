@@ -1,11 +1,16 @@
 //! Fine occupancy grid with hit/miss evidence (thesis 4.2.3, extended).
 //!
 //! The thesis marks a cell occupied when a laser return falls in it and never clears it. Rota keeps
-//! two saturating counters per cell instead: *hits* (a return ended in the cell) and *misses* (a beam
-//! crossed it). A cell is occupied when it has a hit and its hits outweigh a quarter of its misses, so
-//! a cell hit once in a noise-free run stays occupied however many beams graze it (the thesis's map),
-//! while a noise spike that later beams see through fades away. A cell no beam has touched is
-//! *unknown*, distinct from *free*.
+//! two saturating counters per cell instead, *hits* (a return ended in the cell, 0..=7) and *misses*
+//! (a beam crossed it, 0..=15), both halved when one saturates so their ratio survives, plus the
+//! cell's state, with hysteresis:
+//! - a cell becomes occupied when `4·hits > misses`;
+//! - an occupied cell becomes free only when `misses > 8·hits`.
+//!
+//! So a cell hit twice stays occupied however many beams graze it (beams that skim a wall's surface
+//! cross cells that neighbouring beams hit: both are true, and the thesis keeps the hit), while a
+//! single spurious return that later beams see straight through fades away. A cell no beam has
+//! touched is *unknown*, distinct from *free*.
 //!
 //! Cell indices: `col` grows east, `row` grows south (row 0 is the northern edge), as the thesis's
 //! `(−y·100 + 501, x·100 + 501)` does; the centre cell `(W/2, H/2)` is centred on the grid's centre.
@@ -66,8 +71,10 @@ pub struct ScanRay {
     pub range_m: Option<f32>,
 }
 
+const OCCUPIED_BIT: u8 = 0x80;
 const HIT_SHIFT: u8 = 4;
-const MASK: u8 = 0x0F;
+const HIT_MAX: u8 = 0x07;
+const MISS_MAX: u8 = 0x0F;
 /// Cells closest to a return that a beam does not mark as seen-free (quantisation guard).
 const FREE_GUARD_CELLS: i32 = 2;
 
@@ -281,22 +288,26 @@ impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
             return;
         };
         let before = occupied(*v);
-        let (mut hits, mut misses) = (*v >> HIT_SHIFT, *v & MASK);
+        let (mut hits, mut misses) = ((*v >> HIT_SHIFT) & HIT_MAX, *v & MISS_MAX);
         if hit {
-            if hits == MASK {
+            if hits == HIT_MAX {
                 hits = hits.div_ceil(2);
                 misses = misses.div_ceil(2);
             }
             hits += 1;
         } else {
-            if misses == MASK {
+            if misses == MISS_MAX {
                 hits = hits.div_ceil(2);
                 misses = misses.div_ceil(2);
             }
             misses += 1;
         }
-        *v = (hits << HIT_SHIFT) | misses;
-        let after = occupied(*v);
+        let after = if before {
+            misses <= 8 * hits
+        } else {
+            hits > 0 && 4 * hits > misses
+        };
+        *v = if after { OCCUPIED_BIT } else { 0 } | (hits << HIT_SHIFT) | misses;
         if before != after {
             if after {
                 self.occupied_count += 1;
@@ -315,8 +326,7 @@ impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
 }
 
 fn occupied(v: u8) -> bool {
-    let (hits, misses) = (v >> HIT_SHIFT, v & MASK);
-    hits > 0 && hits * 4 > misses
+    v & OCCUPIED_BIT != 0
 }
 
 #[cfg(test)]
@@ -375,8 +385,8 @@ mod tests {
             .into_iter(),
             4.0,
         );
-        // Three misses through the cell: a hit cell stays occupied (1·4 > 3).
-        for _ in 0..3 {
+        // Eight misses through the cell: a hit cell stays occupied (8 ≤ 8·1).
+        for _ in 0..8 {
             g.integrate_scan(
                 &pose,
                 [ScanRay {
@@ -388,8 +398,8 @@ mod tests {
             );
         }
         assert!(g.is_occupied(target));
-        // Many more and the single hit is judged noise.
-        for _ in 0..10 {
+        // One more and the single hit is judged noise.
+        for _ in 0..1 {
             g.integrate_scan(
                 &pose,
                 [ScanRay {
