@@ -21,7 +21,12 @@ fn world() -> Vec<Aabb> {
     ];
     for i in 0..6 {
         let x = -3.5 + i as f32 * 1.4;
-        b.push(Aabb::new(x, -1.0 + (i % 2) as f32, x + 0.5, 0.5 + (i % 2) as f32));
+        b.push(Aabb::new(
+            x,
+            -1.0 + (i % 2) as f32,
+            x + 0.5,
+            0.5 + (i % 2) as f32,
+        ));
     }
     b
 }
@@ -42,11 +47,7 @@ fn bench(_c: &mut Criterion) {
             b.iter(|| {
                 let i = k % poses.len();
                 k += 1;
-                grid.integrate_scan(
-                    &poses[i].compose(&URG_MOUNT),
-                    scans[i].iter().copied(),
-                    4.0,
-                );
+                grid.integrate_scan(&poses[i].compose(&URG_MOUNT), scans[i].iter().copied(), 4.0);
                 clearance.apply_changes(&grid);
                 grid.clear_changes();
             })

@@ -151,7 +151,12 @@ pub struct Controller<'a, P: Planner> {
 impl<'a, P: Planner> Controller<'a, P> {
     /// A controller for a mission to `goal`, using `maps` (already reset to the mission's grid
     /// geometry) and `planner`.
-    pub fn new(config: ControllerConfig, maps: &'a mut Maps, planner: &'a mut P, goal: Goal) -> Self {
+    pub fn new(
+        config: ControllerConfig,
+        maps: &'a mut Maps,
+        planner: &'a mut P,
+        goal: Goal,
+    ) -> Self {
         Self {
             maps,
             planner,
@@ -217,7 +222,9 @@ impl<'a, P: Planner> Controller<'a, P> {
             }
             (None, Some(pose)) if self.mission.is_some() => {
                 self.phase = self.phase_for(&self.decision);
-                let v = self.nav.update(now, &self.decision, &pose, &self.maps.grid);
+                let v = self
+                    .nav
+                    .update(now, &self.decision, &pose, &self.maps.clearance);
                 self.base.command(now, v);
                 v
             }
@@ -274,7 +281,9 @@ impl<'a, P: Planner> Controller<'a, P> {
         match decision {
             Decision::Arrived => Phase::Arrived,
             Decision::BackAtStart => Phase::BackAtStart,
-            Decision::Drive { returning: true, .. } => Phase::Returning,
+            Decision::Drive {
+                returning: true, ..
+            } => Phase::Returning,
             _ if self.planner.impossible_declared() => Phase::Returning,
             _ => Phase::Seeking,
         }

@@ -140,7 +140,10 @@ pub fn body_circumradius_m() -> f32 {
 /// own body: thesis 3.3 drops −0.0677 < x < 0 and −0.2 < y < 0.2, the strip just behind the
 /// scanner's lens that its ±120° field of view can still see.
 pub fn is_self_hit(sensor_point: Point2) -> bool {
-    sensor_point.x > -0.0677 && sensor_point.x < 0.0 && sensor_point.y > -0.2 && sensor_point.y < 0.2
+    sensor_point.x > -0.0677
+        && sensor_point.x < 0.0
+        && sensor_point.y > -0.2
+        && sensor_point.y < 0.2
 }
 
 #[cfg(test)]

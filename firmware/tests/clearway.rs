@@ -64,7 +64,11 @@ fn passes_a_half_metre_doorway_through_its_middle() {
         let (mut grid, mut clearance) = maps();
         let boxes = walls_with_door(1.0, 0.5);
         let start = Pose2::new(0.0, -2.0, core::f32::consts::FRAC_PI_2);
-        for pose in [start, Pose2::new(1.0, -1.0, 1.57), Pose2::new(-1.0, -1.0, 1.2)] {
+        for pose in [
+            start,
+            Pose2::new(1.0, -1.0, 1.57),
+            Pose2::new(-1.0, -1.0, 1.2),
+        ] {
             observe(&mut grid, &mut clearance, &boxes, &pose);
         }
         assert!(grid.occupied_count() > 500);
@@ -75,7 +79,16 @@ fn passes_a_half_metre_doorway_through_its_middle() {
             clearance: &clearance,
         };
         let d = p.step(&view, &start);
-        assert!(matches!(d, Decision::Drive { returning: false, .. }), "{d:?}");
+        assert!(
+            matches!(
+                d,
+                Decision::Drive {
+                    returning: false,
+                    ..
+                }
+            ),
+            "{d:?}"
+        );
         let x = crossing_x(start.position, p.route()).expect("route crosses the wall line");
         assert!((x - 1.0).abs() < 0.05, "crosses at x = {x}");
         assert!(!p.impossible_declared());
@@ -127,7 +140,13 @@ fn a_walled_in_goal_is_impossible_and_the_robot_heads_home() {
                 assert_eq!(*p.route().last().unwrap(), start.position);
                 break;
             }
-            assert!(matches!(d, Decision::Drive { returning: false, .. }));
+            assert!(matches!(
+                d,
+                Decision::Drive {
+                    returning: false,
+                    ..
+                }
+            ));
         }
         // Not before the enclosure has been seen all round.
         assert!(declared_at.is_some_and(|i| i >= 3), "{declared_at:?}");
@@ -148,7 +167,10 @@ fn arrival_is_reported_within_the_goal_tolerance() {
             p.step(&view, &Pose2::new(0.9, 1.0, 0.0)),
             Decision::Drive { .. }
         ));
-        assert_eq!(p.step(&view, &Pose2::new(0.97, 1.02, 0.0)), Decision::Arrived);
+        assert_eq!(
+            p.step(&view, &Pose2::new(0.97, 1.02, 0.0)),
+            Decision::Arrived
+        );
     });
 }
 

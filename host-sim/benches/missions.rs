@@ -57,7 +57,15 @@ fn scenarios(map: &str, cell: f64, want: usize) -> Vec<Case> {
         let roomy = |p: (f64, f64)| {
             (0..8).all(|k| {
                 let th = k as f64 * std::f64::consts::PI / 4.0;
-                world.footprint_clearance(Pose { x: p.0, y: p.1, theta: th }, 0.29, 0.19) > 0.15
+                world.footprint_clearance(
+                    Pose {
+                        x: p.0,
+                        y: p.1,
+                        theta: th,
+                    },
+                    0.29,
+                    0.19,
+                ) > 0.15
             })
         };
         if !roomy(s) || !roomy(g) {
@@ -67,7 +75,11 @@ fn scenarios(map: &str, cell: f64, want: usize) -> Vec<Case> {
         out.push(Case {
             name: format!("{map}@{cell}m #{}", out.len() + 1),
             world: World::load(&path, &options).expect("loaded once already"),
-            start: Pose { x: s.0, y: s.1, theta },
+            start: Pose {
+                x: s.0,
+                y: s.1,
+                theta,
+            },
             goal: g,
             planner: PlannerKind::Clearway,
         });
@@ -113,7 +125,11 @@ fn main() {
         cases.push(Case {
             name: "barn world_0".into(),
             world,
-            start: Pose { x: -2.0, y: 3.0, theta: std::f64::consts::FRAC_PI_2 },
+            start: Pose {
+                x: -2.0,
+                y: 3.0,
+                theta: std::f64::consts::FRAC_PI_2,
+            },
             goal: (-2.0, 13.0),
             planner: PlannerKind::Clearway,
         });

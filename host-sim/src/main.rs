@@ -83,7 +83,11 @@ impl Args {
 
 fn numbers<const N: usize>(name: &str, s: &str) -> Result<[f64; N], CliError> {
     let parts: Vec<&str> = s.split(',').collect();
-    let bad = || CliError(format!("{name} takes {N} comma-separated numbers, got `{s}`"));
+    let bad = || {
+        CliError(format!(
+            "{name} takes {N} comma-separated numbers, got `{s}`"
+        ))
+    };
     if parts.len() != N {
         return Err(bad());
     }
@@ -153,9 +157,8 @@ fn cmd_run(args: &[String]) -> Result<ExitCode, CliError> {
             .ok_or_else(|| CliError("--goal X,Y is required for this world".into()))?,
     };
     let planner = match a.value("--planner") {
-        Some(name) => PlannerKind::from_name(name).ok_or_else(|| {
-            CliError(format!("unknown planner `{name}` (clearway, thesis)"))
-        })?,
+        Some(name) => PlannerKind::from_name(name)
+            .ok_or_else(|| CliError(format!("unknown planner `{name}` (clearway, thesis)")))?,
         None => PlannerKind::default(),
     };
     let noise = match a.value("--noise") {

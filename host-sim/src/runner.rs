@@ -369,11 +369,8 @@ fn simulate<P: Planner>(
     result.declared_impossible = controller.planner().impossible_declared();
     result.safety_interventions = controller.nav().safety_interventions;
     if result.min_clearance_m.is_infinite() {
-        result.min_clearance_m = world.footprint_clearance(
-            pose,
-            BODY_HALF_LENGTH_M as f64,
-            BODY_HALF_WIDTH_M as f64,
-        );
+        result.min_clearance_m =
+            world.footprint_clearance(pose, BODY_HALF_LENGTH_M as f64, BODY_HALF_WIDTH_M as f64);
     }
     let grid = &controller.maps().grid;
     result.map_occupied = grid
@@ -404,9 +401,10 @@ fn serve_devices(dev: &mut Devices, world: &World, pose: Pose, now_us: u64, dt: 
     }
     let sensor = sensor_pose(pose);
     let noise = &mut dev.noise;
-    dev.urg.poll(now_us, &mut |ranges: &mut [u16; DEVICE_STEPS]| {
-        measure_scan(world, sensor, noise, ranges);
-    });
+    dev.urg
+        .poll(now_us, &mut |ranges: &mut [u16; DEVICE_STEPS]| {
+            measure_scan(world, sensor, noise, ranges);
+        });
     dev.scratch.clear();
     dev.urg.drain_output(&mut dev.scratch);
     dev.urg_port.write(&dev.scratch);
@@ -454,7 +452,11 @@ fn sensor_pose(pose: Pose) -> Pose {
 fn measure_scan(world: &World, sensor: Pose, noise: &mut Noise, out: &mut [u16; DEVICE_STEPS]) {
     for (step, v) in out.iter_mut().enumerate() {
         let bearing = (step as f64 - 384.0) * 2.0 * PI / 1024.0;
-        *v = match world.raycast((sensor.x, sensor.y), sensor.theta + bearing, URG_MAX_RANGE_M) {
+        *v = match world.raycast(
+            (sensor.x, sensor.y),
+            sensor.theta + bearing,
+            URG_MAX_RANGE_M,
+        ) {
             Some(d) => {
                 let mm = (noise.range(d) * 1000.0).round();
                 if mm > 5600.0 {
@@ -517,10 +519,30 @@ mod tests {
     #[test]
     fn integration_of_a_constant_twist_is_exact() {
         // A quarter circle of radius 1 m: vx = 1 m/s, w = 1 rad/s, for π/2 s.
-        let p = integrate(Pose { x: 0.0, y: 0.0, theta: 0.0 }, 1.0, 0.0, 1.0, PI / 2.0);
+        let p = integrate(
+            Pose {
+                x: 0.0,
+                y: 0.0,
+                theta: 0.0,
+            },
+            1.0,
+            0.0,
+            1.0,
+            PI / 2.0,
+        );
         assert!((p.x - 1.0).abs() < 1e-9 && (p.y - 1.0).abs() < 1e-9);
         assert!((p.theta - PI / 2.0).abs() < 1e-9);
-        let q = integrate(Pose { x: 0.0, y: 0.0, theta: PI / 2.0 }, 0.0, 1.0, 0.0, 2.0);
+        let q = integrate(
+            Pose {
+                x: 0.0,
+                y: 0.0,
+                theta: PI / 2.0,
+            },
+            0.0,
+            1.0,
+            0.0,
+            2.0,
+        );
         assert!((q.x + 2.0).abs() < 1e-9 && q.y.abs() < 1e-9);
     }
 

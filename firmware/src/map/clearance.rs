@@ -155,6 +155,42 @@ impl<const W: usize, const H: usize> ClearanceGrid<W, H> {
         min
     }
 
+    /// Calls `f` with the world position (metres) of every occupied fine cell whose planning cell
+    /// lies within `radius_m` of `centre` (a square window; the caller filters by distance). Cheap:
+    /// empty planning cells are skipped by their mask.
+    pub fn for_each_obstacle_near(&self, centre: Point2, radius_m: f32, mut f: impl FnMut(Point2)) {
+        let fx = libm::floorf((centre.x - self.fine_origin.x) / self.fine_res_m + 0.5) as i32;
+        let fy = libm::floorf((self.fine_origin.y - centre.y) / self.fine_res_m + 0.5) as i32;
+        let (c, r) = (
+            fx.div_euclid(CELL_FACTOR as i32),
+            fy.div_euclid(CELL_FACTOR as i32),
+        );
+        let k = (radius_m / self.cell_size_m()) as i32 + 1;
+        for pr in (r - k).max(0)..=(r + k).min(H as i32 - 1) {
+            for pc in (c - k).max(0)..=(c + k).min(W as i32 - 1) {
+                let m = self.masks[pr as usize][pc as usize];
+                if m == 0 {
+                    continue;
+                }
+                for bit in 0..(CELL_FACTOR * CELL_FACTOR) as i32 {
+                    if m & (1 << bit) != 0 {
+                        let fc = pc * CELL_FACTOR as i32 + bit % CELL_FACTOR as i32;
+                        let fr = pr * CELL_FACTOR as i32 + bit / CELL_FACTOR as i32;
+                        f(Point2::new(
+                            self.fine_origin.x + fc as f32 * self.fine_res_m,
+                            self.fine_origin.y - fr as f32 * self.fine_res_m,
+                        ));
+                    }
+                }
+            }
+        }
+    }
+
+    /// Edge length of the fine cells the masks record, metres.
+    pub fn fine_resolution_m(&self) -> f32 {
+        self.fine_res_m
+    }
+
     fn add(&mut self, fc: i32, fr: i32) {
         let (c, r) = (fc / CELL_FACTOR as i32, fr / CELL_FACTOR as i32);
         if let Some(m) = self
@@ -192,7 +228,8 @@ impl<const W: usize, const H: usize> ClearanceGrid<W, H> {
             .get_mut(r as usize)
             .and_then(|row| row.get_mut(c as usize))
         {
-            *m &= !(1 << ((fr % CELL_FACTOR as i32) * CELL_FACTOR as i32 + fc % CELL_FACTOR as i32));
+            *m &=
+                !(1 << ((fr % CELL_FACTOR as i32) * CELL_FACTOR as i32 + fc % CELL_FACTOR as i32));
         }
     }
 
@@ -303,7 +340,10 @@ mod tests {
                     .fold(MAX_CLEARANCE_M, f32::min)
                     .max(0.0);
                 let got = cl.clearance(c, r);
-                assert!((got - brute).abs() < 0.002, "cell {c},{r}: {got} vs {brute}");
+                assert!(
+                    (got - brute).abs() < 0.002,
+                    "cell {c},{r}: {got} vs {brute}"
+                );
                 checked += 1;
             }
         }

@@ -75,6 +75,10 @@ const OCCUPIED_BIT: u8 = 0x80;
 const HIT_SHIFT: u8 = 4;
 const HIT_MAX: u8 = 0x07;
 const MISS_MAX: u8 = 0x0F;
+/// A free cell with no hits and the most misses: one more miss changes nothing.
+const SATURATED_FREE: u8 = MISS_MAX;
+/// URG-04LX step angle, radians (360°/1024, scip.md §3).
+const STEP_RAD: f32 = 2.0 * core::f32::consts::PI / 1024.0;
 /// Cells closest to a return that a beam does not mark as seen-free (quantisation guard).
 const FREE_GUARD_CELLS: i32 = 2;
 
@@ -93,7 +97,11 @@ pub struct OccupancyGrid<const W: usize = 1001, const H: usize = 1001> {
     changes: heapless::Vec<CellChange, MAX_CHANGES>,
     overflowed: bool,
     occupied_count: u32,
+    scans: u32,
 }
+
+/// Beyond this distance a beam marks free cells only on every other scan (alternating beams), metres.
+const FAR_FREE_M: f32 = 2.0;
 
 impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
     /// Grid width in cells.
@@ -109,6 +117,7 @@ impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
             changes: heapless::Vec::new(),
             overflowed: false,
             occupied_count: 0,
+            scans: 0,
         }
     }
 
@@ -121,6 +130,7 @@ impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
         self.changes.clear();
         self.overflowed = false;
         self.occupied_count = 0;
+        self.scans = 0;
     }
 
     /// Where the grid lies in the world.
@@ -230,7 +240,24 @@ impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
         free_range_m: f32,
     ) {
         let (sc, sr) = self.cell_coords(sensor_pose.position);
-        for ray in rays {
+        // Near the scanner neighbouring beams cross the same cells: beam `i` marks free cells only
+        // from the distance at which the beams with more trailing zero bits in their index leave
+        // gaps wider than a cell (every 8th beam from the start, every 4th from res/(8·step), ...).
+        let res = self.geometry.resolution_m;
+        let skip_cells = |i: usize| -> i32 {
+            let k = (i.trailing_zeros()).min(3);
+            if k >= 3 {
+                0
+            } else {
+                (res / (STEP_RAD * (1u32 << (k + 1)) as f32) / res) as i32
+            }
+        };
+        let far_cells = (FAR_FREE_M / res) as i32;
+        let parity = (self.scans & 1) as usize;
+        self.scans = self.scans.wrapping_add(1);
+        for (i, ray) in rays.enumerate() {
+            // Far from the scanner cells are seen free often enough on every other scan.
+            let reach = if i & 1 == parity { i32::MAX } else { far_cells };
             let (range, hit) = match ray.range_m {
                 Some(r) => (r, true),
                 None => (free_range_m, false),
@@ -244,32 +271,45 @@ impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
             }
             let end = sensor_pose.transform(local);
             let (ec, er) = self.cell_coords(end);
-            self.trace_free(sc, sr, ec, er, if hit { FREE_GUARD_CELLS } else { 0 });
+            let guard = if hit { FREE_GUARD_CELLS } else { 0 };
+            self.trace_free(sc, sr, ec, er, skip_cells(i), reach, guard);
             if hit && ec >= 0 && er >= 0 && (ec as usize) < W && (er as usize) < H {
                 self.update(ec as usize, er as usize, true);
             }
         }
     }
 
-    /// Marks cells on the line from (c0, r0) to (c1, r1) as missed, stopping `guard` cells short
-    /// of the end and at the grid's edge.
-    fn trace_free(&mut self, c0: i32, r0: i32, c1: i32, r1: i32, guard: i32) {
+    /// Marks cells on the line from (c0, r0) to (c1, r1) as missed, from `skip` cells after the
+    /// start up to `reach` cells, stopping `guard` cells short of the end, and only on the grid.
+    #[allow(clippy::too_many_arguments)]
+    fn trace_free(
+        &mut self,
+        c0: i32,
+        r0: i32,
+        c1: i32,
+        r1: i32,
+        skip: i32,
+        reach: i32,
+        guard: i32,
+    ) {
+        let on_grid = |c: i32, r: i32| c >= 0 && r >= 0 && (c as usize) < W && (r as usize) < H;
+        let started_on_grid = on_grid(c0, r0);
         let dc = (c1 - c0).abs();
         let dr = -(r1 - r0).abs();
         let sc = if c0 < c1 { 1 } else { -1 };
         let sr = if r0 < r1 { 1 } else { -1 };
-        let steps = dc.max(-dr) - guard;
+        let steps = (dc.max(-dr) - guard).min(reach);
         let (mut c, mut r, mut err) = (c0, r0, dc + dr);
-        for _ in 0..steps.max(0) {
-            if c < 0 || r < 0 || c as usize >= W || r as usize >= H {
-                // Rays start on the grid; once one leaves it, it never comes back.
-                if !(0..W as i32).contains(&c0) || !(0..H as i32).contains(&r0) {
-                    // The sensor itself is off the grid: keep walking until the ray enters.
-                } else {
-                    return;
+        for i in 0..steps.max(0) {
+            if on_grid(c, r) {
+                let idx = r as usize * W + c as usize;
+                // A cell seen free to saturation learns nothing from one more miss.
+                if i >= skip && self.cells.as_flattened().get(idx) != Some(&SATURATED_FREE) {
+                    self.update(c as usize, r as usize, false);
                 }
-            } else {
-                self.update(c as usize, r as usize, false);
+            } else if started_on_grid {
+                // A ray that starts on the grid and leaves it never comes back.
+                return;
             }
             let e2 = 2 * err;
             if e2 >= dr {
@@ -297,6 +337,9 @@ impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
             hits += 1;
         } else {
             if misses == MISS_MAX {
+                if hits == 0 {
+                    return;
+                }
                 hits = hits.div_ceil(2);
                 misses = misses.div_ceil(2);
             }

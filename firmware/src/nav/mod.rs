@@ -15,7 +15,7 @@ pub mod safety;
 
 use crate::drivers::base::BodyVelocity;
 use crate::geometry::{wrap_angle, Point2, Pose2};
-use crate::map::OccupancyGrid;
+use crate::map::ClearanceGrid;
 use crate::plan::Decision;
 use crate::time::Instant;
 
@@ -132,7 +132,7 @@ impl Navigator {
         now: Instant,
         decision: &Decision,
         pose: &Pose2,
-        grid: &OccupancyGrid<W, H>,
+        grid: &ClearanceGrid<W, H>,
     ) -> BodyVelocity {
         let dt = self
             .last_time
@@ -269,13 +269,23 @@ impl Navigator {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::map::GridGeometry;
+    use crate::map::{GridGeometry, OccupancyGrid};
 
-    fn empty() -> Box<OccupancyGrid<101, 101>> {
+    fn grid() -> Box<OccupancyGrid<101, 101>> {
         Box::new(OccupancyGrid::new(GridGeometry {
             centre: Point2::new(0.0, 0.0),
             resolution_m: 0.05,
         }))
+    }
+
+    fn clearance_of(grid: &OccupancyGrid<101, 101>) -> Box<ClearanceGrid<26, 26>> {
+        let mut c = Box::new(ClearanceGrid::new());
+        c.reset(grid);
+        c
+    }
+
+    fn empty() -> Box<ClearanceGrid<26, 26>> {
+        clearance_of(&grid())
     }
 
     fn drive(target: Point2) -> Decision {
@@ -329,7 +339,7 @@ mod tests {
 
     #[test]
     fn a_known_obstacle_ahead_stops_the_robot() {
-        let mut grid = empty();
+        let mut grid = grid();
         // A wall 0.45 m ahead of the robot centre: the front is at 0.29 m.
         let pose = Pose2::new(0.0, 0.0, 0.0);
         let rays = (-10..=10).map(|i| crate::map::ScanRay {
@@ -338,6 +348,7 @@ mod tests {
         });
         grid.integrate_scan(&Pose2::new(0.3005, 0.0, 0.0), rays, 4.0);
         assert!(grid.occupied_count() > 0);
+        let grid = clearance_of(&grid);
         let mut nav = Navigator::new(NavMode::Omni, NavConfig::default());
         let d = drive(Point2::new(3.0, 0.0));
         let mut t = Instant::ZERO;

@@ -10,7 +10,7 @@
 use super::NavConfig;
 use crate::drivers::base::BodyVelocity;
 use crate::geometry::{body_circumradius_m, Point2, Pose2, BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M};
-use crate::map::OccupancyGrid;
+use crate::map::ClearanceGrid;
 
 /// Time the robot keeps moving on a command before the next scan can stop it, seconds.
 const REACTION_S: f32 = 0.1;
@@ -21,7 +21,7 @@ const SCALES: [f32; 6] = [1.0, 0.7, 0.5, 0.3, 0.15, 0.0];
 /// Returns `v` scaled down as far as needed for its stopping sweep to stay clear of the map's
 /// obstacles (see the module docs).
 pub fn make_safe<const W: usize, const H: usize>(
-    grid: &OccupancyGrid<W, H>,
+    grid: &ClearanceGrid<W, H>,
     pose: &Pose2,
     v: BodyVelocity,
     config: &NavConfig,
@@ -30,14 +30,14 @@ pub fn make_safe<const W: usize, const H: usize>(
     let reach = body_circumradius_m()
         + config.safety_margin_m
         + stopping_distance(speed, config)
-        + 2.0 * grid.resolution_m();
+        + 2.0 * grid.fine_resolution_m();
     let mut near: heapless::Vec<Point2, MAX_NEAR> = heapless::Vec::new();
     collect_near(grid, pose, reach, &mut near);
     if near.is_empty() {
         return v;
     }
-    let half_l = BODY_HALF_LENGTH_M + config.safety_margin_m + grid.resolution_m() * 0.5;
-    let half_w = BODY_HALF_WIDTH_M + config.safety_margin_m + grid.resolution_m() * 0.5;
+    let half_l = BODY_HALF_LENGTH_M + config.safety_margin_m + grid.fine_resolution_m() * 0.5;
+    let half_w = BODY_HALF_WIDTH_M + config.safety_margin_m + grid.fine_resolution_m() * 0.5;
     let mut out = v;
     for &s in SCALES.iter() {
         let sp = speed * s;
@@ -56,7 +56,11 @@ pub fn make_safe<const W: usize, const H: usize>(
     for &s in SCALES.iter() {
         let w = v.omega_rad_s * s;
         let angle = w * w / (2.0 * config.max_alpha_rad_s2) + w.abs() * REACTION_S;
-        if w == 0.0 || near.iter().all(|&p| !turn_hits(p, angle.copysign(w), half_l, half_w)) {
+        if w == 0.0
+            || near
+                .iter()
+                .all(|&p| !turn_hits(p, angle.copysign(w), half_l, half_w))
+        {
             out.omega_rad_s = w;
             break;
         }
@@ -70,29 +74,22 @@ pub fn stopping_distance(v: f32, config: &NavConfig) -> f32 {
 }
 
 fn collect_near<const W: usize, const H: usize, const N: usize>(
-    grid: &OccupancyGrid<W, H>,
+    grid: &ClearanceGrid<W, H>,
     pose: &Pose2,
     reach: f32,
     out: &mut heapless::Vec<Point2, N>,
 ) {
-    let (c0, r0) = grid.cell_coords(pose.position);
-    let k = (reach / grid.resolution_m()) as i32 + 1;
-    let res = grid.resolution_m();
-    for dr in -k..=k {
-        for dc in -k..=k {
-            if grid.is_occupied_at(c0 + dc, r0 + dr) {
-                // Cell centre relative to the robot, in the robot frame.
-                let centre = grid.cell_centre(crate::map::Cell::new(
-                    (c0 + dc) as u16,
-                    (r0 + dr) as u16,
-                ));
-                let p = pose.inverse_transform(centre);
-                if p.norm() <= reach + res && out.push(p).is_err() {
-                    return;
-                }
-            }
-        }
+    // Nothing within the clearance: nothing to collect (clearance is exact up to its cap).
+    if grid.clearance_at(pose.position) > reach {
+        return;
     }
+    let mut full = false;
+    grid.for_each_obstacle_near(pose.position, reach, |centre| {
+        let p = pose.inverse_transform(centre);
+        if !full && p.norm() <= reach && out.push(p).is_err() {
+            full = true;
+        }
+    });
 }
 
 fn inside(p: Point2, half_l: f32, half_w: f32) -> bool {

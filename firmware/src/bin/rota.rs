@@ -1,0 +1,2 @@
+//! The `rota` program for the youBot (lands with the serve work).
+fn main() {}
