@@ -8,11 +8,15 @@
 //! - [`picture`]: PNG/SVG pictures of a mission (world, map, trajectory, waypoints).
 //! - [`noise`]: seeded sensor noise models (`--noise none|datasheet`).
 //! - [`runner`]: the lockstep mission runner behind `rota-sim run`.
+//! - [`capture`]: capture files (every byte on every link, `rota-sim run --capture`).
+//! - [`replay`]: replays a capture into the firmware and compares its bytes (`rota-sim replay`).
 #![deny(missing_docs)]
 
+pub mod capture;
 pub mod devices;
 pub mod link;
 pub mod noise;
 pub mod picture;
+pub mod replay;
 pub mod runner;
 pub mod world;

@@ -2,11 +2,13 @@
 //! The command line is Rota's contract (`interfaces.md`); see `rota-sim --help`.
 
 use rota_firmware::plan::{MarkerKind, PlannerKind};
+use rota_host_sim::capture::{read_capture_file, CaptureParams, CaptureWriter};
 use rota_host_sim::noise::NoiseModel;
 use rota_host_sim::picture::{write_picture, PictureInput};
+use rota_host_sim::replay::{replay, world_matches, ReplayOutcome};
 use rota_host_sim::runner::{percentile, run_mission, MissionSpec};
 use rota_host_sim::world::{Pose, World, WorldOptions};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 const USAGE: &str = "\
@@ -16,10 +18,15 @@ USAGE:
   rota-sim run --world PATH [--cell-size M] [--bounds X0,Y0,X1,Y1]
                [--start X,Y,THETA] [--goal X,Y] [--planner clearway|thesis]
                [--seed N] [--noise none|datasheet] [--max-sim-time S]
-               [--goal-metres] [--picture PATH.png|.svg] [--json] [--quiet]
+               [--goal-metres] [--capture PATH] [--picture PATH.png|.svg] [--json] [--quiet]
+  rota-sim replay CAPTURE
 
   --goal-metres   give the firmware the goal in metres instead of latitude/longitude
                   (by default it gets latitude/longitude through the GP9 home, as on the robot)
+  --capture PATH  record every byte on every link, with its simulated time, and the run's
+                  parameters (format: docs/capture-format.md)
+  replay          feed a capture's device bytes into the firmware and compare every byte it
+                  sends; exit 0 `identical`, 1 the first difference, 2 a damaged capture
 ";
 
 /// A one-line error for the user; exit status 2.
@@ -29,6 +36,7 @@ fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let result = match args.first().map(String::as_str) {
         Some("run") => cmd_run(&args[1..]),
+        Some("replay") => cmd_replay(&args[1..]),
         Some("-h") | Some("--help") | Some("help") | None => {
             print!("{USAGE}");
             return ExitCode::SUCCESS;
@@ -180,9 +188,6 @@ fn cmd_run(args: &[String]) -> Result<ExitCode, CliError> {
     if a.value("--faults").is_some() {
         return Err(CliError("--faults is not supported yet".into()));
     }
-    if a.value("--capture").is_some() {
-        return Err(CliError("--capture is not supported yet".into()));
-    }
     let spec = MissionSpec {
         start,
         goal,
@@ -193,9 +198,29 @@ fn cmd_run(args: &[String]) -> Result<ExitCode, CliError> {
         goal_as_latlon: !a.flag("--goal-metres"),
         progress: !a.flag("--quiet"),
     };
+    let capture = match a.value("--capture") {
+        Some(p) => {
+            let world_bytes = std::fs::read(&world_path).ok();
+            let params = CaptureParams::for_mission(
+                &world_path,
+                world_bytes.as_deref(),
+                options.cell_size_m,
+                options.bounds,
+                &world,
+                &spec,
+            );
+            let w = CaptureWriter::create(Path::new(p), &params)
+                .map_err(|e| CliError(format!("{p}: {e}")))?;
+            Some((p, w))
+        }
+        None => None,
+    };
     let wall = std::time::Instant::now();
-    let r = run_mission(&world, &spec, None);
+    let r = run_mission(&world, &spec, capture.as_ref().map(|(_, w)| w.taps()));
     let wall_time_s = wall.elapsed().as_secs_f64();
+    if let Some((p, w)) = capture {
+        w.finish().map_err(|e| CliError(format!("{p}: {e}")))?;
+    }
 
     if let Some(p) = a.value("--picture") {
         let pick = |k: MarkerKind| -> Vec<(f64, f64)> {
@@ -271,4 +296,45 @@ fn cmd_run(args: &[String]) -> Result<ExitCode, CliError> {
 
 fn round3(v: f64) -> f64 {
     (v * 1000.0).round() / 1000.0
+}
+
+fn cmd_replay(args: &[String]) -> Result<ExitCode, CliError> {
+    let mut path = None;
+    for a in args {
+        if a == "-h" || a == "--help" {
+            print!("{USAGE}");
+            return Ok(ExitCode::SUCCESS);
+        }
+        if a.starts_with("--") || path.replace(a.as_str()).is_some() {
+            return Err(CliError(format!(
+                "unexpected argument `{a}` (usage: rota-sim replay CAPTURE)"
+            )));
+        }
+    }
+    let path = path.ok_or_else(|| CliError("usage: rota-sim replay CAPTURE".into()))?;
+    let capture = read_capture_file(Path::new(path)).map_err(|e| CliError(format!("{path}: {e}")))?;
+    if world_matches(&capture, Path::new(".")) == Some(false) {
+        eprintln!(
+            "rota-sim: note: {} differs from the captured world (replay does not need it)",
+            capture.params.world_path
+        );
+    }
+    match replay(&capture).map_err(|e| CliError(format!("{path}: {e}")))? {
+        ReplayOutcome::Identical(s) => {
+            println!(
+                "identical: {} cycles ({:.2} s simulated); the firmware sent {} URG bytes, {} GP9 bytes, {} base exchanges and {} mailbox transactions, all as recorded",
+                s.cycles,
+                capture.end_time_us as f64 * 1e-6,
+                s.urg_bytes,
+                s.gp9_bytes,
+                s.exchanges,
+                s.mailbox
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        ReplayOutcome::Different(d) => {
+            println!("{d}");
+            Ok(ExitCode::from(1))
+        }
+    }
 }

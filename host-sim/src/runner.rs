@@ -12,6 +12,7 @@
 //! Nothing here reads the wall clock except to time the firmware, so the same world, goal and seed
 //! give the same bytes on every link.
 
+use crate::capture::{BaseTap, TappedBase};
 use crate::devices::base::{SimBase, SimBaseConfig};
 use crate::devices::gp9::{Gp9Emulator, Gp9EmulatorConfig, Gp9Reading};
 use crate::devices::urg::{UrgEmulator, UrgEmulatorConfig, DEVICE_STEPS};
@@ -28,6 +29,8 @@ use rota_firmware::plan::thesis::{ThesisConfig, ThesisPlanner};
 use rota_firmware::plan::{MarkerKind, Planner, PlannerKind};
 use rota_firmware::time::Instant;
 use std::f64::consts::PI;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
 
 /// Simulated time per control cycle, microseconds.
 pub const CYCLE_US: u64 = 10_000;
@@ -167,8 +170,64 @@ pub struct LinkTaps {
     pub urg: Box<dyn Tap + Send>,
     /// GP9 link.
     pub gp9: Box<dyn Tap + Send>,
-    /// Base link (process data and mailbox bytes).
-    pub base: Box<dyn Tap + Send>,
+    /// Base link (process-data exchanges and mailbox transactions).
+    pub base: Box<dyn BaseTap + Send>,
+    /// Simulated time, µs: set at the start of every cycle, so taps can stamp what they see.
+    pub clock: Arc<AtomicU64>,
+}
+
+/// Something to run with the planner a [`PlannerKind`] names (the runner and replay build the
+/// firmware the same way through [`with_planner`]).
+pub trait PlannerRun {
+    /// What the run returns.
+    type Output;
+    /// Runs with `planner` and the navigation mode that goes with it.
+    fn run<P: Planner>(self, planner: &mut P, nav_mode: NavMode) -> Self::Output;
+}
+
+/// Builds the planner `kind` names, with its default configuration, and runs `r` with it.
+pub fn with_planner<R: PlannerRun>(kind: PlannerKind, r: R) -> R::Output {
+    match kind {
+        PlannerKind::Clearway => {
+            let mut planner = Box::new(ClearwayPlanner::new(ClearwayConfig::default()));
+            r.run(&mut *planner, NavMode::Omni)
+        }
+        PlannerKind::Thesis => {
+            let mut planner = Box::new(ThesisPlanner::new(ThesisConfig::default()));
+            r.run(&mut *planner, NavMode::Thesis)
+        }
+    }
+}
+
+/// The controller configuration of a simulated mission.
+pub fn controller_config(nav_mode: NavMode) -> ControllerConfig {
+    ControllerConfig {
+        nav_mode,
+        ..Default::default()
+    }
+}
+
+/// The goal as the firmware gets it: world metres, or latitude/longitude through `home`.
+pub fn firmware_goal(goal: (f64, f64), as_latlon: bool, home: GeoPoint) -> Goal {
+    if as_latlon {
+        Goal::LatLon(north_east_to_latlon(home, goal.1, goal.0))
+    } else {
+        Goal::Metres(Point2::new(goal.0 as f32, goal.1 as f32))
+    }
+}
+
+struct Mission<'w> {
+    world: &'w World,
+    spec: &'w MissionSpec,
+    taps: Option<LinkTaps>,
+    maps: Box<Maps>,
+}
+
+impl PlannerRun for Mission<'_> {
+    type Output = MissionResult;
+    fn run<P: Planner>(mut self, planner: &mut P, nav_mode: NavMode) -> MissionResult {
+        simulate(self.world, self.spec, self.taps, &mut self.maps, planner, nav_mode)
+    }
 }
 
 fn run_on_this_thread(world: &World, spec: &MissionSpec, taps: Option<LinkTaps>) -> MissionResult {
@@ -178,16 +237,13 @@ fn run_on_this_thread(world: &World, spec: &MissionSpec, taps: Option<LinkTaps>)
         clearance: ClearanceGrid::new(),
     });
     maps.reset(geometry);
-    match spec.planner {
-        PlannerKind::Clearway => {
-            let mut planner = Box::new(ClearwayPlanner::new(ClearwayConfig::default()));
-            simulate(world, spec, taps, &mut maps, &mut *planner, NavMode::Omni)
-        }
-        PlannerKind::Thesis => {
-            let mut planner = Box::new(ThesisPlanner::new(ThesisConfig::default()));
-            simulate(world, spec, taps, &mut maps, &mut *planner, NavMode::Thesis)
-        }
-    }
+    let mission = Mission {
+        world,
+        spec,
+        taps,
+        maps,
+    };
+    with_planner(spec.planner, mission)
 }
 
 struct Devices {
@@ -195,7 +251,7 @@ struct Devices {
     urg_port: DevicePort,
     gp9: Gp9Emulator,
     gp9_port: DevicePort,
-    base: SimBase,
+    base: TappedBase<SimBase>,
     noise: Noise,
     scratch: Vec<u8>,
     ranges: Box<[u16; DEVICE_STEPS]>,
@@ -213,9 +269,14 @@ fn simulate<P: Planner>(
         .gp9_home()
         .map(|(lat_deg, lon_deg)| GeoPoint { lat_deg, lon_deg })
         .unwrap_or(DEFAULT_HOME);
-    let (urg_link, gp9_link) = match taps {
-        Some(t) => (ByteLink::with_tap(t.urg), ByteLink::with_tap(t.gp9)),
-        None => (ByteLink::new(), ByteLink::new()),
+    let (urg_link, gp9_link, base_tap, clock) = match taps {
+        Some(t) => (
+            ByteLink::with_tap(t.urg),
+            ByteLink::with_tap(t.gp9),
+            Some(t.base),
+            Some(t.clock),
+        ),
+        None => (ByteLink::new(), ByteLink::new(), None, None),
     };
     let (mut urg_host, urg_port): (HostPort, DevicePort) = urg_link.split();
     let (mut gp9_host, gp9_port) = gp9_link.split();
@@ -232,25 +293,20 @@ fn simulate<P: Planner>(
             ..Default::default()
         }),
         gp9_port,
-        base: SimBase::new(SimBaseConfig {
-            slip,
-            seed: spec.seed,
-            ..Default::default()
-        }),
+        base: TappedBase::new(
+            SimBase::new(SimBaseConfig {
+                slip,
+                seed: spec.seed,
+                ..Default::default()
+            }),
+            base_tap,
+        ),
         noise,
         scratch: Vec::with_capacity(4096),
         ranges: Box::new([0u16; DEVICE_STEPS]),
     };
-    let goal = if spec.goal_as_latlon {
-        Goal::LatLon(north_east_to_latlon(home, spec.goal.1, spec.goal.0))
-    } else {
-        Goal::Metres(Point2::new(spec.goal.0 as f32, spec.goal.1 as f32))
-    };
-    let config = ControllerConfig {
-        nav_mode,
-        ..Default::default()
-    };
-    let mut controller = Controller::new(config, maps, planner, goal);
+    let goal = firmware_goal(spec.goal, spec.goal_as_latlon, home);
+    let mut controller = Controller::new(controller_config(nav_mode), maps, planner, goal);
 
     let mut pose = spec.start;
     let mut result = MissionResult {
@@ -278,6 +334,9 @@ fn simulate<P: Planner>(
     let mut last_progress = wall_start;
     let dt = CYCLE_US as f64 * 1e-6;
     loop {
+        if let Some(c) = &clock {
+            c.store(now_us, Ordering::Relaxed);
+        }
         serve_devices(&mut dev, world, pose, now_us, dt);
         let t0 = std::time::Instant::now();
         let report = controller.poll(
