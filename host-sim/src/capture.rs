@@ -332,13 +332,20 @@ impl CaptureParams {
                 "max_sim_time_s" => max_sim_time_s = Some(finite(v).ok_or(bad)?),
                 "gp9_home" => gp9_home = Some(floats::<2>(v).ok_or(bad)?),
                 "grid" => {
-                    let g = floats::<3>(v).ok_or(bad)?;
-                    let g32 = [g[0] as f32, g[1] as f32, g[2] as f32];
-                    // The values were written from f32s; anything else was edited.
-                    if g32.iter().zip(g).any(|(a, b)| *a as f64 != b) || g32[2] <= 0.0 {
+                    // Written from f32s with f32 formatting, so parsed as f32s.
+                    let mut g = [0f32; 3];
+                    let mut parts = v.split(',');
+                    for o in g.iter_mut() {
+                        *o = parts
+                            .next()
+                            .and_then(|p| p.parse::<f32>().ok())
+                            .filter(|x| x.is_finite())
+                            .ok_or(bad)?;
+                    }
+                    if parts.next().is_some() || g[2] <= 0.0 {
                         return Err(bad);
                     }
-                    grid = Some(g32);
+                    grid = Some(g);
                 }
                 "cycle_us" => cycle_us = Some(v.parse::<u64>().map_err(|_| bad)?),
                 _ => {}
