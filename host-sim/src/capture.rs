@@ -250,7 +250,10 @@ impl CaptureParams {
     /// formatting, so parsing gives back the same bits.
     pub fn to_text(&self) -> String {
         fn list<T: fmt::Display>(v: &[T]) -> String {
-            v.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(",")
+            v.iter()
+                .map(|x| x.to_string())
+                .collect::<Vec<_>>()
+                .join(",")
         }
         let mut s = String::new();
         let mut line = |k: &str, v: String| {
@@ -669,7 +672,14 @@ impl<W: Write> WriterState<W> {
 
     fn base(&mut self, dir: u8, sub: u8, time_us: u64, payload: &[u8]) {
         self.flush_pending();
-        self.record(kind::DATA, CaptureLink::Base.code(), dir, sub, time_us, payload);
+        self.record(
+            kind::DATA,
+            CaptureLink::Base.code(),
+            dir,
+            sub,
+            time_us,
+            payload,
+        );
     }
 }
 
@@ -807,7 +817,12 @@ impl<W: Write> BaseTap for BaseRecorder<W> {
         }
     }
 
-    fn mailbox(&mut self, wheel: usize, request: &[u8; 8], result: Result<&[u8; 8], LinkErrorKind>) {
+    fn mailbox(
+        &mut self,
+        wheel: usize,
+        request: &[u8; 8],
+        result: Result<&[u8; 8], LinkErrorKind>,
+    ) {
         let t = self.clock.load(Ordering::Relaxed);
         let mut req = [0u8; MAILBOX_REQUEST_LEN];
         req[..4].copy_from_slice(&u32::try_from(wheel).unwrap_or(u32::MAX).to_le_bytes());
@@ -1284,10 +1299,10 @@ pub fn read_capture(bytes: &[u8]) -> Result<Capture, CaptureError> {
                             }
                             Ok(st)
                         }
-                        [kind::DATA, 3, 1, base_sub::LINK_ERROR] => Err(decode_link_error(
-                            answer.payload,
-                        )
-                        .ok_or_else(|| bad_payload(&answer))?),
+                        [kind::DATA, 3, 1, base_sub::LINK_ERROR] => {
+                            Err(decode_link_error(answer.payload)
+                                .ok_or_else(|| bad_payload(&answer))?)
+                        }
                         _ => return Err(bad_record(&answer)),
                     };
                     EventKind::Exchange { commands, result }
@@ -1302,10 +1317,10 @@ pub fn read_capture(bytes: &[u8]) -> Result<Capture, CaptureError> {
                             .payload
                             .try_into()
                             .map_err(|_| bad_payload(&answer))?),
-                        [kind::DATA, 3, 1, base_sub::LINK_ERROR] => Err(decode_link_error(
-                            answer.payload,
-                        )
-                        .ok_or_else(|| bad_payload(&answer))?),
+                        [kind::DATA, 3, 1, base_sub::LINK_ERROR] => {
+                            Err(decode_link_error(answer.payload)
+                                .ok_or_else(|| bad_payload(&answer))?)
+                        }
                         _ => return Err(bad_record(&answer)),
                     };
                     EventKind::Mailbox {
@@ -1407,8 +1422,11 @@ mod tests {
         taps.urg.bytes(Direction::ToHost, b"MD\n");
         let st = [[7u8; STATUS_LEN]; WHEELS];
         taps.base.exchange(&[[1, 2, 3, 4, 5]; WHEELS], Ok(&st));
-        taps.base
-            .mailbox(2, b"\x01\x88\0\0\0\0\0\0", Err(LinkErrorKind::MailboxTimeout));
+        taps.base.mailbox(
+            2,
+            b"\x01\x88\0\0\0\0\0\0",
+            Err(LinkErrorKind::MailboxTimeout),
+        );
         w.finish().unwrap()
     }
 

@@ -312,7 +312,8 @@ fn cmd_replay(args: &[String]) -> Result<ExitCode, CliError> {
         }
     }
     let path = path.ok_or_else(|| CliError("usage: rota-sim replay CAPTURE".into()))?;
-    let capture = read_capture_file(Path::new(path)).map_err(|e| CliError(format!("{path}: {e}")))?;
+    let capture =
+        read_capture_file(Path::new(path)).map_err(|e| CliError(format!("{path}: {e}")))?;
     if world_matches(&capture, Path::new(".")) == Some(false) {
         eprintln!(
             "rota-sim: note: {} differs from the captured world (replay does not need it)",

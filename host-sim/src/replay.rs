@@ -55,7 +55,9 @@ impl fmt::Display for Difference {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         fn byte(b: Option<u8>) -> String {
             match b {
-                Some(b) if b.is_ascii_graphic() || b == b' ' => format!("0x{b:02x} '{}'", b as char),
+                Some(b) if b.is_ascii_graphic() || b == b' ' => {
+                    format!("0x{b:02x} '{}'", b as char)
+                }
                 Some(b) => format!("0x{b:02x}"),
                 None => "nothing".into(),
             }

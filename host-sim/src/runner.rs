@@ -226,7 +226,14 @@ struct Mission<'w> {
 impl PlannerRun for Mission<'_> {
     type Output = MissionResult;
     fn run<P: Planner>(mut self, planner: &mut P, nav_mode: NavMode) -> MissionResult {
-        simulate(self.world, self.spec, self.taps, &mut self.maps, planner, nav_mode)
+        simulate(
+            self.world,
+            self.spec,
+            self.taps,
+            &mut self.maps,
+            planner,
+            nav_mode,
+        )
     }
 }
 
