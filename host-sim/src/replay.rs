@@ -576,7 +576,11 @@ fn run<P: Planner>(
         if let Err(d) = base.check_cycle() {
             return ReplayOutcome::Different(d);
         }
-        now += CYCLE_US;
+        // An end time near u64::MAX (an edited capture) ends the replay instead of overflowing.
+        match now.checked_add(CYCLE_US) {
+            Some(t) => now = t,
+            None => break,
+        }
     }
     stats.urg_bytes = urg_exp.offset;
     stats.gp9_bytes = gp9_exp.offset;
@@ -584,4 +588,145 @@ fn run<P: Planner>(
     stats.mailbox = base.mailbox;
     stats.fed_bytes += base.fed;
     ReplayOutcome::Identical(stats)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn serial(record: u64, time_us: u64, link: CaptureLink, dir: Direction, b: &[u8]) -> Event {
+        Event {
+            record,
+            offset: 0,
+            time_us,
+            kind: EventKind::Serial {
+                link,
+                direction: dir,
+                bytes: b.to_vec(),
+            },
+        }
+    }
+
+    fn urg_out(record: u64, time_us: u64, b: &[u8]) -> Event {
+        serial(record, time_us, CaptureLink::Urg, Direction::ToDevice, b)
+    }
+
+    #[test]
+    fn serial_bytes_must_match_in_content_and_cycle() {
+        let events = [
+            urg_out(1, 0, b"QT\n"),
+            serial(2, 0, CaptureLink::Urg, Direction::ToHost, b"QT\n00P\n\n"),
+            urg_out(3, 20_000, b"MD"),
+        ];
+        // Exactly as recorded, split differently over the cycles' writes.
+        let mut e = Expected::new(CaptureLink::Urg, &events);
+        assert_eq!(e.check(0, b"QT\n"), Ok(()));
+        assert_eq!(e.check(10_000, b""), Ok(()));
+        assert_eq!(e.check(20_000, b"MD"), Ok(()));
+        assert_eq!(e.offset, 5);
+        // A wrong byte.
+        let mut e = Expected::new(CaptureLink::Urg, &events);
+        let d = e.check(0, b"QX\n").unwrap_err();
+        assert_eq!(
+            (d.offset, d.expected, d.got, d.record),
+            (1, Some(b'T'), Some(b'X'), Some(1))
+        );
+        // Sent too early: the recording has nothing due at 10 ms.
+        let mut e = Expected::new(CaptureLink::Urg, &events);
+        e.check(0, b"QT\n").unwrap();
+        let d = e.check(10_000, b"M").unwrap_err();
+        assert_eq!((d.offset, d.expected, d.got), (3, None, Some(b'M')));
+        // Sent too little.
+        let mut e = Expected::new(CaptureLink::Urg, &events);
+        let d = e.check(0, b"QT").unwrap_err();
+        assert_eq!((d.offset, d.expected, d.got), (2, Some(b'\n'), None));
+    }
+
+    #[test]
+    fn feed_delivers_by_time_and_only_its_link() {
+        let events = [
+            serial(1, 0, CaptureLink::Gp9, Direction::ToHost, b"snp"),
+            serial(2, 0, CaptureLink::Urg, Direction::ToHost, b"ab"),
+            urg_out(3, 0, b"zz"),
+            serial(4, 20_000, CaptureLink::Urg, Direction::ToHost, b"c"),
+        ];
+        let mut feed = Feed::new(CaptureLink::Urg, &events);
+        let (_host, mut dev) = ByteLink::new().split();
+        assert_eq!(feed.deliver(0, &mut dev), 2);
+        assert_eq!(feed.deliver(10_000, &mut dev), 0);
+        assert_eq!(feed.deliver(20_000, &mut dev), 1);
+    }
+
+    #[test]
+    fn base_answers_matching_requests_and_flags_others() {
+        let st = [[9u8; STATUS_LEN]; WHEELS];
+        let events = [
+            Event {
+                record: 1,
+                offset: 0,
+                time_us: 0,
+                kind: EventKind::Mailbox {
+                    wheel: 1,
+                    request: [1, 136, 0, 0, 0, 0, 0, 0],
+                    result: Ok(*b"1632V200"),
+                },
+            },
+            Event {
+                record: 3,
+                offset: 0,
+                time_us: 0,
+                kind: EventKind::Exchange {
+                    commands: [[0, 0, 0, 0, 2]; WHEELS],
+                    result: Ok(st),
+                },
+            },
+            Event {
+                record: 5,
+                offset: 0,
+                time_us: 10_000,
+                kind: EventKind::Exchange {
+                    commands: [[0, 0, 0, 0, 2]; WHEELS],
+                    result: Err(LinkErrorKind::WorkingCounter {
+                        expected: 12,
+                        received: 3,
+                    }),
+                },
+            },
+        ];
+        let mut b = ReplayBase::new(&events);
+        assert_eq!(b.mailbox(1, &[1, 136, 0, 0, 0, 0, 0, 0]), Ok(*b"1632V200"));
+        let mut got = [[0u8; STATUS_LEN]; WHEELS];
+        assert_eq!(b.exchange(&[[0, 0, 0, 0, 2]; WHEELS], &mut got), Ok(()));
+        assert_eq!(got, st);
+        assert_eq!(b.check_cycle(), Ok(()));
+        b.now = 10_000;
+        assert_eq!(
+            b.exchange(&[[0, 0, 0, 0, 2]; WHEELS], &mut got),
+            Err(LinkError::WorkingCounter {
+                expected: 12,
+                received: 3
+            })
+        );
+        assert_eq!(b.check_cycle(), Ok(()));
+        // Nothing more is recorded: another exchange is a difference at the stream's end
+        // (13 + 21 + 21 bytes).
+        b.now = 20_000;
+        assert!(b.exchange(&[[0, 0, 0, 0, 2]; WHEELS], &mut got).is_err());
+        let d = b.check_cycle().unwrap_err();
+        assert_eq!((d.offset, d.expected, d.got), (55, None, Some(1)));
+
+        // A mailbox where an exchange was recorded: the subtype byte differs.
+        let mut b = ReplayBase::new(&events[1..]);
+        assert!(b.mailbox(0, &[0; 8]).is_err());
+        let d = b.check_cycle().unwrap_err();
+        assert_eq!((d.offset, d.expected, d.got), (0, Some(1), Some(3)));
+
+        // A recorded transaction the firmware skipped.
+        let mut b = ReplayBase::new(&events);
+        let d = b.check_cycle().unwrap_err();
+        assert_eq!(
+            (d.offset, d.expected, d.got, d.record),
+            (0, Some(3), None, Some(1))
+        );
+    }
 }

@@ -364,3 +364,36 @@ fn bad_replay_arguments_exit_2() {
     let out = replay_cli("not-a-capture.rcap", b"type octile\nheight 1\n");
     assert_eq!(out.status.code(), Some(2));
 }
+
+#[test]
+fn the_thesis_planner_with_a_metres_goal_replays_identically() {
+    let path = scratch("thesis.rcap");
+    let out = sim()
+        .args(["run", "--world"])
+        .arg(world())
+        .args([
+            "--planner",
+            "thesis",
+            "--goal-metres",
+            "--max-sim-time",
+            "6",
+        ])
+        .args(["--quiet", "--capture"])
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    let bytes = std::fs::read(&path).unwrap();
+    let capture = read_capture(&bytes).unwrap();
+    assert_eq!(capture.params.planner.name(), "thesis");
+    assert!(!capture.params.goal_as_latlon);
+    let out = sim().arg("replay").arg(&path).output().unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}{}",
+        stdout(&out),
+        stderr(&out)
+    );
+    assert!(stdout(&out).contains("identical"));
+}
