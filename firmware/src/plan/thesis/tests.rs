@@ -83,11 +83,23 @@ fn run(
     goal: Point2,
     steps: usize,
 ) -> Run {
+    run_from(world, planner, start, (goal - start).angle(), goal, steps)
+}
+
+/// [`run`] with the robot's initial heading `theta` (radians).
+fn run_from(
+    world: &World,
+    planner: &mut ThesisPlanner,
+    start: Point2,
+    theta: f32,
+    goal: Point2,
+    steps: usize,
+) -> Run {
     let mut grid = empty_grid();
     // The planner reads only the grid, but goes through the trait like the controller's call.
     let mut clearance = boxed_zeroed::<crate::map::ClearanceGrid>();
     clearance.reset(&grid);
-    let mut pose = Pose2::new(start.x, start.y, (goal - start).angle());
+    let mut pose = Pose2::new(start.x, start.y, theta);
     planner.begin(start, goal);
     let mut out = Run {
         decisions: Vec::new(),
@@ -424,5 +436,35 @@ fn dead_end_on_the_right_backtracks_to_the_root_and_goes_left() {
     assert_eq!(node(1, 1).status, super::tree::ONE_LEFT);
     assert_eq!(node(2, 2).status, super::tree::ONE_LEFT);
     assert_eq!(tree.depth_used(), 3);
+    assert!(run.min_clearance > 0.33, "{}", run.min_clearance);
+}
+
+#[test]
+fn thesis_simple_world() {
+    // worlds/thesis-simple.toml: start (3.5, 2.0) facing east, goal (−2, 3), a 1 x 2 m box centred
+    // at (0.5, 2.5). |dx| > |dy|: the top and bottom vertices; the top one first (thesis 5.2).
+    let world = World {
+        boxes: vec![(0.0, 1.5, 1.0, 3.5)],
+    };
+    let (start, goal) = (Point2::new(3.5, 2.0), Point2::new(-2.0, 3.0));
+    let mut p = planner();
+    let run = run_from(&world, &mut p, start, 0.0, goal, 600);
+    assert_eq!(run.last, Decision::Arrived, "{:?}", targets(&run));
+    assert!(!p.impossible_declared());
+    let t = targets(&run);
+    // Facing away, the first check passes; the box shows up once the robot turns to the goal.
+    assert_eq!(t[0], goal);
+    assert_eq!(*t.last().unwrap(), goal);
+    // The first detour is the top (north-east) vertex, above the dilated box (y > 3.85), and the
+    // bottom one is its sibling. The thesis needed only that one; here the route from it to the
+    // goal grazes the dilated top edge within the lane's half width, so a second detour over the
+    // north-west vertex follows (a tree of 3 levels instead of the thesis's 2).
+    let tree = p.tree();
+    let first = tree.node(2, 1).unwrap().position;
+    assert_eq!(t[1], first);
+    assert!(first.y > 3.85 && first.x > 1.35, "{first:?}");
+    assert!(tree.node(2, 2).unwrap().position.y < 1.15);
+    assert!(t.len() <= 4, "{t:?}");
+    assert!(t[1..t.len() - 1].iter().all(|v| v.y > 3.85), "{t:?}");
     assert!(run.min_clearance > 0.33, "{}", run.min_clearance);
 }
