@@ -13,6 +13,8 @@ use std::vec::Vec;
 /// Axis-aligned boxes (x0, y0, x1, y1), metres.
 struct World {
     boxes: Vec<(f32, f32, f32, f32)>,
+    /// Cylinders (cx, cy, r), metres.
+    discs: Vec<(f32, f32, f32)>,
 }
 
 impl World {
@@ -36,6 +38,17 @@ impl World {
                 best = Some(tmin);
             }
         }
+        for &(cx, cy, r) in &self.discs {
+            let oc = o - Point2::new(cx, cy);
+            let b = oc.dot(d);
+            let disc = b * b - (oc.dot(oc) - r * r);
+            if disc >= 0.0 {
+                let t = -b - disc.sqrt();
+                if t > 0.0 && best.is_none_or(|bt| t < bt) {
+                    best = Some(t);
+                }
+            }
+        }
         best
     }
 
@@ -47,6 +60,11 @@ impl World {
                 let dy = (y0 - p.y).max(p.y - y1).max(0.0);
                 (dx * dx + dy * dy).sqrt()
             })
+            .chain(
+                self.discs
+                    .iter()
+                    .map(|&(cx, cy, r)| (p.distance(Point2::new(cx, cy)) - r).max(0.0)),
+            )
             .fold(f32::MAX, f32::min)
     }
 
@@ -181,6 +199,7 @@ fn one_box_one_detour_at_its_vertex() {
     // east end crosses the direct route, so its north-east corner sees both ends.
     let world = World {
         boxes: vec![(-2.0, -0.3, -0.9, 0.3)],
+        discs: vec![],
     };
     let (start, goal) = (Point2::new(0.0, -3.0), Point2::new(-2.0, 3.0));
     let mut p = planner();
@@ -231,6 +250,7 @@ fn walled_in_goal_is_impossible_and_the_robot_returns_to_start() {
             (gx - h, gy - h, gx - h + 0.1, gy + h),
             (gx + h - 0.1, gy - h, gx + h, gy + h),
         ],
+        discs: vec![],
     };
     let (start, goal) = (Point2::new(0.0, -3.0), Point2::new(gx, gy));
     let mut p = planner();
@@ -410,6 +430,7 @@ fn dead_end_on_the_right_backtracks_to_the_root_and_goes_left() {
     // complex test.
     let world = World {
         boxes: vec![(-1.0, 0.0, 4.9, 0.1)],
+        discs: vec![],
     };
     let (start, goal) = (Point2::new(0.0, -3.0), Point2::new(0.0, 3.0));
     let mut p = planner();
@@ -445,6 +466,7 @@ fn thesis_simple_world() {
     // at (0.5, 2.5). |dx| > |dy|: the top and bottom vertices; the top one first (thesis 5.2).
     let world = World {
         boxes: vec![(0.0, 1.5, 1.0, 3.5)],
+        discs: vec![],
     };
     let (start, goal) = (Point2::new(3.5, 2.0), Point2::new(-2.0, 3.0));
     let mut p = planner();
@@ -466,5 +488,27 @@ fn thesis_simple_world() {
     assert!(tree.node(2, 2).unwrap().position.y < 1.15);
     assert!(t.len() <= 4, "{t:?}");
     assert!(t[1..t.len() - 1].iter().all(|v| v.y > 3.85), "{t:?}");
+    assert!(run.min_clearance > 0.33, "{}", run.min_clearance);
+}
+
+#[test]
+fn a_cylinder_seen_from_one_side_is_passed_by_its_arc_ends() {
+    // Only the near half of a cylinder is ever seen before the detour: the dilated arc has
+    // squared-off ends (the 3x3 mask), which are vertices, unlike a cylinder seen all round
+    // (`newmiddle_finds_no_vertex_on_a_cylinder`).
+    let world = World {
+        boxes: vec![],
+        discs: vec![(-1.0, 0.0, 0.4)],
+    };
+    let (start, goal) = (Point2::new(0.0, -3.0), Point2::new(-2.0, 3.0));
+    let mut p = planner();
+    let run = run(&world, &mut p, start, goal, 600);
+    assert_eq!(run.last, Decision::Arrived, "{:?}", targets(&run));
+    let t = targets(&run);
+    assert_eq!(t.len(), 2, "{t:?}");
+    assert_eq!(t[1], goal);
+    // East of the dilated cylinder (x > −0.25) and north of its centre: the right one first.
+    assert!(t[0].x > -0.25 && t[0].y > 0.0, "{t:?}");
+    assert!(p.tree().node(2, 2).unwrap().position.x < -1.75);
     assert!(run.min_clearance > 0.33, "{}", run.min_clearance);
 }
