@@ -146,7 +146,12 @@ pub struct Controller<'a, P: Planner> {
     last_scan_at: Option<Instant>,
     last_fix_at: Option<Instant>,
     scans: u32,
+    blocked_since: Option<Instant>,
 }
+
+/// How long the safety check may refuse every motion before the planner is told, so it can route
+/// around the spot.
+const BLOCKED_REPORT_AFTER: Duration = Duration::from_millis(1000);
 
 impl<'a, P: Planner> Controller<'a, P> {
     /// A controller for a mission to `goal`, using `maps` (already reset to the mission's grid
@@ -173,6 +178,7 @@ impl<'a, P: Planner> Controller<'a, P> {
             last_scan_at: None,
             last_fix_at: None,
             scans: 0,
+            blocked_since: None,
         }
     }
 
@@ -225,6 +231,7 @@ impl<'a, P: Planner> Controller<'a, P> {
                 let v = self
                     .nav
                     .update(now, &self.decision, &pose, &self.maps.clearance);
+                self.watch_blocked(now, &pose);
                 self.base.command(now, v);
                 v
             }
@@ -275,6 +282,26 @@ impl<'a, P: Planner> Controller<'a, P> {
         self.decision = self.planner.step(&view, &pose);
         self.maps.grid.clear_changes();
         true
+    }
+
+    /// Tells the planner when the robot has been stuck behind the safety check for a while.
+    fn watch_blocked(&mut self, now: Instant, pose: &Pose2) {
+        let target = match self.decision {
+            Decision::Drive { target, .. } => target,
+            _ => {
+                self.blocked_since = None;
+                return;
+            }
+        };
+        if self.nav.motion() != crate::nav::Motion::Blocked {
+            self.blocked_since = None;
+            return;
+        }
+        let since = *self.blocked_since.get_or_insert(now);
+        if now.saturating_since(since) >= BLOCKED_REPORT_AFTER {
+            self.planner.report_blocked(pose, target);
+            self.blocked_since = None;
+        }
     }
 
     fn phase_for(&self, decision: &Decision) -> Phase {

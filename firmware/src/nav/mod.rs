@@ -155,7 +155,19 @@ impl Navigator {
             Some(t) => self.towards(t, pose),
         };
         let limited = self.limit(wanted, dt);
-        let safe = safety::make_safe(grid, pose, limited, &self.config);
+        let mut safe = safety::make_safe(grid, pose, limited, &self.config);
+        if self.mode == NavMode::Omni && self.motion == Motion::Turning && safe.omega_rad_s == 0.0 {
+            // No room to turn here: an omni base can still translate towards the target without
+            // turning (typically backing out of a tight spot), if that sweep is clear.
+            if let Some(t) = target {
+                let sideways = self.translate_only(t, pose);
+                let alt = safety::make_safe(grid, pose, self.limit(sideways, dt), &self.config);
+                if alt.vx_m_s != 0.0 || alt.vy_m_s != 0.0 {
+                    self.motion = Motion::Driving;
+                    safe = alt;
+                }
+            }
+        }
         if safe != limited {
             self.safety_interventions += 1;
             if safe.vx_m_s == 0.0 && safe.vy_m_s == 0.0 && safe.omega_rad_s == 0.0 {
@@ -223,6 +235,25 @@ impl Navigator {
                     omega_rad_s: omega_for(heading_error),
                 }
             }
+        }
+    }
+
+    /// Translation straight towards `target` at the profile's speed, without turning.
+    fn translate_only(&self, target: Point2, pose: &Pose2) -> BodyVelocity {
+        let local = pose.inverse_transform(target);
+        let distance = local.norm();
+        if distance < 1e-6 {
+            return BodyVelocity::default();
+        }
+        let c = &self.config;
+        let speed = libm::sqrtf(2.0 * c.max_accel_m_s2 * (distance - 0.005).max(0.0))
+            .min(c.max_speed_m_s)
+            .min(1.5 * distance)
+            .min(0.2);
+        BodyVelocity {
+            vx_m_s: local.x / distance * speed,
+            vy_m_s: local.y / distance * speed,
+            omega_rad_s: 0.0,
         }
     }
 

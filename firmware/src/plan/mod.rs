@@ -78,6 +78,14 @@ pub trait Planner {
 
     /// Reports the points worth drawing (route waypoints, tree nodes) to `f`.
     fn markers(&self, f: &mut dyn FnMut(Marker));
+
+    /// Told by the loop that the robot has been unable to move towards `target` from `pose` for
+    /// a while (the safety check refuses every motion the footprint would need). A planner may
+    /// avoid that spot from now on; the default ignores it (the thesis's planner has no such
+    /// notion).
+    fn report_blocked(&mut self, pose: &Pose2, target: Point2) {
+        let _ = (pose, target);
+    }
 }
 
 /// The planners that can be chosen at start-up.

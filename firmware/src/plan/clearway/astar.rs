@@ -71,8 +71,8 @@ impl<const W: usize, const H: usize> AStar<W, H> {
         }
     }
 
-    /// Searches from `start` to `goal` (planning cells `(col, row)`), writing the cells of the
-    /// route, start first, into `path`. A route longer than `path` holds keeps its first cells and
+    /// Searches from `start` to `goal` (planning cells `(col, row)`), avoiding the discs in `avoid`
+    /// (centre cell, radius in cells), writing the cells of the route, start first, into `path`. A route longer than `path` holds keeps its first cells and
     /// the goal is dropped from it (the caller re-plans on the way).
     pub fn search<const N: usize>(
         &mut self,
@@ -80,6 +80,7 @@ impl<const W: usize, const H: usize> AStar<W, H> {
         start: (usize, usize),
         goal: (usize, usize),
         cost: &SearchCost,
+        avoid: &[((usize, usize), f32)],
         path: &mut heapless::Vec<(u16, u16), N>,
     ) -> Result<(), SearchError> {
         path.clear();
@@ -94,7 +95,16 @@ impl<const W: usize, const H: usize> AStar<W, H> {
         let cell = grid.cell_size_m();
         let start_clearance = grid.clearance(start.0, start.1);
         let escape_cells = cost.escape_radius_m / cell;
+        let avoided = |c: usize, r: usize| {
+            avoid.iter().any(|&((ac, ar), radius_cells)| {
+                let (dc, dr) = (c as f32 - ac as f32, r as f32 - ar as f32);
+                dc * dc + dr * dr <= radius_cells * radius_cells
+            })
+        };
         let passable = |c: usize, r: usize| {
+            if avoided(c, r) {
+                return false;
+            }
             let d = grid.clearance(c, r);
             if d >= cost.pass_radius_m {
                 return true;

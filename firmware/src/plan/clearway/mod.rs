@@ -99,7 +99,13 @@ pub struct ClearwayPlanner<const W: usize = 251, const H: usize = 251> {
     impossible: bool,
     done: bool,
     stats: ClearwayStats,
+    no_go: heapless::Deque<Point2, MAX_NO_GO>,
 }
+
+/// Most spots a mission remembers as impassable for the footprint (oldest forgotten first).
+pub const MAX_NO_GO: usize = 16;
+/// Radius of a spot reported blocked, metres.
+pub const NO_GO_RADIUS_M: f32 = 0.15;
 
 impl<const W: usize, const H: usize> ClearwayPlanner<W, H> {
     /// A planner with `config`.
@@ -116,6 +122,7 @@ impl<const W: usize, const H: usize> ClearwayPlanner<W, H> {
             impossible: false,
             done: false,
             stats: ClearwayStats::default(),
+            no_go: heapless::Deque::new(),
         }
     }
 
@@ -129,6 +136,7 @@ impl<const W: usize, const H: usize> ClearwayPlanner<W, H> {
         self.impossible = false;
         self.done = false;
         self.stats = ClearwayStats::default();
+        self.no_go.clear();
     }
 
     /// Counters.
@@ -161,7 +169,19 @@ impl<const W: usize, const H: usize> ClearwayPlanner<W, H> {
             weight: self.config.clearance_weight,
             escape_radius_m: 0.4,
         };
-        let result = self.search.search(grid, s, g, &cost, &mut self.path);
+        let mut avoid: heapless::Vec<((usize, usize), f32), MAX_NO_GO> = heapless::Vec::new();
+        let radius_cells = NO_GO_RADIUS_M / grid.cell_size_m();
+        for p in self.no_go.iter() {
+            // A spot the robot now stands on cannot be avoided; skip it rather than trap the search.
+            if p.distance(from) > NO_GO_RADIUS_M + grid.cell_size_m() {
+                if let Some(cell) = grid.cell_at(*p) {
+                    let _ = avoid.push((cell, radius_cells));
+                }
+            }
+        }
+        let result = self
+            .search
+            .search(grid, s, g, &cost, &avoid, &mut self.path);
         self.stats.last_expanded = self.search.expanded;
         if result == Err(SearchError::OpenListFull) {
             self.stats.inconclusive += 1;
@@ -191,6 +211,24 @@ impl Planner for ClearwayPlanner {
         self.returning = false;
         self.impossible = false;
         self.done = false;
+        self.route.clear();
+        self.no_go.clear();
+    }
+
+    fn report_blocked(&mut self, pose: &Pose2, target: Point2) {
+        // The spot just ahead of the robot, towards where it could not go.
+        let here = pose.position;
+        let d = here.distance(target);
+        let ahead = if d > 0.3 {
+            here + (target - here) * (0.3 / d)
+        } else {
+            target
+        };
+        if self.no_go.is_full() {
+            self.no_go.pop_front();
+        }
+        let _ = self.no_go.push_back(ahead);
+        // Re-plan on the next scan.
         self.route.clear();
     }
 

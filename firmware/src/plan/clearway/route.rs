@@ -67,7 +67,11 @@ impl Route {
         for (i, &v) in self.vertices().iter().enumerate() {
             // The robot itself may stand closer than the pass radius (it is leaving): check the
             // first segment from a little ahead of it.
-            let a = if i == 0 { advance(from, v, 0.1) } else { from };
+            let a = if i == 0 {
+                advance(from, v, START_LEAD_M)
+            } else {
+                from
+            };
             if grid.segment_clearance(a, v) < pass_radius_m {
                 return false;
             }
@@ -99,9 +103,20 @@ impl Route {
         let mut anchor = from;
         let mut i = 0usize;
         while i + 1 < n {
-            // Farthest cell visible from the anchor, walking forward until the first failure.
+            // Farthest cell visible from the anchor, walking forward until the first failure. A
+            // shortcut may not come closer to obstacles than the grid route it replaces did (up to
+            // the turn radius): the search paid for that clearance, pulling the string must not
+            // throw it away.
+            let lead = if i == 0 { START_LEAD_M } else { 0.0 };
+            let mut bottleneck = grid.clearance_at(point(i + 1));
             let mut j = i + 1;
-            while j + 1 < n && visible(grid, anchor, point(j + 1), pass_radius_m) {
+            while j + 1 < n {
+                let next = bottleneck.min(grid.clearance_at(point(j + 1)));
+                let need = pass_radius_m.max(next.min(turn_radius_m) - PULL_SLACK_M);
+                if !visible(grid, anchor, point(j + 1), need, lead) {
+                    break;
+                }
+                bottleneck = next;
                 j += 1;
             }
             if j + 1 < n && grid.clearance_at(point(j)) < turn_radius_m {
@@ -127,13 +142,20 @@ impl Route {
     }
 }
 
+/// The robot may stand closer to an obstacle than the pass radius; its first segment is checked
+/// from this far ahead of it, metres (the same allowance [`Route::is_clear`] makes).
+const START_LEAD_M: f32 = 0.1;
+/// Quantisation allowance when comparing a shortcut's clearance with the grid route's, metres.
+const PULL_SLACK_M: f32 = 0.02;
+
 fn visible<const W: usize, const H: usize>(
     grid: &ClearanceGrid<W, H>,
     a: Point2,
     b: Point2,
-    pass_radius_m: f32,
+    need_m: f32,
+    lead_m: f32,
 ) -> bool {
-    grid.segment_clearance(advance(a, b, 0.0), b) >= pass_radius_m
+    grid.segment_clearance(advance(a, b, lead_m), b) >= need_m
 }
 
 /// The point `d` metres from `a` towards `b` (or `b` itself if closer).
