@@ -1,12 +1,12 @@
 //! `Controller::poll(now, ...)`: one call per cycle, from device bytes to wheel commands.
 //!
 //! Each call, without blocking on any device:
-//! 1. pumps the GP9 and the URG drivers (bytes in and out through their serial ports);
-//! 2. on a new scan: maps it from the current pose estimate, updates the clearance grid, and asks
-//!    the planner for a decision (this is the per-scan work the benchmarks time);
-//! 3. exchanges process data with the base (last command out, encoder ticks in) and moves the
-//!    estimate by the odometry, then blends in a fresh GP9 fix;
-//! 4. computes the velocity for the current decision and hands it to the base for the next cycle.
+//! 1. pumps the GP9 driver, exchanges process data with the base (last command out, encoder
+//!    ticks in), moves the estimate by the odometry and blends in a fresh GP9 fix;
+//! 2. pumps the URG driver; on a new scan: maps it from the current pose estimate, updates the
+//!    clearance grid, and asks the planner for a decision (this is the per-scan work the
+//!    benchmarks time);
+//! 3. computes the velocity for the current decision and hands it to the base for the next cycle.
 //!
 //! A robot that loses its sensors stops: no valid scan for [`ControllerConfig::scan_timeout`] or
 //! no usable GP9 fix (stale, or no lock when one is required) stops the wheels and reports
@@ -189,13 +189,10 @@ impl<'a, P: Planner> Controller<'a, P> {
         G: Read<u8> + Write<u8>,
         B: BaseLink,
     {
+        // The pose first, so a scan that arrived in this call is mapped from where the robot is
+        // now rather than from where it was a cycle ago (at 1 rad/s, 10 ms of lag smears a wall
+        // 3 m away by 3 cm).
         self.gp9.poll(now, gp9);
-        let mut scan_processed = false;
-        if self.urg.poll(now, urg).is_some() {
-            self.last_scan_at = Some(now);
-            self.scans += 1;
-            scan_processed = self.on_scan(now);
-        }
         let base_ok = self.base.poll(now, base).is_ok();
         self.estimator.predict(self.base.odometry().pose);
         let fix = self.gp9.fix(now);
@@ -205,6 +202,12 @@ impl<'a, P: Planner> Controller<'a, P> {
                 self.estimator
                     .correct(Point2::new(fix.east_m, fix.north_m), fix.heading_rad);
             }
+        }
+        let mut scan_processed = false;
+        if self.urg.poll(now, urg).is_some() {
+            self.last_scan_at = Some(now);
+            self.scans += 1;
+            scan_processed = self.on_scan(now);
         }
         let scan_fresh = self
             .last_scan_at

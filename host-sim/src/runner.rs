@@ -365,6 +365,9 @@ fn simulate<P: Planner>(
             BODY_HALF_WIDTH_M as f64,
         ) {
             result.collisions += 1;
+            if std::env::var_os("ROTA_DEBUG").is_some() {
+                eprintln!("collision at t={} pose={:?} next={:?} body=({vx:.3},{vy:.3},{w:.3}) cmd={:?} est={:?}", now_us, pose, next, report.command, report.pose);
+            }
             result.outcome = Outcome::Collision;
             result.min_clearance_m = 0.0;
             pose = next;

@@ -2,8 +2,8 @@
 //!
 //! The thesis marks a cell occupied when a laser return falls in it and never clears it. Rota keeps
 //! two saturating counters per cell instead, *hits* (a return ended in the cell, 0..=7) and *misses*
-//! (a beam crossed it, 0..=15), both halved when one saturates so their ratio survives, plus the
-//! cell's state, with hysteresis:
+//! (a beam crossed it, 0..=15), halved when they saturate (both on a hit, the misses alone on a
+//! miss), plus the cell's state, with hysteresis:
 //! - a cell becomes occupied when `4·hits > misses`;
 //! - an occupied cell becomes free only when `misses > 8·hits`.
 //!
@@ -340,7 +340,8 @@ impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
                 if hits == 0 {
                     return;
                 }
-                hits = hits.div_ceil(2);
+                // Only the misses age: a cell hit twice stays occupied however many beams graze
+                // it (8·2 > 15), while one lone hit is still seen through.
                 misses = misses.div_ceil(2);
             }
             misses += 1;

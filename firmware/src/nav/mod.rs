@@ -19,6 +19,13 @@ use crate::map::ClearanceGrid;
 use crate::plan::Decision;
 use crate::time::Instant;
 
+/// How long a back-off lasts once the robot is wedged, milliseconds.
+const ESCAPE_MS: u64 = 600;
+/// Obstacles closer than this to the body push the back-off, metres.
+const ESCAPE_REACH_M: f32 = 0.1;
+/// Back-off speed, m/s.
+const ESCAPE_SPEED_M_S: f32 = 0.05;
+
 /// How the robot moves towards a target.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum NavMode {
@@ -57,7 +64,7 @@ impl Default for NavConfig {
             max_alpha_rad_s2: 2.5,
             heading_tolerance_rad: 0.05,
             turn_in_place_above_rad: 0.35,
-            safety_margin_m: 0.01,
+            safety_margin_m: 0.02,
         }
     }
 }
@@ -85,6 +92,7 @@ pub struct Navigator {
     last_time: Option<Instant>,
     aligned: bool,
     target: Option<Point2>,
+    escape_until: Option<Instant>,
     /// Number of cycles in which the safety check reduced the command.
     pub safety_interventions: u32,
 }
@@ -104,6 +112,7 @@ impl Navigator {
             last_time: None,
             aligned: false,
             target: None,
+            escape_until: None,
             safety_interventions: 0,
         }
     }
@@ -168,11 +177,36 @@ impl Navigator {
                 }
             }
         }
+        let stopped = safe.vx_m_s == 0.0 && safe.vy_m_s == 0.0 && safe.omega_rad_s == 0.0;
         if safe != limited {
             self.safety_interventions += 1;
-            if safe.vx_m_s == 0.0 && safe.vy_m_s == 0.0 && safe.omega_rad_s == 0.0 {
-                self.motion = Motion::Blocked;
+        }
+        if target.is_some() && stopped && (wanted != BodyVelocity::default()) {
+            // Wedged: every motion towards the target is refused. Back off, slowly, away from the
+            // nearest obstacles for a moment, then try again.
+            if self.escape_until.is_none() {
+                self.escape_until = Some(now + crate::time::Duration::from_millis(ESCAPE_MS));
             }
+        }
+        if let Some(until) = self.escape_until {
+            if now >= until {
+                self.escape_until = None;
+            } else if let Some(dir) = safety::escape_direction(grid, pose, ESCAPE_REACH_M) {
+                let back = BodyVelocity {
+                    vx_m_s: dir.x * ESCAPE_SPEED_M_S,
+                    vy_m_s: dir.y * ESCAPE_SPEED_M_S,
+                    omega_rad_s: 0.0,
+                };
+                let alt = safety::make_safe(grid, pose, back, &self.config);
+                if alt != BodyVelocity::default() {
+                    self.motion = Motion::Driving;
+                    self.last = alt;
+                    return alt;
+                }
+            }
+        }
+        if stopped && target.is_some() {
+            self.motion = Motion::Blocked;
         }
         self.last = safe;
         safe

@@ -3,9 +3,10 @@
 //! The youBot's rectangular footprint (plus a margin) is swept along the commanded translation over
 //! its stopping distance (`v²/2a` plus one scan period of travel, as the map is only as fresh as the
 //! last scan), and turned through its stopping angle for the commanded rotation. If an occupied
-//! cell of the map lies in either sweep, that part of the command is scaled down until it is clear,
-//! down to a stop. Cells already inside the footprint (a map artefact, or an obstacle that moved)
-//! do not freeze the robot: only motion that brings new cells inside is refused.
+//! cell of the map lies in the sweep, the command is scaled down until it is clear (first as a
+//! whole, then rotation or translation alone), down to a stop. A cell already within the margin
+//! may not come any closer than the bare body; a cell inside the bare body (a map artefact, or an
+//! obstacle that moved) does not freeze the robot.
 
 use super::NavConfig;
 use crate::drivers::base::BodyVelocity;
@@ -14,9 +15,14 @@ use crate::map::ClearanceGrid;
 
 /// Time the robot keeps moving on a command before the next scan can stop it, seconds.
 const REACTION_S: f32 = 0.1;
+/// Allowance for the pose estimate's error when deciding whether a map cell touches the body,
+/// metres.
+const POSE_ALLOWANCE_M: f32 = 0.005;
+/// Depth inside the body beyond which a map cell is taken as an artefact, metres.
+const ARTEFACT_DEPTH_M: f32 = 0.03;
 /// Most obstacle cells considered around the robot.
 const MAX_NEAR: usize = 4096;
-const SCALES: [f32; 6] = [1.0, 0.7, 0.5, 0.3, 0.15, 0.0];
+const SCALES: [f32; 5] = [1.0, 0.7, 0.5, 0.3, 0.15];
 
 /// Returns `v` scaled down as far as needed for its stopping sweep to stay clear of the map's
 /// obstacles (see the module docs).
@@ -36,36 +42,103 @@ pub fn make_safe<const W: usize, const H: usize>(
     if near.is_empty() {
         return v;
     }
-    let half_l = BODY_HALF_LENGTH_M + config.safety_margin_m + grid.fine_resolution_m() * 0.5;
-    let half_w = BODY_HALF_WIDTH_M + config.safety_margin_m + grid.fine_resolution_m() * 0.5;
-    let mut out = v;
-    for &s in SCALES.iter() {
-        let sp = speed * s;
-        let d = stopping_distance(sp, config);
-        let dir = if speed > 0.0 {
-            Point2::new(v.vx_m_s / speed, v.vy_m_s / speed)
-        } else {
-            Point2::default()
+    // A cell's obstacle may lie anywhere in the cell, up to half its diagonal from the centre we
+    // test, and the pose estimate is off by a few millimetres: the clearance wanted from each
+    // cell's centre grows by both.
+    let want = grid.fine_resolution_m() * core::f32::consts::FRAC_1_SQRT_2
+        + POSE_ALLOWANCE_M
+        + config.safety_margin_m;
+    // Translation and rotation together first, scaled down as one; then either alone (turning in
+    // place, or sliding without turning, may be possible where the combination is not).
+    let candidates = SCALES
+        .iter()
+        .map(|&s| (s, s))
+        .chain(SCALES.iter().map(|&s| (0.0, s)))
+        .chain(SCALES.iter().map(|&s| (s, 0.0)));
+    for (ts, rs) in candidates {
+        let cand = BodyVelocity {
+            vx_m_s: v.vx_m_s * ts,
+            vy_m_s: v.vy_m_s * ts,
+            omega_rad_s: v.omega_rad_s * rs,
         };
-        if sp == 0.0 || near.iter().all(|&p| !sweep_hits(p, dir, d, half_l, half_w)) {
-            out.vx_m_s = v.vx_m_s * s;
-            out.vy_m_s = v.vy_m_s * s;
-            break;
-        }
-    }
-    for &s in SCALES.iter() {
-        let w = v.omega_rad_s * s;
-        let angle = w * w / (2.0 * config.max_alpha_rad_s2) + w.abs() * REACTION_S;
-        if w == 0.0
-            || near
-                .iter()
-                .all(|&p| !turn_hits(p, angle.copysign(w), half_l, half_w))
+        if near
+            .iter()
+            .all(|&p| point_stays_clear(p, &cand, config, want))
         {
-            out.omega_rad_s = w;
-            break;
+            return cand;
         }
     }
-    out
+    BodyVelocity::default()
+}
+
+/// The robot-frame direction away from the nearest known obstacle within `reach_m` of the body
+/// (a unit vector), if there is one: where to back off to when every wanted motion is refused.
+pub fn escape_direction<const W: usize, const H: usize>(
+    grid: &ClearanceGrid<W, H>,
+    pose: &Pose2,
+    reach_m: f32,
+) -> Option<Point2> {
+    let mut near: heapless::Vec<Point2, MAX_NEAR> = heapless::Vec::new();
+    collect_near(grid, pose, body_circumradius_m() + reach_m, &mut near);
+    // Push away from every close point, the closest the hardest.
+    let mut push = Point2::default();
+    for &p in near.iter() {
+        let d = body_distance(p);
+        if d < reach_m && p.norm() > 1e-6 {
+            let w = 1.0 / (d.max(0.002) * d.max(0.002));
+            push = push - p * (w / p.norm());
+        }
+    }
+    let n = push.norm();
+    (n > 1e-6).then(|| push * (1.0 / n))
+}
+
+/// Signed distance from robot-frame point `q` to the bare body rectangle, metres: positive
+/// outside, negative (the depth) inside.
+fn body_distance(q: Point2) -> f32 {
+    let dx = q.x.abs() - BODY_HALF_LENGTH_M;
+    let dy = q.y.abs() - BODY_HALF_WIDTH_M;
+    if dx > 0.0 || dy > 0.0 {
+        libm::sqrtf(dx.max(0.0) * dx.max(0.0) + dy.max(0.0) * dy.max(0.0))
+    } else {
+        dx.max(dy)
+    }
+}
+
+/// True if robot-frame obstacle point `p` keeps its distance during the stopping motion from
+/// velocity `v` (decelerating at the limits after the reaction time): it may never come closer to
+/// the body than `want` metres, nor closer than it already is if it is nearer than that. So the
+/// robot may move away from, or along, an obstacle it is close to, never into it. A point deep
+/// inside the body (the map says the robot already overlaps it: an artefact, or something that
+/// moved) is ignored rather than freezing the robot.
+fn point_stays_clear(p: Point2, v: &BodyVelocity, config: &NavConfig, want: f32) -> bool {
+    let now = body_distance(p);
+    if now < -ARTEFACT_DEPTH_M {
+        return true;
+    }
+    let speed = Point2::new(v.vx_m_s, v.vy_m_s).norm();
+    let w = v.omega_rad_s;
+    if speed == 0.0 && w == 0.0 {
+        return true;
+    }
+    // Closer than wanted already: not one more millimetre (tiny creeping steps add up).
+    let floor = if now < want { now - 1e-6 } else { want };
+    let d = stopping_distance(speed, config);
+    let angle = (w * w / (2.0 * config.max_alpha_rad_s2) + w.abs() * REACTION_S).copysign(w);
+    let dir = if speed > 0.0 {
+        Point2::new(v.vx_m_s / speed, v.vy_m_s / speed)
+    } else {
+        Point2::default()
+    };
+    // Sample the motion so no footprint point moves more than ~5 mm between samples (the corners
+    // are a circumradius from the centre).
+    let path = d + angle.abs() * body_circumradius_m();
+    let steps = ((path / 0.005) as usize).clamp(2, 192);
+    (1..=steps).all(|k| {
+        let t = k as f32 / steps as f32;
+        let q = (p - dir * (d * t)).rotated(-angle * t);
+        body_distance(q) >= floor
+    })
 }
 
 /// Distance covered from speed `v` (m/s) until standstill, including the reaction time, metres.
@@ -92,63 +165,65 @@ fn collect_near<const W: usize, const H: usize, const N: usize>(
     });
 }
 
-fn inside(p: Point2, half_l: f32, half_w: f32) -> bool {
-    p.x.abs() <= half_l && p.y.abs() <= half_w
-}
-
-/// True if robot-frame point `p` enters the footprint while it translates `d` metres along `dir`.
-fn sweep_hits(p: Point2, dir: Point2, d: f32, half_l: f32, half_w: f32) -> bool {
-    if inside(p, half_l, half_w) {
-        return false;
-    }
-    let (mut t0, mut t1) = (0.0f32, d);
-    for (pc, uc, h) in [(p.x, dir.x, half_l), (p.y, dir.y, half_w)] {
-        if uc.abs() < 1e-6 {
-            if pc.abs() > h {
-                return false;
-            }
-        } else {
-            let (a, b) = ((pc - h) / uc, (pc + h) / uc);
-            let (lo, hi) = if a < b { (a, b) } else { (b, a) };
-            t0 = t0.max(lo);
-            t1 = t1.min(hi);
-        }
-    }
-    t0 <= t1
-}
-
-/// True if robot-frame point `p` enters the footprint while it turns by `angle` radians.
-fn turn_hits(p: Point2, angle: f32, half_l: f32, half_w: f32) -> bool {
-    if inside(p, half_l, half_w) {
-        return false;
-    }
-    let steps = ((angle.abs() / 0.02) as usize).clamp(1, 64);
-    (1..=steps).any(|i| {
-        let phi = angle * i as f32 / steps as f32;
-        inside(p.rotated(-phi), half_l, half_w)
-    })
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
+    fn v(vx: f32, vy: f32, w: f32) -> BodyVelocity {
+        BodyVelocity {
+            vx_m_s: vx,
+            vy_m_s: vy,
+            omega_rad_s: w,
+        }
+    }
+
     #[test]
-    fn sweep_finds_points_ahead_and_ignores_points_behind() {
-        let fwd = Point2::new(1.0, 0.0);
-        assert!(sweep_hits(Point2::new(0.4, 0.0), fwd, 0.2, 0.29, 0.19));
-        assert!(!sweep_hits(Point2::new(0.4, 0.0), fwd, 0.05, 0.29, 0.19));
-        assert!(!sweep_hits(Point2::new(-0.4, 0.0), fwd, 1.0, 0.29, 0.19));
-        assert!(!sweep_hits(Point2::new(0.4, 0.25), fwd, 1.0, 0.29, 0.19));
-        let left = Point2::new(0.0, 1.0);
-        assert!(sweep_hits(Point2::new(0.1, 0.3), left, 0.2, 0.29, 0.19));
+    fn driving_at_a_point_ahead_is_refused_and_away_from_it_allowed() {
+        let c = NavConfig::default();
+        let ahead = Point2::new(0.5, 0.0);
+        assert!(!point_stays_clear(ahead, &v(0.6, 0.0, 0.0), &c, 0.03));
+        assert!(point_stays_clear(ahead, &v(0.1, 0.0, 0.0), &c, 0.03));
+        assert!(point_stays_clear(ahead, &v(-0.6, 0.0, 0.0), &c, 0.03));
+        // Beside the robot, driving straight on passes it by.
+        assert!(point_stays_clear(
+            Point2::new(0.5, 0.3),
+            &v(0.6, 0.0, 0.0),
+            &c,
+            0.03
+        ));
+        // Sideways into it is refused.
+        assert!(!point_stays_clear(
+            Point2::new(0.0, 0.3),
+            &v(0.0, 0.5, 0.0),
+            &c,
+            0.03
+        ));
     }
 
     #[test]
     fn turning_sweeps_the_corners() {
+        let c = NavConfig::default();
         // A point beside the left flank, near the front, is swept by a counter-clockwise turn only.
-        assert!(turn_hits(Point2::new(0.2, 0.22), 0.3, 0.29, 0.19));
-        assert!(!turn_hits(Point2::new(0.2, 0.22), -0.3, 0.29, 0.19));
-        assert!(!turn_hits(Point2::new(0.0, 0.5), 0.3, 0.29, 0.19));
+        let p = Point2::new(0.2, 0.22);
+        assert!(!point_stays_clear(p, &v(0.0, 0.0, 1.0), &c, 0.02));
+        assert!(point_stays_clear(p, &v(0.0, 0.0, -1.0), &c, 0.02));
+    }
+
+    #[test]
+    fn a_point_already_close_may_not_come_closer() {
+        let c = NavConfig::default();
+        // 1 cm off the right flank near the front, inside the wanted 3 cm.
+        let p = Point2::new(0.25, -0.20);
+        // Turning clockwise swings the flank into it: refused, however slowly.
+        assert!(!point_stays_clear(p, &v(0.0, 0.0, -0.03), &c, 0.03));
+        // Backing away is fine.
+        assert!(point_stays_clear(p, &v(-0.2, 0.0, 0.0), &c, 0.03));
+        // Deep inside the body: an artefact, ignored.
+        assert!(point_stays_clear(
+            Point2::new(0.0, 0.0),
+            &v(0.5, 0.0, 0.5),
+            &c,
+            0.03
+        ));
     }
 }

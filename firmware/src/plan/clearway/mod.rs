@@ -47,7 +47,7 @@ pub struct ClearwayConfig {
 impl Default for ClearwayConfig {
     fn default() -> Self {
         Self {
-            pass_margin_m: 0.03,
+            pass_margin_m: 0.02,
             turn_margin_m: 0.02,
             preferred_clearance_m: 0.5,
             clearance_weight: 3.0,
