@@ -8,6 +8,7 @@
 //! - [`picture`]: PNG/SVG pictures of a mission (world, map, trajectory, waypoints).
 //! - [`noise`]: seeded sensor noise models (`--noise none|datasheet`).
 //! - [`runner`]: the lockstep mission runner behind `rota-sim run`.
+//! - [`serve`]: the emulated devices in real time on ptys, TCP and a Unix socket (`rota-sim serve`).
 #![deny(missing_docs)]
 
 pub mod devices;
@@ -15,4 +16,5 @@ pub mod link;
 pub mod noise;
 pub mod picture;
 pub mod runner;
+pub mod serve;
 pub mod world;

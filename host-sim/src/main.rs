@@ -18,6 +18,13 @@ USAGE:
                [--seed N] [--noise none|datasheet] [--max-sim-time S]
                [--goal-metres] [--picture PATH.png|.svg] [--json] [--quiet]
 
+  rota-sim serve --world PATH [--cell-size M] [--bounds X0,Y0,X1,Y1] [--start X,Y,THETA]
+                 [--goal X,Y] [--seed N] [--noise none|datasheet]
+                 [--urg-pty LINK] [--urg-tcp ADDR] [--gp9-pty LINK] [--base-socket PATH]
+                 [--duration S] [--quiet]
+
+  serve           the emulated devices in real time until SIGINT/SIGTERM (or --duration S);
+                  prints one line per device, then the `run --json` summary as its last line
   --goal-metres   give the firmware the goal in metres instead of latitude/longitude
                   (by default it gets latitude/longitude through the GP9 home, as on the robot)
 ";
@@ -29,6 +36,7 @@ fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let result = match args.first().map(String::as_str) {
         Some("run") => cmd_run(&args[1..]),
+        Some("serve") => cmd_serve(&args[1..]),
         Some("-h") | Some("--help") | Some("help") | None => {
             print!("{USAGE}");
             return ExitCode::SUCCESS;
@@ -271,4 +279,141 @@ fn cmd_run(args: &[String]) -> Result<ExitCode, CliError> {
 
 fn round3(v: f64) -> f64 {
     (v * 1000.0).round() / 1000.0
+}
+
+fn cmd_serve(args: &[String]) -> Result<ExitCode, CliError> {
+    use rota_host_sim::serve::{serve, ServeSpec};
+    use std::io::Write as _;
+    use std::sync::atomic::AtomicBool;
+    use std::sync::Arc;
+    let a = Args::parse(
+        args,
+        &["--quiet", "--json"],
+        &[
+            "--world",
+            "--cell-size",
+            "--bounds",
+            "--start",
+            "--goal",
+            "--seed",
+            "--noise",
+            "--urg-pty",
+            "--urg-tcp",
+            "--gp9-pty",
+            "--base-socket",
+            "--duration",
+        ],
+    )?;
+    let world_path = PathBuf::from(
+        a.value("--world")
+            .ok_or_else(|| CliError("--world PATH is required".into()))?,
+    );
+    let mut options = WorldOptions::default();
+    if let Some(s) = a.value("--cell-size") {
+        let m: f64 = s
+            .parse()
+            .ok()
+            .filter(|m: &f64| m.is_finite() && *m > 0.0)
+            .ok_or_else(|| CliError(format!("--cell-size takes a positive number, got `{s}`")))?;
+        options.cell_size_m = Some(m);
+    }
+    if let Some(s) = a.value("--bounds") {
+        options.bounds = Some(numbers::<4>("--bounds", s)?);
+    }
+    let world = World::load(&world_path, &options)
+        .map_err(|e| CliError(format!("{}: {e}", world_path.display())))?;
+    let start = match a.value("--start") {
+        Some(s) => {
+            let [x, y, theta] = numbers::<3>("--start", s)?;
+            Pose { x, y, theta }
+        }
+        None => world
+            .start()
+            .ok_or_else(|| CliError("--start X,Y,THETA is required for this world".into()))?,
+    };
+    let goal = match a.value("--goal") {
+        Some(s) => {
+            let [x, y] = numbers::<2>("--goal", s)?;
+            Some((x, y))
+        }
+        None => world.goal(),
+    };
+    let noise = match a.value("--noise") {
+        Some(name) => NoiseModel::from_name(name)
+            .ok_or_else(|| CliError(format!("unknown noise `{name}` (none, datasheet)")))?,
+        None => NoiseModel::None,
+    };
+    let seed = match a.value("--seed") {
+        Some(s) => s
+            .parse::<u64>()
+            .map_err(|_| CliError(format!("--seed takes a whole number, got `{s}`")))?,
+        None => 0,
+    };
+    let urg_tcp = match a.value("--urg-tcp") {
+        Some(s) => Some(s.parse::<std::net::SocketAddr>().map_err(|_| {
+            CliError(format!("--urg-tcp takes ADDRESS:PORT (e.g. 127.0.0.1:10940), got `{s}`"))
+        })?),
+        None => None,
+    };
+    let duration_s = match a.value("--duration") {
+        Some(s) => Some(
+            s.parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite() && *v > 0.0)
+                .ok_or_else(|| CliError(format!("--duration takes seconds, got `{s}`")))?,
+        ),
+        None => None,
+    };
+    let spec = ServeSpec {
+        start,
+        goal,
+        noise,
+        seed,
+        urg_pty: a.value("--urg-pty").map(PathBuf::from),
+        urg_tcp,
+        gp9_pty: a.value("--gp9-pty").map(PathBuf::from),
+        base_socket: a.value("--base-socket").map(PathBuf::from),
+        duration_s,
+        progress: !a.flag("--quiet"),
+    };
+    if spec.urg_pty.is_none()
+        && spec.urg_tcp.is_none()
+        && spec.gp9_pty.is_none()
+        && spec.base_socket.is_none()
+    {
+        return Err(CliError(
+            "nothing to serve: give --urg-pty, --urg-tcp, --gp9-pty and/or --base-socket".into(),
+        ));
+    }
+    let stop = Arc::new(AtomicBool::new(false));
+    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(signal, stop.clone())
+            .map_err(|e| CliError(format!("cannot handle signal {signal}: {e}")))?;
+    }
+    let wall = std::time::Instant::now();
+    let r = serve(&world, &spec, &stop, &mut |endpoint| {
+        println!("{endpoint}");
+        let _ = std::io::stdout().flush();
+    })
+    .map_err(|e| CliError(e.to_string()))?;
+    let summary = serde_json::json!({
+        "outcome": r.outcome.name(),
+        "returned_to_start": false,
+        "path_length_m": round3(r.path_length_m),
+        "sim_time_s": round3(r.sim_time_s),
+        "wall_time_s": round3(wall.elapsed().as_secs_f64()),
+        "cycles": r.scans,
+        "collisions": r.collisions,
+        "min_clearance_m": round3(r.min_clearance_m),
+        "final_error_m": round3(r.final_error_m),
+        "cycle_us_p50": 0,
+        "cycle_us_p99": 0,
+        "cycle_us_max": 0,
+        "noise": noise.name(),
+        "seed": seed,
+        "final_pose": [round3(r.final_pose.x), round3(r.final_pose.y), round3(r.final_pose.theta)],
+        "world": world_path.display().to_string(),
+    });
+    println!("{summary}");
+    Ok(ExitCode::SUCCESS)
 }

@@ -441,7 +441,7 @@ fn serve_devices(dev: &mut Devices, world: &World, pose: Pose, now_us: u64, dt: 
 }
 
 /// The scanner's true pose in the world.
-fn sensor_pose(pose: Pose) -> Pose {
+pub(crate) fn sensor_pose(pose: Pose) -> Pose {
     let (s, c) = pose.theta.sin_cos();
     let (mx, my) = (URG_MOUNT.position.x as f64, URG_MOUNT.position.y as f64);
     Pose {
@@ -453,7 +453,12 @@ fn sensor_pose(pose: Pose) -> Pose {
 
 /// Ray-casts one scan: raw URG readings for steps 0..=768 (mm, or error code 0 for no return
 /// within the URG's 5.6 m).
-fn measure_scan(world: &World, sensor: Pose, noise: &mut Noise, out: &mut [u16; DEVICE_STEPS]) {
+pub(crate) fn measure_scan(
+    world: &World,
+    sensor: Pose,
+    noise: &mut Noise,
+    out: &mut [u16; DEVICE_STEPS],
+) {
     for (step, v) in out.iter_mut().enumerate() {
         let bearing = (step as f64 - 384.0) * 2.0 * PI / 1024.0;
         *v = match world.raycast((sensor.x, sensor.y), sensor.theta + bearing, URG_MAX_RANGE_M) {
@@ -491,7 +496,7 @@ pub fn integrate(pose: Pose, vx: f64, vy: f64, w: f64, dt: f64) -> Pose {
     }
 }
 
-fn wrap(a: f64) -> f64 {
+pub(crate) fn wrap(a: f64) -> f64 {
     let mut a = a % (2.0 * PI);
     if a > PI {
         a -= 2.0 * PI;

@@ -1,0 +1,900 @@
+//! `rota-sim serve`: the emulated URG, GP9 and wheel controllers in real time, for programs
+//! outside this process (the `rota` program, hokuyolx, rsl-comm-py, urg_c, ...).
+//!
+//! One thread owns the world, the true robot pose and the serial devices. Every loop (about
+//! every [`IO_TICK`]) it reads what clients wrote, lets the physics catch up with the wall clock
+//! in fixed [`CYCLE_US`] steps (the runner's physics: the base emulator's `advance`, the mecanum
+//! forward kinematics through [`integrate`], the swept footprint check), lets the URG and GP9
+//! emulators advance to the wall clock, and writes their output. Replies therefore leave within a
+//! few milliseconds, well inside the 140 ms that urg_c/urg_library allow for QT, PP and VV
+//! (scip.md §5, §7), and the GP9 keeps broadcasting, which rsl-comm-py needs (gp9.md §4).
+//!
+//! - URG on a pseudo-terminal (`--urg-pty LINK`) and/or TCP (`--urg-tcp ADDR`); every TCP
+//!   connection gets its own emulated sensor, as if each client had its own unit.
+//! - GP9 on a pseudo-terminal (`--gp9-pty LINK`).
+//! - Wheel controllers on a Unix stream socket (`--base-socket PATH`), one thread per client,
+//!   framing in [`base_socket`] (docs/base-socket.md). The socket threads answer at once, under a
+//!   lock shared with the physics; the simulated controllers' own EtherCAT timeout (youbot.md
+//!   §1.8) stops the wheels when a client goes quiet.
+//!
+//! pty handling (platform-notes.md, scip.md §7): the pair from `TTYPort::pair` has a raw slave;
+//! the slave stays open for the whole session so the master never reads EIO while no client has
+//! the device open; a symlink at the requested path points at `/dev/pts/N` and is removed on exit.
+//! Output a client does not read piles up in the pty until the kernel buffer is full; past that,
+//! and past [`MAX_PENDING`] bytes of our own queue, output is dropped, as a real serial line
+//! drops it when nobody listens.
+
+use crate::devices::base::{SimBase, SimBaseConfig};
+use crate::devices::gp9::{Gp9Emulator, Gp9EmulatorConfig, Gp9Reading};
+use crate::devices::urg::{UrgEmulator, UrgEmulatorConfig, DEVICE_STEPS};
+use crate::noise::{Noise, NoiseModel};
+use crate::runner::{integrate, measure_scan, sensor_pose, wrap, CYCLE_US, DEFAULT_HOME};
+use crate::world::{Pose, World};
+use rota_firmware::drivers::base::BaseLink;
+use rota_firmware::drivers::gp9::GeoPoint;
+use rota_firmware::geometry::{BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M};
+use std::f64::consts::PI;
+use std::io::{self, ErrorKind, Read, Write};
+use std::net::{SocketAddr, TcpListener, TcpStream};
+use std::os::unix::net::{UnixListener, UnixStream};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::{Duration, Instant};
+
+/// How often the device loop runs, at most.
+pub const IO_TICK: Duration = Duration::from_millis(2);
+/// Bytes of unsent output kept per client before the queue is dropped (a client not reading).
+pub const MAX_PENDING: usize = 64 * 1024;
+/// The robot "stands at the goal" within this distance of it, metres.
+pub const GOAL_RADIUS_M: f64 = 0.15;
+/// ... and below this speed, m/s.
+const STANDING_SPEED_M_S: f64 = 0.02;
+
+/// What to serve and where.
+#[derive(Debug, Clone)]
+pub struct ServeSpec {
+    /// Start pose of the true robot, world frame.
+    pub start: Pose,
+    /// The world's goal, if it has one (for the `reached` outcome), world frame, metres.
+    pub goal: Option<(f64, f64)>,
+    /// Noise model.
+    pub noise: NoiseModel,
+    /// Seed for every noise source.
+    pub seed: u64,
+    /// Symlink to create for the URG's pty.
+    pub urg_pty: Option<PathBuf>,
+    /// Address to serve the URG on over TCP (port 0: any free port).
+    pub urg_tcp: Option<SocketAddr>,
+    /// Symlink to create for the GP9's pty.
+    pub gp9_pty: Option<PathBuf>,
+    /// Path of the wheel controllers' Unix socket.
+    pub base_socket: Option<PathBuf>,
+    /// Stop by itself after this long (seconds of wall time), if set.
+    pub duration_s: Option<f64>,
+    /// Print progress to stderr.
+    pub progress: bool,
+}
+
+/// How a served session looked from the simulator at its end.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ServeOutcome {
+    /// The robot touched an obstacle (it stops moving at the contact).
+    Collision,
+    /// The robot stands at the world's goal.
+    Reached,
+    /// Neither.
+    Running,
+}
+
+impl ServeOutcome {
+    /// The name used in the JSON output.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Collision => "collision",
+            Self::Reached => "reached",
+            Self::Running => "running",
+        }
+    }
+}
+
+/// What a session produced.
+#[derive(Debug, Clone)]
+pub struct ServeResult {
+    /// See [`ServeOutcome`].
+    pub outcome: ServeOutcome,
+    /// Distance the true robot centre travelled, metres.
+    pub path_length_m: f64,
+    /// Seconds served (simulated time = wall time).
+    pub sim_time_s: f64,
+    /// Scans the emulated URGs measured (all clients together).
+    pub scans: u64,
+    /// Contacts between the true footprint and an obstacle (0 or 1: the robot stops at the first).
+    pub collisions: u32,
+    /// Smallest distance between the true footprint and an obstacle, metres.
+    pub min_clearance_m: f64,
+    /// Distance between the true final position and the goal (0 without a goal), metres.
+    pub final_error_m: f64,
+    /// Final true pose.
+    pub final_pose: Pose,
+}
+
+/// One line per served device, as printed: what it is and where.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Endpoint {
+    /// `urg-pty`, `urg-tcp`, `gp9-pty` or `base-socket`.
+    pub kind: &'static str,
+    /// The path or address clients use.
+    pub address: String,
+    /// For a pty: the `/dev/pts/N` the link points at.
+    pub device: Option<String>,
+}
+
+impl core::fmt::Display for Endpoint {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match &self.device {
+            Some(d) => write!(f, "{} {} -> {}", self.kind, self.address, d),
+            None => write!(f, "{} {}", self.kind, self.address),
+        }
+    }
+}
+
+/// The wheel controllers' socket framing (docs/base-socket.md).
+///
+/// Every message, either way: 1 type byte, a little-endian u16 payload length, the payload.
+///
+/// | type | direction | payload |
+/// |---|---|---|
+/// | [`EXCHANGE`](base_socket::EXCHANGE) `0x01` | client → server | 4 × 5 command bytes, FL FR BL BR (youbot.md §1.2) |
+/// | [`EXCHANGE_REPLY`](base_socket::EXCHANGE_REPLY) `0x81` | server → client | 4 × `STATUS_LEN` (16) status bytes |
+/// | [`MAILBOX`](base_socket::MAILBOX) `0x02` | client → server | wheel index (0..4), 8 TMCL request bytes (youbot.md §1.7) |
+/// | [`MAILBOX_REPLY`](base_socket::MAILBOX_REPLY) `0x82` | server → client | 8 TMCL reply bytes |
+/// | [`ERROR`](base_socket::ERROR) `0xFF` | server → client | 1 error code ([`base_socket::ErrorCode`]) |
+///
+/// One reply per request, in order. A request with an unknown type or a wrong length gets an
+/// error reply; a length above [`MAX_PAYLOAD`](base_socket::MAX_PAYLOAD) closes the connection
+/// (the stream cannot be resynchronised).
+pub mod base_socket {
+    /// Request: one process-data cycle.
+    pub const EXCHANGE: u8 = 0x01;
+    /// Request: one TMCL mailbox transaction.
+    pub const MAILBOX: u8 = 0x02;
+    /// Reply to [`EXCHANGE`].
+    pub const EXCHANGE_REPLY: u8 = 0x81;
+    /// Reply to [`MAILBOX`].
+    pub const MAILBOX_REPLY: u8 = 0x82;
+    /// Reply: the request failed.
+    pub const ERROR: u8 = 0xFF;
+    /// Header bytes: type and length.
+    pub const HEADER_LEN: usize = 3;
+    /// Largest payload accepted, bytes.
+    pub const MAX_PAYLOAD: usize = 256;
+    /// Payload of an [`EXCHANGE`] request: 4 wheels × 5 bytes.
+    pub const EXCHANGE_LEN: usize = 20;
+    /// Payload of an [`EXCHANGE_REPLY`]: 4 wheels × 16 bytes.
+    pub const EXCHANGE_REPLY_LEN: usize = 64;
+    /// Payload of a [`MAILBOX`] request: wheel index + 8 bytes.
+    pub const MAILBOX_LEN: usize = 9;
+    /// Payload of a [`MAILBOX_REPLY`].
+    pub const MAILBOX_REPLY_LEN: usize = 8;
+
+    /// Codes in an [`ERROR`] reply.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+    pub enum ErrorCode {
+        /// The request type is not known.
+        UnknownType,
+        /// The payload length does not fit the type.
+        BadLength,
+        /// A wheel index outside 0..4.
+        InvalidWheel,
+        /// The controller did not answer the mailbox request (malformed TMCL).
+        MailboxTimeout,
+        /// The wheel controllers are not operational.
+        NotOperational,
+        /// A code this version does not know.
+        Unknown(u8),
+    }
+
+    impl ErrorCode {
+        /// The wire byte.
+        pub fn to_byte(self) -> u8 {
+            match self {
+                Self::UnknownType => 1,
+                Self::BadLength => 2,
+                Self::InvalidWheel => 3,
+                Self::MailboxTimeout => 4,
+                Self::NotOperational => 5,
+                Self::Unknown(b) => b,
+            }
+        }
+
+        /// From the wire byte.
+        pub fn from_byte(b: u8) -> Self {
+            match b {
+                1 => Self::UnknownType,
+                2 => Self::BadLength,
+                3 => Self::InvalidWheel,
+                4 => Self::MailboxTimeout,
+                5 => Self::NotOperational,
+                other => Self::Unknown(other),
+            }
+        }
+    }
+
+    /// Appends one framed message to `out`. Payloads longer than [`MAX_PAYLOAD`] are the
+    /// caller's bug; they are cut to it.
+    pub fn frame(kind: u8, payload: &[u8], out: &mut Vec<u8>) {
+        let payload = &payload[..payload.len().min(MAX_PAYLOAD)];
+        out.push(kind);
+        out.extend_from_slice(&(payload.len() as u16).to_le_bytes());
+        out.extend_from_slice(payload);
+    }
+}
+
+/// Errors that stop `serve` from starting.
+#[derive(Debug)]
+pub struct ServeError(pub String);
+
+impl core::fmt::Display for ServeError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for ServeError {}
+
+/// A device on a pseudo-terminal: the master we read and write, the slave we keep open.
+struct Pty {
+    master: serialport::TTYPort,
+    _slave: serialport::TTYPort,
+    link: PathBuf,
+    pending: Vec<u8>,
+}
+
+impl Pty {
+    fn open(link: &Path) -> Result<(Self, String), ServeError> {
+        let (mut master, slave) = serialport::TTYPort::pair()
+            .map_err(|e| ServeError(format!("cannot open a pseudo-terminal: {e}")))?;
+        // Zero timeout: reads and writes return at once (TimedOut) instead of waiting.
+        use serialport::SerialPort;
+        master
+            .set_timeout(Duration::ZERO)
+            .map_err(|e| ServeError(format!("pseudo-terminal: {e}")))?;
+        let name = slave
+            .name()
+            .ok_or_else(|| ServeError("pseudo-terminal without a name".into()))?;
+        replace_symlink(Path::new(&name), link)?;
+        Ok((
+            Self {
+                master,
+                _slave: slave,
+                link: link.to_path_buf(),
+                pending: Vec::new(),
+            },
+            name,
+        ))
+    }
+
+    fn read_into(&mut self, out: &mut Vec<u8>) {
+        let mut buf = [0u8; 1024];
+        loop {
+            match self.master.read(&mut buf) {
+                Ok(0) => break,
+                Ok(n) => out.extend_from_slice(&buf[..n]),
+                // TimedOut: nothing waiting. Anything else (EIO cannot happen while our slave
+                // is open): try again next tick.
+                Err(_) => break,
+            }
+        }
+    }
+
+    fn write(&mut self, bytes: &[u8]) {
+        queue_output(&mut self.pending, bytes);
+        flush_pending(&mut self.master, &mut self.pending);
+    }
+}
+
+fn queue_output(pending: &mut Vec<u8>, bytes: &[u8]) {
+    if pending.len() + bytes.len() > MAX_PENDING {
+        pending.clear();
+    }
+    pending.extend_from_slice(bytes);
+}
+
+/// Writes as much of `pending` as `w` takes now; returns false when the writer is gone.
+fn flush_pending<W: Write>(w: &mut W, pending: &mut Vec<u8>) -> bool {
+    while !pending.is_empty() {
+        match w.write(pending) {
+            Ok(0) => return false,
+            Ok(n) => {
+                pending.drain(..n);
+            }
+            Err(e) if e.kind() == ErrorKind::Interrupted => continue,
+            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {
+                return true
+            }
+            Err(_) => return false,
+        }
+    }
+    true
+}
+
+fn replace_symlink(target: &Path, link: &Path) -> Result<(), ServeError> {
+    match std::fs::symlink_metadata(link) {
+        Ok(m) if m.file_type().is_symlink() => {
+            std::fs::remove_file(link)
+                .map_err(|e| ServeError(format!("{}: {e}", link.display())))?;
+        }
+        Ok(_) => {
+            return Err(ServeError(format!(
+                "{} exists and is not a symlink; not replacing it",
+                link.display()
+            )))
+        }
+        Err(_) => {}
+    }
+    std::os::unix::fs::symlink(target, link)
+        .map_err(|e| ServeError(format!("cannot create {}: {e}", link.display())))
+}
+
+/// One TCP client of the URG, with its own emulated sensor.
+struct TcpClient {
+    stream: TcpStream,
+    urg: UrgEmulator,
+    pending: Vec<u8>,
+}
+
+/// The state the device loop owns.
+struct Sim<'w> {
+    world: &'w World,
+    base: Arc<Mutex<SimBase>>,
+    noise: Noise,
+    pose: Pose,
+    gps_error: (f64, f64),
+    collided: bool,
+    path_length_m: f64,
+    min_clearance_m: f64,
+    scans: u64,
+}
+
+fn lock(base: &Mutex<SimBase>) -> MutexGuard<'_, SimBase> {
+    // A panicking socket thread leaves the base as it was between two calls: still usable.
+    base.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+impl Sim<'_> {
+    /// One physics step of `CYCLE_US` (the runner's step, minus the firmware).
+    fn step(&mut self) {
+        let dt = CYCLE_US as f64 * 1e-6;
+        let (vx, vy, w) = {
+            let mut base = lock(&self.base);
+            base.advance(dt);
+            base.body_velocity()
+        };
+        self.gps_error = self.noise.gps_error(dt);
+        if self.collided {
+            return;
+        }
+        let next = integrate(self.pose, vx, vy, w, dt);
+        if self.world.swept_collision(
+            self.pose,
+            next,
+            BODY_HALF_LENGTH_M as f64,
+            BODY_HALF_WIDTH_M as f64,
+        ) {
+            // The robot stays where it touched; the outcome is final.
+            self.collided = true;
+            self.min_clearance_m = 0.0;
+            return;
+        }
+        let moved = ((next.x - self.pose.x).powi(2) + (next.y - self.pose.y).powi(2)).sqrt();
+        self.path_length_m += moved;
+        self.pose = next;
+        if moved > 0.0 {
+            let c = self.world.footprint_clearance(
+                self.pose,
+                BODY_HALF_LENGTH_M as f64,
+                BODY_HALF_WIDTH_M as f64,
+            );
+            self.min_clearance_m = self.min_clearance_m.min(c);
+        }
+    }
+
+    fn poll_urg(&mut self, urg: &mut UrgEmulator, now_us: u64, out: &mut Vec<u8>) {
+        let sensor = sensor_pose(self.pose);
+        let (world, noise, scans) = (self.world, &mut self.noise, &mut self.scans);
+        urg.poll(now_us, &mut |r: &mut [u16; DEVICE_STEPS]| {
+            measure_scan(world, sensor, noise, r);
+            *scans += 1;
+        });
+        urg.drain_output(out);
+    }
+
+    fn gp9_reading(&mut self) -> Gp9Reading {
+        let (vx, vy, _) = lock(&self.base).body_velocity();
+        let (vx, vy) = if self.collided { (0.0, 0.0) } else { (vx, vy) };
+        let (s, c) = self.pose.theta.sin_cos();
+        let (en, ee) = self.gps_error;
+        Gp9Reading {
+            north_m: self.pose.y + en,
+            east_m: self.pose.x + ee,
+            up_m: 0.0,
+            roll_rad: 0.0,
+            pitch_rad: 0.0,
+            yaw_ned_rad: wrap(PI / 2.0 - self.pose.theta + self.noise.heading_error()),
+            vel_north_m_s: s * vx + c * vy,
+            vel_east_m_s: c * vx - s * vy,
+            gps_status: 3,
+            sats_used: 8,
+            hdop: 1.2,
+        }
+    }
+
+    fn speed(&self) -> f64 {
+        if self.collided {
+            return 0.0;
+        }
+        let (vx, vy, _) = lock(&self.base).body_velocity();
+        (vx * vx + vy * vy).sqrt()
+    }
+}
+
+/// Removes what `serve` created on the file system, whatever way it ends.
+struct Cleanup(Vec<PathBuf>);
+
+impl Drop for Cleanup {
+    fn drop(&mut self) {
+        for p in &self.0 {
+            let _ = std::fs::remove_file(p);
+        }
+    }
+}
+
+/// Serves the devices of `spec` in `world` until `stop` is set (or `spec.duration_s` passes).
+///
+/// `ready` is called once per endpoint, in the order URG pty, URG TCP, GP9 pty, base socket,
+/// after all of them are open and before the first byte is served.
+pub fn serve(
+    world: &World,
+    spec: &ServeSpec,
+    stop: &AtomicBool,
+    ready: &mut dyn FnMut(&Endpoint),
+) -> Result<ServeResult, ServeError> {
+    let home = world
+        .gp9_home()
+        .map(|(lat_deg, lon_deg)| GeoPoint { lat_deg, lon_deg })
+        .unwrap_or(DEFAULT_HOME);
+    let slip = match spec.noise {
+        NoiseModel::None => 0.0,
+        NoiseModel::Datasheet => 0.02,
+    };
+    let base = Arc::new(Mutex::new(SimBase::new(SimBaseConfig {
+        slip,
+        seed: spec.seed,
+        ..Default::default()
+    })));
+    let mut cleanup = Cleanup(Vec::new());
+    let mut endpoints = Vec::new();
+
+    let mut urg_pty = match &spec.urg_pty {
+        Some(link) => {
+            let (pty, name) = Pty::open(link)?;
+            cleanup.0.push(link.clone());
+            endpoints.push(Endpoint {
+                kind: "urg-pty",
+                address: link.display().to_string(),
+                device: Some(name),
+            });
+            Some((pty, UrgEmulator::new(UrgEmulatorConfig::default())))
+        }
+        None => None,
+    };
+    let urg_tcp = match spec.urg_tcp {
+        Some(addr) => {
+            let l = TcpListener::bind(addr)
+                .map_err(|e| ServeError(format!("cannot listen on {addr}: {e}")))?;
+            l.set_nonblocking(true)
+                .map_err(|e| ServeError(format!("{addr}: {e}")))?;
+            let local = l
+                .local_addr()
+                .map_err(|e| ServeError(format!("{addr}: {e}")))?;
+            endpoints.push(Endpoint {
+                kind: "urg-tcp",
+                address: local.to_string(),
+                device: None,
+            });
+            Some(l)
+        }
+        None => None,
+    };
+    let mut gp9_pty = match &spec.gp9_pty {
+        Some(link) => {
+            let (pty, name) = Pty::open(link)?;
+            cleanup.0.push(link.clone());
+            endpoints.push(Endpoint {
+                kind: "gp9-pty",
+                address: link.display().to_string(),
+                device: Some(name),
+            });
+            Some((
+                pty,
+                Gp9Emulator::new(Gp9EmulatorConfig {
+                    home,
+                    ..Default::default()
+                }),
+            ))
+        }
+        None => None,
+    };
+    let base_listener = match &spec.base_socket {
+        Some(path) => {
+            remove_stale_socket(path)?;
+            let l = UnixListener::bind(path)
+                .map_err(|e| ServeError(format!("cannot listen on {}: {e}", path.display())))?;
+            cleanup.0.push(path.clone());
+            l.set_nonblocking(true)
+                .map_err(|e| ServeError(format!("{}: {e}", path.display())))?;
+            endpoints.push(Endpoint {
+                kind: "base-socket",
+                address: path.display().to_string(),
+                device: None,
+            });
+            Some(l)
+        }
+        None => None,
+    };
+    for e in &endpoints {
+        ready(e);
+    }
+
+    let mut sim = Sim {
+        world,
+        base: base.clone(),
+        noise: Noise::new(spec.noise, spec.seed),
+        pose: spec.start,
+        gps_error: (0.0, 0.0),
+        collided: false,
+        path_length_m: 0.0,
+        min_clearance_m: world.footprint_clearance(
+            spec.start,
+            BODY_HALF_LENGTH_M as f64,
+            BODY_HALF_WIDTH_M as f64,
+        ),
+        scans: 0,
+    };
+    let mut tcp_clients: Vec<TcpClient> = Vec::new();
+    let socket_stop = Arc::new(AtomicBool::new(false));
+    let mut socket_threads = Vec::new();
+    let mut input = Vec::with_capacity(4096);
+    let mut output = Vec::with_capacity(8192);
+    let start = Instant::now();
+    let mut sim_us = 0u64;
+    let mut last_progress = start;
+    let deadline = spec.duration_s.map(Duration::from_secs_f64);
+
+    while !stop.load(Ordering::Relaxed) {
+        let now = start.elapsed();
+        if deadline.is_some_and(|d| now >= d) {
+            break;
+        }
+        let now_us = now.as_micros() as u64;
+
+        // New clients.
+        if let Some(l) = &urg_tcp {
+            while let Ok((stream, _)) = l.accept() {
+                if stream.set_nonblocking(true).is_ok() {
+                    let _ = stream.set_nodelay(true);
+                    tcp_clients.push(TcpClient {
+                        stream,
+                        urg: UrgEmulator::new(UrgEmulatorConfig::default()),
+                        pending: Vec::new(),
+                    });
+                }
+            }
+        }
+        if let Some(l) = &base_listener {
+            while let Ok((stream, _)) = l.accept() {
+                let (base, stop) = (base.clone(), socket_stop.clone());
+                socket_threads.retain(|h: &std::thread::JoinHandle<()>| !h.is_finished());
+                if let Ok(h) = std::thread::Builder::new()
+                    .name("base-socket".into())
+                    .spawn(move || serve_base_client(stream, &base, &stop))
+                {
+                    socket_threads.push(h);
+                }
+            }
+        }
+
+        // Bytes from clients, stamped with the time they were seen.
+        if let Some((pty, urg)) = urg_pty.as_mut() {
+            input.clear();
+            pty.read_into(&mut input);
+            if !input.is_empty() {
+                urg.receive(now_us, &input);
+            }
+        }
+        tcp_clients.retain_mut(|c| {
+            input.clear();
+            let open = read_stream(&mut c.stream, &mut input);
+            if !input.is_empty() {
+                c.urg.receive(now_us, &input);
+            }
+            open
+        });
+        if let Some((pty, gp9)) = gp9_pty.as_mut() {
+            input.clear();
+            pty.read_into(&mut input);
+            if !input.is_empty() {
+                gp9.receive(now_us, &input);
+            }
+        }
+
+        // The world catches up with the wall clock.
+        while sim_us + CYCLE_US <= now_us {
+            sim.step();
+            sim_us += CYCLE_US;
+        }
+
+        // Devices advance and answer.
+        if let Some((pty, urg)) = urg_pty.as_mut() {
+            output.clear();
+            sim.poll_urg(urg, now_us, &mut output);
+            pty.write(&output);
+        }
+        tcp_clients.retain_mut(|c| {
+            output.clear();
+            sim.poll_urg(&mut c.urg, now_us, &mut output);
+            queue_output(&mut c.pending, &output);
+            flush_pending(&mut c.stream, &mut c.pending)
+        });
+        if let Some((pty, gp9)) = gp9_pty.as_mut() {
+            let reading = sim.gp9_reading();
+            gp9.poll(now_us, &reading);
+            output.clear();
+            gp9.drain_output(&mut output);
+            pty.write(&output);
+        }
+
+        if spec.progress && last_progress.elapsed() >= Duration::from_secs(1) {
+            last_progress = Instant::now();
+            eprint!(
+                "\r  served {:7.1} s  ({:.2}, {:.2}, {:.2})  {} scans{}        ",
+                now.as_secs_f64(),
+                sim.pose.x,
+                sim.pose.y,
+                sim.pose.theta,
+                sim.scans,
+                if sim.collided { "  COLLISION" } else { "" }
+            );
+        }
+        let next = start + Duration::from_micros(now_us) + IO_TICK;
+        if let Some(wait) = next.checked_duration_since(Instant::now()) {
+            std::thread::sleep(wait);
+        }
+    }
+    if spec.progress {
+        eprintln!();
+    }
+    socket_stop.store(true, Ordering::Relaxed);
+    for h in socket_threads {
+        let _ = h.join();
+    }
+    // Links and the socket go before the summary is printed (the caller prints it).
+    drop(urg_pty);
+    drop(gp9_pty);
+    drop(base_listener);
+    drop(cleanup);
+
+    let final_error_m = spec.goal.map_or(0.0, |(gx, gy)| {
+        ((sim.pose.x - gx).powi(2) + (sim.pose.y - gy).powi(2)).sqrt()
+    });
+    let outcome = if sim.collided {
+        ServeOutcome::Collision
+    } else if spec.goal.is_some()
+        && final_error_m <= GOAL_RADIUS_M
+        && sim.speed() < STANDING_SPEED_M_S
+    {
+        ServeOutcome::Reached
+    } else {
+        ServeOutcome::Running
+    };
+    Ok(ServeResult {
+        outcome,
+        path_length_m: sim.path_length_m,
+        sim_time_s: sim_us as f64 * 1e-6,
+        scans: sim.scans,
+        collisions: u32::from(sim.collided),
+        min_clearance_m: sim.min_clearance_m,
+        final_error_m,
+        final_pose: sim.pose,
+    })
+}
+
+fn remove_stale_socket(path: &Path) -> Result<(), ServeError> {
+    use std::os::unix::fs::FileTypeExt;
+    match std::fs::symlink_metadata(path) {
+        Ok(m) if m.file_type().is_socket() => std::fs::remove_file(path)
+            .map_err(|e| ServeError(format!("{}: {e}", path.display()))),
+        Ok(_) => Err(ServeError(format!(
+            "{} exists and is not a socket; not replacing it",
+            path.display()
+        ))),
+        Err(_) => Ok(()),
+    }
+}
+
+/// Reads what a non-blocking stream has; false once the peer closed or failed.
+fn read_stream<R: Read>(r: &mut R, out: &mut Vec<u8>) -> bool {
+    let mut buf = [0u8; 1024];
+    loop {
+        match r.read(&mut buf) {
+            Ok(0) => return false,
+            Ok(n) => out.extend_from_slice(&buf[..n]),
+            Err(e) if e.kind() == ErrorKind::Interrupted => continue,
+            Err(e) if e.kind() == ErrorKind::WouldBlock => return true,
+            Err(_) => return false,
+        }
+    }
+}
+
+/// Answers one base-socket client until it leaves, a frame is unusable, or `stop` is set.
+fn serve_base_client(mut stream: UnixStream, base: &Mutex<SimBase>, stop: &AtomicBool) {
+    // Blocking with a short timeout, so `stop` is seen.
+    if stream.set_nonblocking(false).is_err()
+        || stream
+            .set_read_timeout(Some(Duration::from_millis(50)))
+            .is_err()
+    {
+        return;
+    }
+    let mut header = [0u8; base_socket::HEADER_LEN];
+    let mut payload = [0u8; base_socket::MAX_PAYLOAD];
+    let mut reply = Vec::with_capacity(128);
+    while !stop.load(Ordering::Relaxed) {
+        match read_exact_or_stop(&mut stream, &mut header, stop) {
+            Ok(true) => {}
+            _ => return,
+        }
+        let len = usize::from(u16::from_le_bytes([header[1], header[2]]));
+        let Some(body) = payload.get_mut(..len) else {
+            return;
+        };
+        match read_exact_or_stop(&mut stream, body, stop) {
+            Ok(true) => {}
+            _ => return,
+        }
+        reply.clear();
+        answer_request(header[0], body, &mut lock(base), &mut reply);
+        if stream.write_all(&reply).is_err() {
+            return;
+        }
+    }
+}
+
+/// Computes the reply to one base-socket request.
+fn answer_request(kind: u8, body: &[u8], base: &mut SimBase, reply: &mut Vec<u8>) {
+    use base_socket::*;
+    use rota_firmware::drivers::base::LinkError;
+    let error = |code: ErrorCode, reply: &mut Vec<u8>| frame(ERROR, &[code.to_byte()], reply);
+    let link_error = |e: LinkError<_>, reply: &mut Vec<u8>| {
+        let code = match e {
+            LinkError::InvalidWheel { .. } => ErrorCode::InvalidWheel,
+            LinkError::MailboxTimeout => ErrorCode::MailboxTimeout,
+            _ => ErrorCode::NotOperational,
+        };
+        error(code, reply)
+    };
+    match kind {
+        EXCHANGE => {
+            let Ok(flat) = <&[u8; EXCHANGE_LEN]>::try_from(body) else {
+                return error(ErrorCode::BadLength, reply);
+            };
+            let mut commands = [[0u8; 5]; 4];
+            for (c, chunk) in commands.iter_mut().zip(flat.chunks_exact(5)) {
+                c.copy_from_slice(chunk);
+            }
+            let mut statuses = [[0u8; 16]; 4];
+            match base.exchange(&commands, &mut statuses) {
+                Ok(()) => frame(EXCHANGE_REPLY, statuses.as_flattened(), reply),
+                Err(e) => link_error(e, reply),
+            }
+        }
+        MAILBOX => {
+            let Some((&wheel, rest)) = body.split_first() else {
+                return error(ErrorCode::BadLength, reply);
+            };
+            let Ok(request) = <&[u8; 8]>::try_from(rest) else {
+                return error(ErrorCode::BadLength, reply);
+            };
+            match base.mailbox(usize::from(wheel), request) {
+                Ok(answer) => frame(MAILBOX_REPLY, &answer, reply),
+                Err(e) => link_error(e, reply),
+            }
+        }
+        _ => error(ErrorCode::UnknownType, reply),
+    }
+}
+
+/// `read_exact` that gives up when `stop` is set; Ok(false) on a clean end of stream.
+fn read_exact_or_stop(r: &mut UnixStream, buf: &mut [u8], stop: &AtomicBool) -> io::Result<bool> {
+    let mut got = 0;
+    while got < buf.len() {
+        if stop.load(Ordering::Relaxed) {
+            return Ok(false);
+        }
+        match r.read(&mut buf[got..]) {
+            Ok(0) => return Ok(false),
+            Ok(n) => got += n,
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted
+                ) => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(true)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::base_socket::*;
+    use super::*;
+
+    fn decode(reply: &[u8]) -> (u8, Vec<u8>) {
+        assert!(reply.len() >= 3, "reply too short: {reply:?}");
+        let len = usize::from(u16::from_le_bytes([reply[1], reply[2]]));
+        assert_eq!(reply.len(), 3 + len, "length field disagrees with the reply");
+        (reply[0], reply[3..].to_vec())
+    }
+
+    #[test]
+    fn frames_carry_type_and_little_endian_length() {
+        let mut out = Vec::new();
+        frame(0x02, &[9, 8, 7], &mut out);
+        assert_eq!(out, [0x02, 3, 0, 9, 8, 7]);
+        out.clear();
+        frame(0x81, &[0u8; 300], &mut out);
+        assert_eq!(&out[..3], &[0x81, 0x00, 0x01], "payload cut to 256 bytes");
+    }
+
+    #[test]
+    fn exchange_answers_four_statuses_and_bad_requests_get_errors() {
+        let mut base = SimBase::new(SimBaseConfig::default());
+        let mut reply = Vec::new();
+        // Velocity mode (2), setpoint 0, on every wheel.
+        let cmd = [0u8, 0, 0, 0, 2].repeat(4);
+        answer_request(0x01, &cmd, &mut base, &mut reply);
+        let (kind, body) = decode(&reply);
+        assert_eq!(kind, 0x81);
+        assert_eq!(body.len(), 64);
+
+        reply.clear();
+        answer_request(0x01, &cmd[..19], &mut base, &mut reply);
+        assert_eq!(decode(&reply), (0xFF, vec![2]));
+        reply.clear();
+        answer_request(0x07, &[], &mut base, &mut reply);
+        assert_eq!(decode(&reply), (0xFF, vec![1]));
+        reply.clear();
+        let mut req = vec![4u8];
+        req.extend_from_slice(&[0, 136, 0, 0, 0, 0, 0, 0]);
+        answer_request(0x02, &req, &mut base, &mut reply);
+        assert_eq!(decode(&reply), (0xFF, vec![3]), "wheel 4 does not exist");
+    }
+
+    #[test]
+    fn mailbox_reaches_the_wheel() {
+        let mut base = SimBase::new(SimBaseConfig::default());
+        let mut reply = Vec::new();
+        // Wheel 0; TMCL request: module 0 (drive), opcode 136 (firmware version), type 0,
+        // motor 0, value 0 (youbot.md §1.7).
+        let req = [0u8, 0, 136, 0, 0, 0, 0, 0, 0];
+        answer_request(0x02, &req, &mut base, &mut reply);
+        let (kind, body) = decode(&reply);
+        assert_eq!(kind, 0x82);
+        assert_eq!(body.len(), 8);
+        // Reply byte 2 is the status (100 = OK), byte 3 echoes the opcode (youbot.md §1.7).
+        assert_eq!(body[2], 100, "status not OK: {body:?}");
+        assert_eq!(body[3], 136, "reply to another command: {body:?}");
+    }
+}
