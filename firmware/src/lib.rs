@@ -17,7 +17,7 @@
 #![deny(missing_docs)]
 #![deny(unsafe_code)]
 
-// pub mod controller; (lands with the drivers)
+pub mod controller;
 pub mod drivers;
 pub mod estimate;
 pub mod geometry;
