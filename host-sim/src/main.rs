@@ -91,7 +91,11 @@ impl Args {
 
 fn numbers<const N: usize>(name: &str, s: &str) -> Result<[f64; N], CliError> {
     let parts: Vec<&str> = s.split(',').collect();
-    let bad = || CliError(format!("{name} takes {N} comma-separated numbers, got `{s}`"));
+    let bad = || {
+        CliError(format!(
+            "{name} takes {N} comma-separated numbers, got `{s}`"
+        ))
+    };
     if parts.len() != N {
         return Err(bad());
     }
@@ -161,9 +165,8 @@ fn cmd_run(args: &[String]) -> Result<ExitCode, CliError> {
             .ok_or_else(|| CliError("--goal X,Y is required for this world".into()))?,
     };
     let planner = match a.value("--planner") {
-        Some(name) => PlannerKind::from_name(name).ok_or_else(|| {
-            CliError(format!("unknown planner `{name}` (clearway, thesis)"))
-        })?,
+        Some(name) => PlannerKind::from_name(name)
+            .ok_or_else(|| CliError(format!("unknown planner `{name}` (clearway, thesis)")))?,
         None => PlannerKind::default(),
     };
     let noise = match a.value("--noise") {
@@ -351,7 +354,9 @@ fn cmd_serve(args: &[String]) -> Result<ExitCode, CliError> {
     };
     let urg_tcp = match a.value("--urg-tcp") {
         Some(s) => Some(s.parse::<std::net::SocketAddr>().map_err(|_| {
-            CliError(format!("--urg-tcp takes ADDRESS:PORT (e.g. 127.0.0.1:10940), got `{s}`"))
+            CliError(format!(
+                "--urg-tcp takes ADDRESS:PORT (e.g. 127.0.0.1:10940), got `{s}`"
+            ))
         })?),
         None => None,
     };
@@ -412,6 +417,7 @@ fn cmd_serve(args: &[String]) -> Result<ExitCode, CliError> {
         "noise": noise.name(),
         "seed": seed,
         "final_pose": [round3(r.final_pose.x), round3(r.final_pose.y), round3(r.final_pose.theta)],
+        "final_speed_m_s": round3(r.final_speed_m_s),
         "world": world_path.display().to_string(),
     });
     println!("{summary}");

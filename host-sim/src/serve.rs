@@ -117,6 +117,8 @@ pub struct ServeResult {
     pub final_error_m: f64,
     /// Final true pose.
     pub final_pose: Pose,
+    /// Speed of the true robot at the end, m/s.
+    pub final_speed_m_s: f64,
 }
 
 /// One line per served device, as printed: what it is and where.
@@ -247,7 +249,6 @@ impl std::error::Error for ServeError {}
 struct Pty {
     master: serialport::TTYPort,
     _slave: serialport::TTYPort,
-    link: PathBuf,
     pending: Vec<u8>,
 }
 
@@ -260,6 +261,15 @@ impl Pty {
         master
             .set_timeout(Duration::ZERO)
             .map_err(|e| ServeError(format!("pseudo-terminal: {e}")))?;
+        // And never block inside write(2) either: a blocking tty write waits until all of a
+        // chunk fits, which stalls the whole loop once a client stops reading (and SA_RESTART
+        // would keep it there through SIGINT).
+        {
+            use nix::fcntl::{fcntl, FcntlArg, OFlag};
+            use std::os::fd::AsRawFd;
+            fcntl(master.as_raw_fd(), FcntlArg::F_SETFL(OFlag::O_NONBLOCK))
+                .map_err(|e| ServeError(format!("pseudo-terminal: {e}")))?;
+        }
         let name = slave
             .name()
             .ok_or_else(|| ServeError("pseudo-terminal without a name".into()))?;
@@ -268,7 +278,6 @@ impl Pty {
             Self {
                 master,
                 _slave: slave,
-                link: link.to_path_buf(),
                 pending: Vec::new(),
             },
             name,
@@ -688,11 +697,12 @@ pub fn serve(
     let final_error_m = spec.goal.map_or(0.0, |(gx, gy)| {
         ((sim.pose.x - gx).powi(2) + (sim.pose.y - gy).powi(2)).sqrt()
     });
+    let final_speed_m_s = sim.speed();
     let outcome = if sim.collided {
         ServeOutcome::Collision
     } else if spec.goal.is_some()
         && final_error_m <= GOAL_RADIUS_M
-        && sim.speed() < STANDING_SPEED_M_S
+        && final_speed_m_s < STANDING_SPEED_M_S
     {
         ServeOutcome::Reached
     } else {
@@ -707,14 +717,16 @@ pub fn serve(
         min_clearance_m: sim.min_clearance_m,
         final_error_m,
         final_pose: sim.pose,
+        final_speed_m_s,
     })
 }
 
 fn remove_stale_socket(path: &Path) -> Result<(), ServeError> {
     use std::os::unix::fs::FileTypeExt;
     match std::fs::symlink_metadata(path) {
-        Ok(m) if m.file_type().is_socket() => std::fs::remove_file(path)
-            .map_err(|e| ServeError(format!("{}: {e}", path.display()))),
+        Ok(m) if m.file_type().is_socket() => {
+            std::fs::remove_file(path).map_err(|e| ServeError(format!("{}: {e}", path.display())))
+        }
         Ok(_) => Err(ServeError(format!(
             "{} exists and is not a socket; not replacing it",
             path.display()
@@ -844,7 +856,11 @@ mod tests {
     fn decode(reply: &[u8]) -> (u8, Vec<u8>) {
         assert!(reply.len() >= 3, "reply too short: {reply:?}");
         let len = usize::from(u16::from_le_bytes([reply[1], reply[2]]));
-        assert_eq!(reply.len(), 3 + len, "length field disagrees with the reply");
+        assert_eq!(
+            reply.len(),
+            3 + len,
+            "length field disagrees with the reply"
+        );
         (reply[0], reply[3..].to_vec())
     }
 

@@ -3,7 +3,7 @@
 //!
 //! ```text
 //! rota --urg DEV --gp9 DEV --base ethercat:IFACE|sim:PATH (--goal X,Y | --goal-latlon LAT,LON)
-//!      [--planner clearway|thesis] [--config FILE] [--quiet]
+//!      [--planner clearway|thesis] [--config FILE] [--quiet|--verbose]
 //! ```
 //!
 //! The URG and the GP9 are serial ports (115200 baud, raw); `--base sim:PATH` is the Unix socket
@@ -48,7 +48,7 @@ rota — Rota's navigation controller for the youBot
 
 USAGE:
   rota --urg DEV --gp9 DEV --base ethercat:IFACE|sim:PATH (--goal X,Y | --goal-latlon LAT,LON)
-       [--planner clearway|thesis] [--config FILE] [--quiet]
+       [--planner clearway|thesis] [--config FILE] [--quiet|--verbose]
 
 EXIT STATUS:
   0 reached, 3 impossible (back at the start), 4 stopped by a lasting fault,
@@ -76,6 +76,7 @@ struct Options {
     goal: Goal,
     planner: PlannerKind,
     quiet: bool,
+    verbose: bool,
     grid: GridGeometry,
     cycle: Duration,
     fault_exit: Duration,
@@ -106,7 +107,11 @@ fn main() -> ExitCode {
 
 fn numbers<const N: usize>(name: &str, s: &str) -> Result<[f64; N], Fail> {
     let parts: Vec<&str> = s.split(',').collect();
-    let err = || bad(format!("{name} takes {N} comma-separated numbers, got `{s}`"));
+    let err = || {
+        bad(format!(
+            "{name} takes {N} comma-separated numbers, got `{s}`"
+        ))
+    };
     if parts.len() != N {
         return Err(err());
     }
@@ -136,10 +141,15 @@ fn parse(args: &[String]) -> Result<Options, Fail> {
     let mut planner = PlannerKind::default();
     let mut config = None;
     let mut quiet = false;
+    let mut verbose = false;
     let mut it = args.iter();
     while let Some(a) = it.next() {
         if a == "--quiet" {
             quiet = true;
+            continue;
+        }
+        if a == "--verbose" {
+            verbose = true;
             continue;
         }
         let mut value = || {
@@ -189,6 +199,7 @@ fn parse(args: &[String]) -> Result<Options, Fail> {
         goal: goal.ok_or_else(|| bad("--goal X,Y or --goal-latlon LAT,LON is required"))?,
         planner,
         quiet,
+        verbose: verbose && !quiet,
         grid: GridGeometry::default(),
         cycle: Duration::from_millis(5),
         fault_exit: Duration::from_secs(10),
@@ -343,7 +354,15 @@ fn drive<P: Planner>(
             break 130;
         }
         let now = Instant::from_micros(clock.elapsed().as_micros() as u64);
+        let t0 = std::time::Instant::now();
         let report = controller.poll(now, &mut io.urg, &mut io.gp9, &mut io.base);
+        if o.verbose && t0.elapsed() > Duration::from_millis(30) {
+            log(format!(
+                "slow cycle: {} ms (scan processed: {})",
+                t0.elapsed().as_millis(),
+                report.scan_processed
+            ));
+        }
         // Output leaves now, not when a driver happens to flush; a failing port shows up in
         // the drivers' own fault handling on the next read.
         let _ = io.urg.pump();
@@ -359,6 +378,16 @@ fn drive<P: Planner>(
                 clock.elapsed().as_secs_f64(),
                 report.phase
             ));
+            if o.verbose {
+                log(format!(
+                    "urg {:?} {:?}; gp9 {:?} {:?}; base {:?}",
+                    controller.urg().state(),
+                    controller.urg().faults(),
+                    controller.gp9().state(),
+                    controller.gp9().faults(),
+                    controller.base().state()
+                ));
+            }
         }
         match report.phase {
             Phase::Arrived => break 0,
@@ -411,9 +440,15 @@ fn drive<P: Planner>(
 /// Says which device kept the controller from starting.
 fn silent_device<P: Planner>(o: &Options, c: &Controller<'_, P>, now: Instant) -> String {
     if c.scans() == 0 {
-        format!("no scan from the URG on {} (is it connected and on?)", o.urg)
+        format!(
+            "no scan from the URG on {} (is it connected and on?)",
+            o.urg
+        )
     } else if c.gp9().fix(now).is_none() {
-        format!("no position from the GP9 on {} (silent, or no GPS lock)", o.gp9)
+        format!(
+            "no position from the GP9 on {} (silent, or no GPS lock)",
+            o.gp9
+        )
     } else if c.gp9().home().is_none() && matches!(o.goal, Goal::LatLon(_)) {
         format!("the GP9 on {} did not report its home position", o.gp9)
     } else {

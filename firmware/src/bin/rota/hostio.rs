@@ -95,7 +95,11 @@ impl<P: Read + Write> serial::Read<u8> for PortIo<P> {
                 Err(e) => return Err(nb::Error::Other(PortError(e.kind()))),
             }
         }
-        let b = self.rx.get(self.rx_pos).copied().ok_or(nb::Error::WouldBlock)?;
+        let b = self
+            .rx
+            .get(self.rx_pos)
+            .copied()
+            .ok_or(nb::Error::WouldBlock)?;
         self.rx_pos += 1;
         Ok(b)
     }
