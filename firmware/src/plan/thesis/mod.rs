@@ -22,8 +22,9 @@
 //! - Collisions are tested against the dilated map (the configuration space), so a skeleton end,
 //!   which lies inside the dilated obstacle, is never reachable as such. A vertex is therefore the
 //!   skeleton end pushed outwards along its branch until it leaves the dilated obstacle, then a
-//!   further `vertex_clearance_m` (0.2 m) in the dominant axis, so that the lane's side lines
-//!   (±0.195 m) end clear of the corner. Only ends within 2 cells of the obstacle's boundary count
+//!   further `vertex_clearance_m` (0.25 m) in the dominant axis, so that the lane's side lines
+//!   (±0.195 m) end clear of the corner, with a few cells to spare for lanes that run along the
+//!   obstacle's side. Only ends within 2 cells of the obstacle's boundary count
 //!   (branches out to a corner; thinning spurs inside round shapes do not: the cylinder case).
 //! - One visible vertex is inserted as a single child (the thesis's `ins_tree(newpos, [])`), none is
 //!   treated like two duplicates (the node is impossible). Ties between extreme vertices go to the
@@ -32,8 +33,10 @@
 //!
 //! Memory: about 3.2 MB (dilation counters 2 MB, crop image 1 MB, component bitmap 125 kB), all in
 //! the struct. All-zero bytes are a valid, empty, uninitialised planner (it holds only integers,
-//! floats, bools and arrays of them): a host allocates it zeroed (`Box::new_zeroed`) and calls
-//! [`ThesisPlanner::init`]; a microcontroller puts it in a zeroed `static`.
+//! floats, bools and arrays of them): a host calls `ThesisPlanner::boxed` (std feature; it
+//! allocates zeroed memory and calls [`ThesisPlanner::init`]), a microcontroller puts it in a zeroed
+//! `static` and calls `init`. [`ThesisPlanner::new`] builds it on the stack, which a 2 MB test
+//! thread cannot hold.
 
 pub mod dilation;
 pub mod lane;
@@ -61,8 +64,8 @@ pub struct ThesisConfig {
     pub reach_tolerance_m: f32,
     /// Vertices within this of the robot in x and in y are ignored, metres (thesis: 0.2).
     pub ignore_radius_m: f32,
-    /// How far beyond the dilated obstacle a vertex is placed, metres (this project: 0.2, just over
-    /// the half width; see the module docs).
+    /// How far beyond the dilated obstacle a vertex is placed, metres (this project: 0.25, the half
+    /// width and a few cells; see the module docs).
     pub vertex_clearance_m: f32,
 }
 
@@ -74,7 +77,7 @@ impl Default for ThesisConfig {
             duplicate_radius_m: 0.2,
             reach_tolerance_m: 0.05,
             ignore_radius_m: 0.2,
-            vertex_clearance_m: 0.2,
+            vertex_clearance_m: 0.25,
         }
     }
 }
@@ -153,6 +156,25 @@ impl<const DEPTH: usize> ThesisPlanner<DEPTH> {
                 waypoint: Point2::new(0.0, 0.0),
             }; MAX_VERTICES],
             newmiddle_calls: 0,
+        };
+        p.init(config);
+        p
+    }
+
+    /// A ready planner built directly on the heap (no 3 MB stack value), for hosts.
+    #[cfg(any(test, feature = "std"))]
+    #[allow(unsafe_code)]
+    pub fn boxed(config: ThesisConfig) -> std::boxed::Box<Self> {
+        let layout = std::alloc::Layout::new::<Self>();
+        // SAFETY: the layout is the non-zero-sized `Self`'s own. Every field is an integer, float,
+        // bool, `Point2` (two floats) or an array or struct of those, for which all-zero bytes are
+        // a valid value, so the zeroed allocation is a valid `Self` that the Box may own.
+        let mut p = unsafe {
+            let ptr = std::alloc::alloc_zeroed(layout).cast::<Self>();
+            if ptr.is_null() {
+                std::alloc::handle_alloc_error(layout);
+            }
+            std::boxed::Box::from_raw(ptr)
         };
         p.init(config);
         p
