@@ -136,10 +136,7 @@ fn pty_answers_qt_pp_vv_well_within_140_ms_and_serve_cleans_up() {
     for (request, lines) in [("QT", 1usize), ("PP", 8), ("VV", 5), ("PP", 8)] {
         port.write_all(format!("{request}\n").as_bytes()).unwrap();
         let (reply, took) = read_reply(&mut port, Duration::from_secs(2));
-        assert!(
-            took < Duration::from_millis(140),
-            "{request} took {took:?}"
-        );
+        assert!(took < Duration::from_millis(140), "{request} took {took:?}");
         let text = String::from_utf8(reply).unwrap();
         let expected_head = format!("{request}\n00P\n");
         assert!(text.starts_with(&expected_head), "{request}: {text:?}");
@@ -206,7 +203,11 @@ fn tcp_urg_scans_match_the_world() {
     // GD with the laser off: status 10 (scip.md §7).
     s.write_all(b"GD0044072501\n").unwrap();
     let (r, _) = read_reply(&mut s, Duration::from_secs(2));
-    assert!(r.starts_with(b"GD0044072501\n10"), "{:?}", String::from_utf8_lossy(&r));
+    assert!(
+        r.starts_with(b"GD0044072501\n10"),
+        "{:?}",
+        String::from_utf8_lossy(&r)
+    );
     s.write_all(b"BM\n").unwrap();
     let (r, _) = read_reply(&mut s, Duration::from_secs(2));
     assert_eq!(r, b"BM\n00P\n\n");
