@@ -155,7 +155,7 @@ impl<'a, P: Planner> Controller<'a, P> {
         Self {
             maps,
             planner,
-            urg: UrgDriver::new(config.urg.clone()),
+            urg: UrgDriver::new(config.urg),
             gp9: Gp9Driver::new(config.gp9.clone()),
             base: YoubotBase::new(config.base.clone()),
             estimator: Estimator::new(config.estimator),
