@@ -909,8 +909,8 @@ mod tests {
         let (kind, body) = decode(&reply);
         assert_eq!(kind, 0x82);
         assert_eq!(body.len(), 8);
-        // Reply byte 2 is the status (100 = OK), byte 3 echoes the opcode (youbot.md §1.7).
-        assert_eq!(body[2], 100, "status not OK: {body:?}");
-        assert_eq!(body[3], 136, "reply to another command: {body:?}");
+        // TMCL 136 answers with the firmware string `<type>V<version>` in all 8 bytes
+        // (youbot.md §1.1), not a status/opcode reply.
+        assert_eq!(&body[..], b"1632V200", "{body:?}");
     }
 }
