@@ -24,7 +24,9 @@ USAGE:
                  [--duration S] [--quiet]
 
   serve           the emulated devices in real time until SIGINT/SIGTERM (or --duration S);
-                  prints one line per device, then the `run --json` summary as its last line
+                  prints one line per device (`urg-pty LINK -> /dev/pts/N`, `urg-tcp ADDR`,
+                  `gp9-pty LINK -> /dev/pts/N`, `base-socket PATH`), then, when stopped, the
+                  `run --json` summary as its last line (outcome reached|collision|running)
   --goal-metres   give the firmware the goal in metres instead of latitude/longitude
                   (by default it gets latitude/longitude through the GP9 home, as on the robot)
 ";

@@ -913,4 +913,71 @@ mod tests {
         // (youbot.md §1.1), not a status/opcode reply.
         assert_eq!(&body[..], b"1632V200", "{body:?}");
     }
+
+    /// Motor-rpm commands in velocity mode that drive the base straight forward (FR and BR
+    /// turn forwards, FL and BL backwards: youbot.md §2 wheel order and signs).
+    fn forward(rpm: i32) -> [[u8; 5]; 4] {
+        let mut c = [[0u8; 5]; 4];
+        for (i, w) in c.iter_mut().enumerate() {
+            let r = if i % 2 == 1 { rpm } else { -rpm };
+            w[..4].copy_from_slice(&r.to_le_bytes());
+            w[4] = 2;
+        }
+        c
+    }
+
+    #[test]
+    fn a_robot_driven_into_a_box_stops_at_the_contact_and_stays_there() {
+        use crate::world::WorldOptions;
+        let dir = std::env::temp_dir().join(format!("rota-serve-unit-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("wall-ahead.toml");
+        // A thin box whose near face is at x = 1.4, straight ahead of a robot at the origin.
+        std::fs::write(
+            &path,
+            "bounds = [-5.0, -5.0, 5.0, 5.0]\n[[box]]\ncentre = [1.5, 0.0]\nsize = [0.2, 2.0]\n",
+        )
+        .unwrap();
+        let world = World::load(&path, &WorldOptions::default()).unwrap();
+        let _ = std::fs::remove_dir_all(&dir);
+        let base = Arc::new(Mutex::new(SimBase::new(SimBaseConfig::default())));
+        let mut sim = Sim {
+            world: &world,
+            base: base.clone(),
+            noise: Noise::new(NoiseModel::None, 0),
+            pose: Pose {
+                x: 0.0,
+                y: 0.0,
+                theta: 0.0,
+            },
+            gps_error: (0.0, 0.0),
+            collided: false,
+            path_length_m: 0.0,
+            min_clearance_m: f64::INFINITY,
+            scans: 0,
+        };
+        let mut statuses = [[0u8; 16]; 4];
+        for _ in 0..2000 {
+            lock(&base).exchange(&forward(3000), &mut statuses).unwrap();
+            sim.step();
+            if sim.collided {
+                break;
+            }
+        }
+        assert!(sim.collided, "never reached the box: {:?}", sim.pose);
+        assert!(sim.speed() == 0.0);
+        let front = sim.pose.x + BODY_HALF_LENGTH_M as f64;
+        assert!(
+            front <= 1.4 + 1e-9 && front > 1.3,
+            "front at {front}, box face at 1.4"
+        );
+        assert!(sim.path_length_m > 0.9 && sim.path_length_m < 1.2);
+        assert_eq!(sim.min_clearance_m, 0.0);
+        let frozen = sim.pose;
+        for _ in 0..50 {
+            lock(&base).exchange(&forward(3000), &mut statuses).unwrap();
+            sim.step();
+        }
+        assert_eq!((sim.pose.x, sim.pose.y), (frozen.x, frozen.y));
+    }
 }

@@ -320,7 +320,7 @@ fn rota_drives_the_served_robot_to_the_goal_in_real_time() {
     let status = wait_for(&mut child, Duration::from_secs(300));
     assert_eq!(status.code(), Some(0), "rota: {status:?}");
     // Let the wheels come to rest on the simulator's side.
-    std::thread::sleep(Duration::from_millis(300));
+    std::thread::sleep(Duration::from_secs(1));
     let json = served.stop();
     assert_eq!(json["outcome"], "reached", "{json}");
     assert_eq!(json["collisions"], 0, "{json}");
@@ -373,7 +373,8 @@ fn rota_stops_on_sigterm_with_130_and_refuses_what_it_cannot_do() {
         .unwrap();
     let status = wait_for(&mut child, Duration::from_secs(10));
     assert_eq!(status.code(), Some(130));
-    std::thread::sleep(Duration::from_millis(300));
+    // The motors ramp down at their acceleration limit (well under a second from top speed).
+    std::thread::sleep(Duration::from_secs(1));
     let json = served.stop();
     assert_eq!(json["final_speed_m_s"], 0.0, "wheels stopped: {json}");
 }
