@@ -9,12 +9,16 @@
 //! - [`noise`]: seeded sensor noise models (`--noise none|datasheet`).
 //! - [`runner`]: the lockstep mission runner behind `rota-sim run`.
 //! - [`serve`]: the emulated devices in real time on ptys, TCP and a Unix socket (`rota-sim serve`).
+//! - [`capture`]: capture files (every byte on every link, `rota-sim run --capture`).
+//! - [`replay`]: replays a capture into the firmware and compares its bytes (`rota-sim replay`).
 #![deny(missing_docs)]
 
+pub mod capture;
 pub mod devices;
 pub mod link;
 pub mod noise;
 pub mod picture;
+pub mod replay;
 pub mod runner;
 pub mod serve;
 pub mod world;

@@ -15,7 +15,7 @@ pub mod safety;
 
 use crate::drivers::base::BodyVelocity;
 use crate::geometry::{wrap_angle, Point2, Pose2};
-use crate::map::OccupancyGrid;
+use crate::map::ClearanceGrid;
 use crate::plan::Decision;
 use crate::time::Instant;
 
@@ -132,7 +132,7 @@ impl Navigator {
         now: Instant,
         decision: &Decision,
         pose: &Pose2,
-        grid: &OccupancyGrid<W, H>,
+        grid: &ClearanceGrid<W, H>,
     ) -> BodyVelocity {
         let dt = self
             .last_time
@@ -155,7 +155,19 @@ impl Navigator {
             Some(t) => self.towards(t, pose),
         };
         let limited = self.limit(wanted, dt);
-        let safe = safety::make_safe(grid, pose, limited, &self.config);
+        let mut safe = safety::make_safe(grid, pose, limited, &self.config);
+        if self.mode == NavMode::Omni && self.motion == Motion::Turning && safe.omega_rad_s == 0.0 {
+            // No room to turn here: an omni base can still translate towards the target without
+            // turning (typically backing out of a tight spot), if that sweep is clear.
+            if let Some(t) = target {
+                let sideways = self.translate_only(t, pose);
+                let alt = safety::make_safe(grid, pose, self.limit(sideways, dt), &self.config);
+                if alt.vx_m_s != 0.0 || alt.vy_m_s != 0.0 {
+                    self.motion = Motion::Driving;
+                    safe = alt;
+                }
+            }
+        }
         if safe != limited {
             self.safety_interventions += 1;
             if safe.vx_m_s == 0.0 && safe.vy_m_s == 0.0 && safe.omega_rad_s == 0.0 {
@@ -226,6 +238,25 @@ impl Navigator {
         }
     }
 
+    /// Translation straight towards `target` at the profile's speed, without turning.
+    fn translate_only(&self, target: Point2, pose: &Pose2) -> BodyVelocity {
+        let local = pose.inverse_transform(target);
+        let distance = local.norm();
+        if distance < 1e-6 {
+            return BodyVelocity::default();
+        }
+        let c = &self.config;
+        let speed = libm::sqrtf(2.0 * c.max_accel_m_s2 * (distance - 0.005).max(0.0))
+            .min(c.max_speed_m_s)
+            .min(1.5 * distance)
+            .min(0.2);
+        BodyVelocity {
+            vx_m_s: local.x / distance * speed,
+            vy_m_s: local.y / distance * speed,
+            omega_rad_s: 0.0,
+        }
+    }
+
     /// Applies the acceleration limits relative to the previous command.
     fn limit(&self, wanted: BodyVelocity, dt: f32) -> BodyVelocity {
         let c = &self.config;
@@ -269,13 +300,23 @@ impl Navigator {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::map::GridGeometry;
+    use crate::map::{GridGeometry, OccupancyGrid};
 
-    fn empty() -> Box<OccupancyGrid<101, 101>> {
+    fn grid() -> Box<OccupancyGrid<101, 101>> {
         Box::new(OccupancyGrid::new(GridGeometry {
             centre: Point2::new(0.0, 0.0),
             resolution_m: 0.05,
         }))
+    }
+
+    fn clearance_of(grid: &OccupancyGrid<101, 101>) -> Box<ClearanceGrid<26, 26>> {
+        let mut c = Box::new(ClearanceGrid::new());
+        c.reset(grid);
+        c
+    }
+
+    fn empty() -> Box<ClearanceGrid<26, 26>> {
+        clearance_of(&grid())
     }
 
     fn drive(target: Point2) -> Decision {
@@ -329,7 +370,7 @@ mod tests {
 
     #[test]
     fn a_known_obstacle_ahead_stops_the_robot() {
-        let mut grid = empty();
+        let mut grid = grid();
         // A wall 0.45 m ahead of the robot centre: the front is at 0.29 m.
         let pose = Pose2::new(0.0, 0.0, 0.0);
         let rays = (-10..=10).map(|i| crate::map::ScanRay {
@@ -338,6 +379,7 @@ mod tests {
         });
         grid.integrate_scan(&Pose2::new(0.3005, 0.0, 0.0), rays, 4.0);
         assert!(grid.occupied_count() > 0);
+        let grid = clearance_of(&grid);
         let mut nav = Navigator::new(NavMode::Omni, NavConfig::default());
         let d = drive(Point2::new(3.0, 0.0));
         let mut t = Instant::ZERO;
