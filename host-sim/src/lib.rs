@@ -8,6 +8,7 @@
 //! - [`picture`]: PNG/SVG pictures of a mission (world, map, trajectory, waypoints).
 //! - [`noise`]: seeded sensor noise models (`--noise none|datasheet`).
 //! - [`runner`]: the lockstep mission runner behind `rota-sim run`.
+//! - [`serve`]: the emulated devices in real time on ptys, TCP and a Unix socket (`rota-sim serve`).
 //! - [`capture`]: capture files (every byte on every link, `rota-sim run --capture`).
 //! - [`replay`]: replays a capture into the firmware and compares its bytes (`rota-sim replay`).
 #![deny(missing_docs)]
@@ -19,4 +20,5 @@ pub mod noise;
 pub mod picture;
 pub mod replay;
 pub mod runner;
+pub mod serve;
 pub mod world;
