@@ -226,7 +226,7 @@ impl CaptureParams {
             .gp9_home()
             .map(|(lat, lon)| [lat, lon])
             .unwrap_or([DEFAULT_HOME.lat_deg, DEFAULT_HOME.lon_deg]);
-        let g = grid_geometry_for(world);
+        let g = grid_geometry_for(world, spec.noise);
         Self {
             rota_sim_version: env!("CARGO_PKG_VERSION").to_string(),
             world_path: world_path.display().to_string(),

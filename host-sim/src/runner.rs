@@ -131,9 +131,16 @@ pub struct MissionResult {
 }
 
 /// The fine grid geometry for a world: the thesis's 1 cm cells where the world fits in 10 m,
-/// otherwise the smallest cell that covers the world's bounds.
-pub fn grid_geometry_for(world: &World) -> GridGeometry {
+/// otherwise the smallest cell that covers the world's bounds. With GPS noise the firmware's frame
+/// is off the true one by the GPS error, so the grid covers a margin of three standard deviations
+/// (6.4 m) around the world too, or a biased start would fall off the map.
+pub fn grid_geometry_for(world: &World, noise: NoiseModel) -> GridGeometry {
+    let margin = match noise {
+        NoiseModel::None => 0.0,
+        NoiseModel::Datasheet => 3.0 * crate::noise::GPS_SIGMA_M,
+    };
     let [x0, y0, x1, y1] = world.bounds();
+    let (x0, y0, x1, y1) = (x0 - margin, y0 - margin, x1 + margin, y1 + margin);
     let cells = OccupancyGrid::<1001, 1001>::WIDTH as f64 - 1.0;
     let span = (x1 - x0).max(y1 - y0);
     let res = (span / cells).max(0.01);
@@ -238,7 +245,7 @@ impl PlannerRun for Mission<'_> {
 }
 
 fn run_on_this_thread(world: &World, spec: &MissionSpec, taps: Option<LinkTaps>) -> MissionResult {
-    let geometry = grid_geometry_for(world);
+    let geometry = grid_geometry_for(world, spec.noise);
     let mut maps = Box::new(Maps {
         grid: OccupancyGrid::new(geometry),
         clearance: ClearanceGrid::new(),
