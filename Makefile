@@ -3,7 +3,7 @@ CARGO ?= cargo
 NOSTD_RUSTFLAGS = -C link-arg=-nostartfiles -C link-arg=-static -C link-arg=-nostdlib
 FUZZ_SECONDS ?= 20
 
-.PHONY: all build test unit lint fmt check-nostd fuzz-build fuzz-smoke bench mission rota clients
+.PHONY: all build test unit lint fmt check-nostd fuzz-build fuzz-smoke bench mission mission-thesis rota clients
 
 all: build
 
@@ -14,15 +14,26 @@ build:
 mission:
 	$(CARGO) run --release -p rota-host-sim --bin rota-sim -- run --world worlds/thesis-simple.toml --picture out/thesis-simple.png --json
 
-## Everything CI checks: lint, the no_std link probe, and every test.
-test: lint check-nostd unit
+## The same mission with the thesis's planner.
+mission-thesis:
+	$(CARGO) run --release -p rota-host-sim --bin rota-sim -- run --world worlds/thesis-complex.toml --planner thesis --picture out/thesis-complex-thesis.png --json
+
+## Everything CI checks: lint, the no_std link probe, every test, the fuzz targets' build, and
+## the real third-party clients against the emulated devices.
+test: lint check-nostd unit fuzz-build clients
 
 unit:
 	$(CARGO) test --workspace --release
+	$(CARGO) test --release -p rota-firmware --features rota-bin --bin rota
 
 lint:
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --workspace --all-targets -- -D warnings
+	$(CARGO) clippy -p rota-firmware --features rota-bin --all-targets -- -D warnings
+
+## hokuyolx (TCP) and rsl-comm-py (pty) against `rota-sim serve`, in a venv (needs python3).
+clients:
+	tests/clients/run.sh
 
 fmt:
 	$(CARGO) fmt --all
@@ -32,18 +43,20 @@ check-nostd:
 	cd nostd-probe && RUSTFLAGS="$(NOSTD_RUSTFLAGS)" $(CARGO) build --release --target x86_64-unknown-linux-gnu
 	@echo "no_std probe linked: nostd-probe/target/x86_64-unknown-linux-gnu/release/rota-nostd-probe"
 
-## Builds the fuzz targets (needs nightly and cargo-fuzz).
+## Builds the fuzz targets as plain binaries (no sanitizer; proves they compile).
 fuzz-build:
-	cd fuzz && $(CARGO) +nightly fuzz build
+	cd fuzz && $(CARGO) build --release
 
-## Runs each fuzz target for FUZZ_SECONDS seconds.
+## Runs each fuzz target for FUZZ_SECONDS seconds (needs nightly and `cargo install cargo-fuzz`).
 fuzz-smoke:
 	cd fuzz && for t in $$($(CARGO) +nightly fuzz list); do \
 		$(CARGO) +nightly fuzz run $$t -- -max_total_time=$(FUZZ_SECONDS) || exit 1; \
 	done
 
+## Criterion benches of the map and planner, then whole missions' per-scan cycle percentiles.
 bench:
-	$(CARGO) bench --workspace
+	$(CARGO) bench -p rota-firmware --bench map_and_plan
+	$(CARGO) bench -p rota-host-sim --bench missions
 
 ## The std program for the youBot's onboard PC.
 rota:
