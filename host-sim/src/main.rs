@@ -15,6 +15,7 @@ const USAGE: &str = "\
 rota-sim — Rota's simulator
 
 USAGE:
+  rota-sim sizes                 print the firmware's fixed memory (bytes)
   rota-sim run --world PATH [--cell-size M] [--bounds X0,Y0,X1,Y1]
                [--start X,Y,THETA] [--goal X,Y] [--planner clearway|thesis]
                [--seed N] [--noise none|datasheet] [--max-sim-time S]
@@ -45,6 +46,10 @@ fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let result = match args.first().map(String::as_str) {
         Some("run") => cmd_run(&args[1..]),
+        Some("sizes") => {
+            print_sizes();
+            return ExitCode::SUCCESS;
+        }
         Some("serve") => cmd_serve(&args[1..]),
         Some("replay") => cmd_replay(&args[1..]),
         Some("-h") | Some("--help") | Some("help") | None => {
@@ -491,4 +496,37 @@ fn cmd_replay(args: &[String]) -> Result<ExitCode, CliError> {
             Ok(ExitCode::from(1))
         }
     }
+}
+
+/// `rota-sim sizes`: the firmware's fixed memory, as laid out by this build (bytes).
+fn print_sizes() {
+    use rota_firmware::controller::{Controller, Maps};
+    use rota_firmware::plan::clearway::ClearwayPlanner;
+    use rota_firmware::plan::thesis::ThesisPlanner;
+    use std::mem::size_of;
+    let rows = [
+        (
+            "Maps (occupancy grid 1001x1001 + clearance grid 251x251)",
+            size_of::<Maps>(),
+        ),
+        (
+            "ClearwayPlanner (A* state, route)",
+            size_of::<ClearwayPlanner>(),
+        ),
+        (
+            "ThesisPlanner (dilation, tree, skeleton window)",
+            size_of::<ThesisPlanner>(),
+        ),
+        (
+            "Controller (drivers, estimator, navigator; borrows the above)",
+            size_of::<Controller<'static, ClearwayPlanner>>(),
+        ),
+    ];
+    for (name, bytes) in rows {
+        println!("{bytes:>10}  {name}");
+    }
+    let total = size_of::<Maps>()
+        + size_of::<ClearwayPlanner>()
+        + size_of::<Controller<'static, ClearwayPlanner>>();
+    println!("{total:>10}  total with the default (clearway) planner");
 }

@@ -28,7 +28,11 @@ fn mission(world: &str, planner: PlannerKind, noise: NoiseModel, seed: u64) -> M
 fn assert_reached(r: &MissionResult, what: &str) {
     assert_eq!(r.outcome, Outcome::Reached, "{what}: {:?}", r.outcome);
     assert_eq!(r.collisions, 0, "{what}");
-    assert!(r.final_error_m <= 0.08, "{what}: final error {}", r.final_error_m);
+    assert!(
+        r.final_error_m <= 0.08,
+        "{what}: final error {}",
+        r.final_error_m
+    );
     assert!(r.min_clearance_m > 0.0, "{what}");
 }
 
@@ -41,24 +45,49 @@ fn assert_impossible_and_home(r: &MissionResult, what: &str) {
 #[test]
 fn clearway_on_the_thesis_worlds() {
     assert_reached(
-        &mission("thesis-simple.toml", PlannerKind::Clearway, NoiseModel::None, 0),
+        &mission(
+            "thesis-simple.toml",
+            PlannerKind::Clearway,
+            NoiseModel::None,
+            0,
+        ),
         "simple",
     );
     assert_reached(
-        &mission("thesis-complex.toml", PlannerKind::Clearway, NoiseModel::None, 0),
+        &mission(
+            "thesis-complex.toml",
+            PlannerKind::Clearway,
+            NoiseModel::None,
+            0,
+        ),
         "complex",
     );
     assert_impossible_and_home(
-        &mission("thesis-impossible.toml", PlannerKind::Clearway, NoiseModel::None, 0),
+        &mission(
+            "thesis-impossible.toml",
+            PlannerKind::Clearway,
+            NoiseModel::None,
+            0,
+        ),
         "impossible",
     );
 }
 
 #[test]
 fn thesis_planner_reproduces_the_thesis_outcomes() {
-    let simple = mission("thesis-simple.toml", PlannerKind::Thesis, NoiseModel::None, 0);
+    let simple = mission(
+        "thesis-simple.toml",
+        PlannerKind::Thesis,
+        NoiseModel::None,
+        0,
+    );
     assert_reached(&simple, "simple");
-    let complex = mission("thesis-complex.toml", PlannerKind::Thesis, NoiseModel::None, 0);
+    let complex = mission(
+        "thesis-complex.toml",
+        PlannerKind::Thesis,
+        NoiseModel::None,
+        0,
+    );
     assert_reached(&complex, "complex");
     // It backtracked: more tree nodes than one straight detour needs.
     let nodes = complex
@@ -68,7 +97,12 @@ fn thesis_planner_reproduces_the_thesis_outcomes() {
         .count();
     assert!(nodes >= 4, "complex tree has {nodes} nodes");
     assert_impossible_and_home(
-        &mission("thesis-impossible.toml", PlannerKind::Thesis, NoiseModel::None, 0),
+        &mission(
+            "thesis-impossible.toml",
+            PlannerKind::Thesis,
+            NoiseModel::None,
+            0,
+        ),
         "impossible",
     );
 }
@@ -94,7 +128,12 @@ fn clearway_reaches_dead_ends_forests_and_goals_beyond_laser_range() {
 #[test]
 fn datasheet_noise_never_leads_to_contact() {
     for seed in [2, 3] {
-        let r = mission("thesis-complex.toml", PlannerKind::Clearway, NoiseModel::Datasheet, seed);
+        let r = mission(
+            "thesis-complex.toml",
+            PlannerKind::Clearway,
+            NoiseModel::Datasheet,
+            seed,
+        );
         assert_eq!(r.collisions, 0, "seed {seed}");
         // The goal is only known through a GPS with 2.5 m CEP: it is reached in the GPS's frame.
         assert_eq!(r.outcome, Outcome::Reached, "seed {seed}: {:?}", r.outcome);
@@ -104,13 +143,28 @@ fn datasheet_noise_never_leads_to_contact() {
 
 #[test]
 fn same_world_goal_and_seed_give_the_same_mission() {
-    let a = mission("thesis-simple.toml", PlannerKind::Clearway, NoiseModel::Datasheet, 5);
-    let b = mission("thesis-simple.toml", PlannerKind::Clearway, NoiseModel::Datasheet, 5);
+    let a = mission(
+        "thesis-simple.toml",
+        PlannerKind::Clearway,
+        NoiseModel::Datasheet,
+        5,
+    );
+    let b = mission(
+        "thesis-simple.toml",
+        PlannerKind::Clearway,
+        NoiseModel::Datasheet,
+        5,
+    );
     assert_eq!(a.cycles, b.cycles);
     assert_eq!(a.trajectory, b.trajectory);
     assert_eq!(a.map_occupied, b.map_occupied);
     assert_eq!(a.final_pose, b.final_pose);
-    let c = mission("thesis-simple.toml", PlannerKind::Clearway, NoiseModel::Datasheet, 6);
+    let c = mission(
+        "thesis-simple.toml",
+        PlannerKind::Clearway,
+        NoiseModel::Datasheet,
+        6,
+    );
     assert_ne!(a.trajectory, c.trajectory, "another seed, another run");
 }
 
