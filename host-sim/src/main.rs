@@ -143,42 +143,14 @@ fn cmd_run(args: &[String]) -> Result<ExitCode, CliError> {
             "--picture",
         ],
     )?;
-    let world_path = PathBuf::from(
-        a.value("--world")
-            .ok_or_else(|| CliError("--world PATH is required".into()))?,
-    );
-    let mut options = WorldOptions::default();
-    if let Some(s) = a.value("--cell-size") {
-        let m: f64 = s
-            .parse()
-            .ok()
-            .filter(|m: &f64| m.is_finite() && *m > 0.0)
-            .ok_or_else(|| CliError(format!("--cell-size takes a positive number, got `{s}`")))?;
-        options.cell_size_m = Some(m);
-    }
-    if let Some(s) = a.value("--bounds") {
-        options.bounds = Some(numbers::<4>("--bounds", s)?);
-    }
-    let world = World::load(&world_path, &options)
-        .map_err(|e| CliError(format!("{}: {e}", world_path.display())))?;
-    let start = match a.value("--start") {
-        Some(s) => {
-            let [x, y, theta] = numbers::<3>("--start", s)?;
-            Pose { x, y, theta }
-        }
-        None => world
-            .start()
-            .ok_or_else(|| CliError("--start X,Y,THETA is required for this world".into()))?,
-    };
-    let goal = match a.value("--goal") {
-        Some(s) => {
-            let [x, y] = numbers::<2>("--goal", s)?;
-            (x, y)
-        }
-        None => world
-            .goal()
-            .ok_or_else(|| CliError("--goal X,Y is required for this world".into()))?,
-    };
+    let WorldArgs {
+        path: world_path,
+        options,
+        world,
+        start,
+        goal,
+    } = world_args(&a)?;
+    let goal = goal.ok_or_else(|| CliError("--goal X,Y is required for this world".into()))?;
     let planner = match a.value("--planner") {
         Some(name) => PlannerKind::from_name(name)
             .ok_or_else(|| CliError(format!("unknown planner `{name}` (clearway, thesis)")))?,
@@ -312,6 +284,60 @@ fn cmd_run(args: &[String]) -> Result<ExitCode, CliError> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// What `--world`, `--cell-size`, `--bounds`, `--start` and `--goal` describe.
+struct WorldArgs {
+    path: PathBuf,
+    options: WorldOptions,
+    world: World,
+    start: Pose,
+    goal: Option<(f64, f64)>,
+}
+
+/// Loads the world and reads the start (required) and goal (from the flags or the world file).
+fn world_args(a: &Args) -> Result<WorldArgs, CliError> {
+    let path = PathBuf::from(
+        a.value("--world")
+            .ok_or_else(|| CliError("--world PATH is required".into()))?,
+    );
+    let mut options = WorldOptions::default();
+    if let Some(s) = a.value("--cell-size") {
+        let m: f64 = s
+            .parse()
+            .ok()
+            .filter(|m: &f64| m.is_finite() && *m > 0.0)
+            .ok_or_else(|| CliError(format!("--cell-size takes a positive number, got `{s}`")))?;
+        options.cell_size_m = Some(m);
+    }
+    if let Some(s) = a.value("--bounds") {
+        options.bounds = Some(numbers::<4>("--bounds", s)?);
+    }
+    let world =
+        World::load(&path, &options).map_err(|e| CliError(format!("{}: {e}", path.display())))?;
+    let start = match a.value("--start") {
+        Some(s) => {
+            let [x, y, theta] = numbers::<3>("--start", s)?;
+            Pose { x, y, theta }
+        }
+        None => world
+            .start()
+            .ok_or_else(|| CliError("--start X,Y,THETA is required for this world".into()))?,
+    };
+    let goal = match a.value("--goal") {
+        Some(s) => {
+            let [x, y] = numbers::<2>("--goal", s)?;
+            Some((x, y))
+        }
+        None => world.goal(),
+    };
+    Ok(WorldArgs {
+        path,
+        options,
+        world,
+        start,
+        goal,
+    })
+}
+
 fn round3(v: f64) -> f64 {
     (v * 1000.0).round() / 1000.0
 }
@@ -339,40 +365,13 @@ fn cmd_serve(args: &[String]) -> Result<ExitCode, CliError> {
             "--duration",
         ],
     )?;
-    let world_path = PathBuf::from(
-        a.value("--world")
-            .ok_or_else(|| CliError("--world PATH is required".into()))?,
-    );
-    let mut options = WorldOptions::default();
-    if let Some(s) = a.value("--cell-size") {
-        let m: f64 = s
-            .parse()
-            .ok()
-            .filter(|m: &f64| m.is_finite() && *m > 0.0)
-            .ok_or_else(|| CliError(format!("--cell-size takes a positive number, got `{s}`")))?;
-        options.cell_size_m = Some(m);
-    }
-    if let Some(s) = a.value("--bounds") {
-        options.bounds = Some(numbers::<4>("--bounds", s)?);
-    }
-    let world = World::load(&world_path, &options)
-        .map_err(|e| CliError(format!("{}: {e}", world_path.display())))?;
-    let start = match a.value("--start") {
-        Some(s) => {
-            let [x, y, theta] = numbers::<3>("--start", s)?;
-            Pose { x, y, theta }
-        }
-        None => world
-            .start()
-            .ok_or_else(|| CliError("--start X,Y,THETA is required for this world".into()))?,
-    };
-    let goal = match a.value("--goal") {
-        Some(s) => {
-            let [x, y] = numbers::<2>("--goal", s)?;
-            Some((x, y))
-        }
-        None => world.goal(),
-    };
+    let WorldArgs {
+        path: world_path,
+        world,
+        start,
+        goal,
+        ..
+    } = world_args(&a)?;
     let noise = match a.value("--noise") {
         Some(name) => NoiseModel::from_name(name)
             .ok_or_else(|| CliError(format!("unknown noise `{name}` (none, datasheet)")))?,
