@@ -152,6 +152,7 @@ fn main() {
             max_sim_time_s: 600.0,
             goal_as_latlon: true,
             progress: false,
+            faults: Vec::new(),
         };
         let t = std::time::Instant::now();
         let r = run_mission(&case.world, &spec, None);

@@ -6,7 +6,7 @@ use rota_host_sim::capture::{read_capture_file, CaptureParams, CaptureWriter};
 use rota_host_sim::noise::NoiseModel;
 use rota_host_sim::picture::{write_picture, PictureInput};
 use rota_host_sim::replay::{replay, world_matches, ReplayOutcome};
-use rota_host_sim::runner::{percentile, run_mission, MissionSpec};
+use rota_host_sim::runner::{percentile, run_mission, MissionSpec, Outage};
 use rota_host_sim::world::{Pose, World, WorldOptions};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -175,9 +175,10 @@ fn cmd_run(args: &[String]) -> Result<ExitCode, CliError> {
             .ok_or_else(|| CliError(format!("--max-sim-time takes seconds, got `{s}`")))?,
         None => 900.0,
     };
-    if a.value("--faults").is_some() {
-        return Err(CliError("--faults is not supported yet".into()));
-    }
+    let faults = match a.value("--faults") {
+        Some(f) => Outage::parse_list(f).map_err(CliError)?,
+        None => Vec::new(),
+    };
     let spec = MissionSpec {
         start,
         goal,
@@ -187,6 +188,7 @@ fn cmd_run(args: &[String]) -> Result<ExitCode, CliError> {
         max_sim_time_s,
         goal_as_latlon: !a.flag("--goal-metres"),
         progress: !a.flag("--quiet"),
+        faults,
     };
     let capture = match a.value("--capture") {
         Some(p) => {
@@ -265,6 +267,7 @@ fn cmd_run(args: &[String]) -> Result<ExitCode, CliError> {
         "seed": seed,
         "declared_impossible": r.declared_impossible,
         "safety_interventions": r.safety_interventions,
+        "fault_cycles": r.fault_cycles,
         "world": world_path.display().to_string(),
     });
     if a.flag("--json") {

@@ -63,6 +63,60 @@ pub struct MissionSpec {
     pub goal_as_latlon: bool,
     /// Print progress to stderr.
     pub progress: bool,
+    /// Link outages to inject (`--faults`).
+    pub faults: Vec<Outage>,
+}
+
+/// A device link that falls silent for a while: the device keeps running, but nothing it sends
+/// reaches the firmware (a cable pulled, a USB hub that resets).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Outage {
+    /// Which link.
+    pub link: FaultLink,
+    /// Start, simulated seconds.
+    pub from_s: f64,
+    /// End, simulated seconds.
+    pub to_s: f64,
+}
+
+/// Links an [`Outage`] can cut.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FaultLink {
+    /// The URG's bytes to the firmware.
+    Urg,
+    /// The GP9's bytes to the firmware.
+    Gp9,
+}
+
+impl Outage {
+    /// Parses `--faults`: comma-separated `urg:FROM-TO` or `gp9:FROM-TO`, simulated seconds.
+    pub fn parse_list(s: &str) -> Result<Vec<Outage>, String> {
+        s.split(',')
+            .filter(|p| !p.trim().is_empty())
+            .map(|part| {
+                let bad =
+                    || format!("fault `{part}` is not LINK:FROM-TO (LINK urg or gp9, seconds)");
+                let (link, span) = part.trim().split_once(':').ok_or_else(bad)?;
+                let link = match link {
+                    "urg" => FaultLink::Urg,
+                    "gp9" => FaultLink::Gp9,
+                    _ => return Err(bad()),
+                };
+                let (a, b) = span.split_once('-').ok_or_else(bad)?;
+                let from_s: f64 = a.trim().parse().map_err(|_| bad())?;
+                let to_s: f64 = b.trim().parse().map_err(|_| bad())?;
+                if !(from_s.is_finite() && to_s.is_finite() && 0.0 <= from_s && from_s < to_s) {
+                    return Err(bad());
+                }
+                Ok(Outage { link, from_s, to_s })
+            })
+            .collect()
+    }
+
+    fn active(&self, link: FaultLink, now_us: u64) -> bool {
+        let t = now_us as f64 * 1e-6;
+        self.link == link && t >= self.from_s && t < self.to_s
+    }
 }
 
 /// How a mission ended.
@@ -128,6 +182,11 @@ pub struct MissionResult {
     pub declared_impossible: bool,
     /// Safety-check interventions by the navigator.
     pub safety_interventions: u32,
+    /// Fastest wheel command (m/s of body translation) the firmware gave while a link outage had
+    /// lasted longer than the 250 ms the firmware tolerates (plus one cycle); 0 if it stopped.
+    pub max_speed_in_outage_m_s: f64,
+    /// Control cycles the firmware spent in a fault phase.
+    pub fault_cycles: u64,
 }
 
 /// The fine grid geometry for a world: the thesis's 1 cm cells where the world fits in 10 m,
@@ -338,6 +397,8 @@ fn simulate<P: Planner>(
         markers: Vec::new(),
         declared_impossible: false,
         safety_interventions: 0,
+        max_speed_in_outage_m_s: 0.0,
+        fault_cycles: 0,
     };
     let max_us = (spec.max_sim_time_s * 1e6) as u64;
     let mut now_us = 0u64;
@@ -349,7 +410,9 @@ fn simulate<P: Planner>(
         if let Some(c) = &clock {
             c.store(now_us, Ordering::Relaxed);
         }
-        serve_devices(&mut dev, world, pose, now_us, dt);
+        let urg_cut = spec.faults.iter().any(|f| f.active(FaultLink::Urg, now_us));
+        let gp9_cut = spec.faults.iter().any(|f| f.active(FaultLink::Gp9, now_us));
+        serve_devices(&mut dev, world, pose, now_us, dt, urg_cut, gp9_cut);
         let t0 = std::time::Instant::now();
         let report = controller.poll(
             Instant::from_micros(now_us),
@@ -360,6 +423,19 @@ fn simulate<P: Planner>(
         if report.scan_processed {
             result.cycle_us.push(t0.elapsed().as_micros() as u64);
             result.cycles += 1;
+        }
+        if matches!(report.phase, Phase::Fault(_)) {
+            result.fault_cycles += 1;
+        }
+        let long_outage = spec.faults.iter().any(|f| {
+            let t = now_us as f64 * 1e-6;
+            t >= f.from_s + 0.26 && t < f.to_s
+        });
+        if long_outage {
+            let c = report.command;
+            let speed = ((c.vx_m_s as f64).powi(2) + (c.vy_m_s as f64).powi(2)).sqrt()
+                + c.omega_rad_s.abs() as f64;
+            result.max_speed_in_outage_m_s = result.max_speed_in_outage_m_s.max(speed);
         }
         // Physics: the wheels move the true robot.
         dev.base.advance(dt);
@@ -469,7 +545,15 @@ fn geometry_cell<P: Planner>(c: &Controller<'_, P>) -> f64 {
 }
 
 /// Lets the emulated devices read the firmware's bytes, advance to `now_us`, and answer.
-fn serve_devices(dev: &mut Devices, world: &World, pose: Pose, now_us: u64, dt: f64) {
+fn serve_devices(
+    dev: &mut Devices,
+    world: &World,
+    pose: Pose,
+    now_us: u64,
+    dt: f64,
+    urg_cut: bool,
+    gp9_cut: bool,
+) {
     dev.scratch.clear();
     dev.urg_port.read_all(&mut dev.scratch);
     if !dev.scratch.is_empty() {
@@ -483,7 +567,9 @@ fn serve_devices(dev: &mut Devices, world: &World, pose: Pose, now_us: u64, dt: 
         });
     dev.scratch.clear();
     dev.urg.drain_output(&mut dev.scratch);
-    dev.urg_port.write(&dev.scratch);
+    if !urg_cut {
+        dev.urg_port.write(&dev.scratch);
+    }
 
     dev.scratch.clear();
     dev.gp9_port.read_all(&mut dev.scratch);
@@ -509,7 +595,9 @@ fn serve_devices(dev: &mut Devices, world: &World, pose: Pose, now_us: u64, dt: 
     dev.gp9.poll(now_us, &reading);
     dev.scratch.clear();
     dev.gp9.drain_output(&mut dev.scratch);
-    dev.gp9_port.write(&dev.scratch);
+    if !gp9_cut {
+        dev.gp9_port.write(&dev.scratch);
+    }
 }
 
 /// The scanner's true pose in the world.

@@ -21,6 +21,7 @@ fn mission(world: &str, planner: PlannerKind, noise: NoiseModel, seed: u64) -> M
         max_sim_time_s: 400.0,
         goal_as_latlon: true,
         progress: false,
+        faults: Vec::new(),
     };
     run_mission(&w, &spec, None)
 }
@@ -192,6 +193,7 @@ fn barn_cylinder_world_is_reached() {
         max_sim_time_s: 400.0,
         goal_as_latlon: true,
         progress: false,
+        faults: Vec::new(),
     };
     assert_reached(&run_mission(&w, &spec, None), "barn world_0");
 }

@@ -1,0 +1,73 @@
+//! A robot that loses its sensors stops: with a device link cut for longer than the 250 ms the
+//! firmware tolerates, it never commands motion on stale data, and once the data is back it
+//! resumes by itself and still reaches the goal.
+
+use proptest::prelude::*;
+use rota_firmware::plan::PlannerKind;
+use rota_host_sim::noise::NoiseModel;
+use rota_host_sim::runner::{run_mission, FaultLink, MissionSpec, Outage, Outcome};
+use rota_host_sim::world::{World, WorldOptions};
+use std::path::Path;
+
+fn simple_world() -> World {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../worlds/thesis-simple.toml");
+    World::load(&path, &WorldOptions::default()).expect("world loads")
+}
+
+fn spec(world: &World, faults: Vec<Outage>) -> MissionSpec {
+    MissionSpec {
+        start: world.start().expect("start"),
+        goal: world.goal().expect("goal"),
+        planner: PlannerKind::Clearway,
+        noise: NoiseModel::None,
+        seed: 0,
+        max_sim_time_s: 120.0,
+        goal_as_latlon: true,
+        progress: false,
+        faults,
+    }
+}
+
+#[test]
+fn fault_specs_parse_and_bad_ones_are_refused() {
+    let f = Outage::parse_list("urg:4-6,gp9:9-10.5").unwrap();
+    assert_eq!(f.len(), 2);
+    assert_eq!(f[0].link, FaultLink::Urg);
+    assert_eq!((f[1].from_s, f[1].to_s), (9.0, 10.5));
+    for bad in ["urg:6-4", "lidar:1-2", "urg:1", "gp9:a-b", "urg:-1-2"] {
+        assert!(Outage::parse_list(bad).is_err(), "{bad}");
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 12, ..ProptestConfig::default() })]
+
+    #[test]
+    fn the_loop_never_commands_motion_on_stale_data(
+        urg in any::<bool>(),
+        from_s in 1.0f64..10.0,
+        length_s in 0.4f64..3.0,
+    ) {
+        let world = simple_world();
+        let link = if urg { FaultLink::Urg } else { FaultLink::Gp9 };
+        let outage = Outage { link, from_s, to_s: from_s + length_s };
+        let r = run_mission(&world, &spec(&world, vec![outage]), None);
+        prop_assert_eq!(r.max_speed_in_outage_m_s, 0.0, "moved during {:?}", outage);
+        prop_assert!(r.fault_cycles > 0);
+        prop_assert_eq!(r.collisions, 0);
+        prop_assert_eq!(r.outcome, Outcome::Reached, "did not resume after {:?}", outage);
+    }
+}
+
+#[test]
+fn a_blip_shorter_than_the_timeout_is_ridden_through() {
+    let world = simple_world();
+    let outage = Outage {
+        link: FaultLink::Gp9,
+        from_s: 5.0,
+        to_s: 5.15,
+    };
+    let r = run_mission(&world, &spec(&world, vec![outage]), None);
+    assert_eq!(r.outcome, Outcome::Reached);
+    assert_eq!(r.fault_cycles, 0);
+}
