@@ -177,11 +177,13 @@ impl Navigator {
                 }
             }
         }
-        let stopped = safe.vx_m_s == 0.0 && safe.vy_m_s == 0.0 && safe.omega_rad_s == 0.0;
-        if safe != limited {
+        // Stopped by the safety check (not merely still accelerating from rest).
+        let refused = safe != limited;
+        let stopped = refused && safe == BodyVelocity::default();
+        if refused {
             self.safety_interventions += 1;
         }
-        if target.is_some() && stopped && (wanted != BodyVelocity::default()) {
+        if target.is_some() && stopped {
             // Wedged: every motion towards the target is refused. Back off, slowly, away from the
             // nearest obstacles for a moment, then try again.
             if self.escape_until.is_none() {
