@@ -299,6 +299,33 @@ impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
         let sc = if c0 < c1 { 1 } else { -1 };
         let sr = if r0 < r1 { 1 } else { -1 };
         let steps = (dc.max(-dr) - guard).min(reach);
+        if started_on_grid && on_grid(c1, r1) {
+            // Both ends on the grid: every cell between is too (the grid is a box), so walk the
+            // flat index without per-cell bounds tests; this loop is most of a scan's work.
+            let cells = self.cells.as_flattened();
+            let (mut idx, mut err) = (r0 as usize * W + c0 as usize, dc + dr);
+            let (step_c, step_r) = (sc as isize, sr as isize * W as isize);
+            let mut to_update: heapless::Vec<u32, 1024> = heapless::Vec::new();
+            for i in 0..steps.max(0) {
+                if i >= skip && cells.get(idx) != Some(&SATURATED_FREE) {
+                    let _ = to_update.push(idx as u32);
+                }
+                let e2 = 2 * err;
+                if e2 >= dr {
+                    err += dr;
+                    idx = idx.wrapping_add_signed(step_c);
+                }
+                if e2 <= dc {
+                    err += dc;
+                    idx = idx.wrapping_add_signed(step_r);
+                }
+            }
+            for &k in to_update.iter() {
+                let k = k as usize;
+                self.update(k % W, k / W, false);
+            }
+            return;
+        }
         let (mut c, mut r, mut err) = (c0, r0, dc + dr);
         for i in 0..steps.max(0) {
             if on_grid(c, r) {

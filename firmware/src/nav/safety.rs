@@ -61,10 +61,8 @@ pub fn make_safe<const W: usize, const H: usize>(
             vy_m_s: v.vy_m_s * ts,
             omega_rad_s: v.omega_rad_s * rs,
         };
-        if near
-            .iter()
-            .all(|&p| point_stays_clear(p, &cand, config, want))
-        {
+        let sweep = Sweep::new(&cand, config);
+        if near.iter().all(|&p| sweep.keeps_clear(p, want)) {
             return cand;
         }
     }
@@ -105,40 +103,71 @@ fn body_distance(q: Point2) -> f32 {
     }
 }
 
-/// True if robot-frame obstacle point `p` keeps its distance during the stopping motion from
-/// velocity `v` (decelerating at the limits after the reaction time): it may never come closer to
-/// the body than `want` metres, nor closer than it already is if it is nearer than that. So the
-/// robot may move away from, or along, an obstacle it is close to, never into it. A point deep
-/// inside the body (the map says the robot already overlaps it: an artefact, or something that
-/// moved) is ignored rather than freezing the robot.
+/// Most samples of one stopping motion.
+const MAX_SAMPLES: usize = 192;
+
+/// A candidate command's stopping motion (decelerating at the limits after the reaction time),
+/// sampled so no footprint point moves more than ~5 mm between samples: each sample is the
+/// translation so far and the sine and cosine of minus the rotation so far.
+struct Sweep {
+    samples: heapless::Vec<(Point2, f32, f32), MAX_SAMPLES>,
+    /// Farthest any footprint point travels, metres.
+    reach_m: f32,
+}
+
+impl Sweep {
+    fn new(v: &BodyVelocity, config: &NavConfig) -> Self {
+        let mut samples = heapless::Vec::new();
+        let speed = Point2::new(v.vx_m_s, v.vy_m_s).norm();
+        let w = v.omega_rad_s;
+        if speed == 0.0 && w == 0.0 {
+            return Self {
+                samples,
+                reach_m: 0.0,
+            };
+        }
+        let d = stopping_distance(speed, config);
+        let angle = (w * w / (2.0 * config.max_alpha_rad_s2) + w.abs() * REACTION_S).copysign(w);
+        let dir = if speed > 0.0 {
+            Point2::new(v.vx_m_s / speed, v.vy_m_s / speed)
+        } else {
+            Point2::default()
+        };
+        // The corners are a circumradius from the centre.
+        let reach_m = d + angle.abs() * body_circumradius_m();
+        let steps = ((reach_m / 0.005) as usize).clamp(2, MAX_SAMPLES);
+        for k in 1..=steps {
+            let t = k as f32 / steps as f32;
+            let phi = -angle * t;
+            let _ = samples.push((dir * (d * t), libm::sinf(phi), libm::cosf(phi)));
+        }
+        Self { samples, reach_m }
+    }
+
+    /// True if robot-frame obstacle point `p` keeps its distance during the motion: it may never
+    /// come closer to the body than `want` metres, nor closer than it already is if it is nearer
+    /// than that. So the robot may move away from, or along, an obstacle it is close to, never
+    /// into it. A point deep inside the body (the map says the robot already overlaps it: an
+    /// artefact, or something that moved) is ignored rather than freezing the robot.
+    fn keeps_clear(&self, p: Point2, want: f32) -> bool {
+        let now = body_distance(p);
+        if now < -ARTEFACT_DEPTH_M || now > want + self.reach_m + 1e-3 {
+            return true;
+        }
+        // Closer than wanted already: not one more millimetre (tiny creeping steps add up).
+        let floor = if now < want { now - 1e-6 } else { want };
+        self.samples.iter().all(|&(offset, s, c)| {
+            let r = p - offset;
+            let q = Point2::new(c * r.x - s * r.y, s * r.x + c * r.y);
+            body_distance(q) >= floor
+        })
+    }
+}
+
+/// [`Sweep::keeps_clear`] for one point and one command.
+#[cfg(test)]
 fn point_stays_clear(p: Point2, v: &BodyVelocity, config: &NavConfig, want: f32) -> bool {
-    let now = body_distance(p);
-    if now < -ARTEFACT_DEPTH_M {
-        return true;
-    }
-    let speed = Point2::new(v.vx_m_s, v.vy_m_s).norm();
-    let w = v.omega_rad_s;
-    if speed == 0.0 && w == 0.0 {
-        return true;
-    }
-    // Closer than wanted already: not one more millimetre (tiny creeping steps add up).
-    let floor = if now < want { now - 1e-6 } else { want };
-    let d = stopping_distance(speed, config);
-    let angle = (w * w / (2.0 * config.max_alpha_rad_s2) + w.abs() * REACTION_S).copysign(w);
-    let dir = if speed > 0.0 {
-        Point2::new(v.vx_m_s / speed, v.vy_m_s / speed)
-    } else {
-        Point2::default()
-    };
-    // Sample the motion so no footprint point moves more than ~5 mm between samples (the corners
-    // are a circumradius from the centre).
-    let path = d + angle.abs() * body_circumradius_m();
-    let steps = ((path / 0.005) as usize).clamp(2, 192);
-    (1..=steps).all(|k| {
-        let t = k as f32 / steps as f32;
-        let q = (p - dir * (d * t)).rotated(-angle * t);
-        body_distance(q) >= floor
-    })
+    Sweep::new(v, config).keeps_clear(p, want)
 }
 
 /// Distance covered from speed `v` (m/s) until standstill, including the reaction time, metres.
