@@ -367,10 +367,12 @@ mod tests {
         cl.apply_changes(&grid);
         grid.clear_changes();
         assert!(cl.clearance_at(Point2::new(0.5, 0.0)) < 0.02);
-        let through = [ScanRay {
+        // The same beam twice: each scan, one of the pair marks free cells.
+        let beam = ScanRay {
             bearing_rad: 0.0,
             range_m: Some(1.5),
-        }];
+        };
+        let through = [beam, beam];
         for _ in 0..10 {
             grid.integrate_scan(&pose, through.into_iter(), 4.0);
             cl.apply_changes(&grid);

@@ -100,9 +100,6 @@ pub struct OccupancyGrid<const W: usize = 1001, const H: usize = 1001> {
     scans: u32,
 }
 
-/// Beyond this distance a beam marks free cells only on every other scan (alternating beams), metres.
-const FAR_FREE_M: f32 = 2.0;
-
 impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
     /// Grid width in cells.
     pub const WIDTH: usize = W;
@@ -240,24 +237,23 @@ impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
         free_range_m: f32,
     ) {
         let (sc, sr) = self.cell_coords(sensor_pose.position);
-        // Near the scanner neighbouring beams cross the same cells: beam `i` marks free cells only
-        // from the distance at which the beams with more trailing zero bits in their index leave
-        // gaps wider than a cell (every 8th beam from the start, every 4th from res/(8·step), ...).
-        let res = self.geometry.resolution_m;
-        let skip_cells = |i: usize| -> i32 {
-            let k = (i.trailing_zeros()).min(3);
+        // Seen-free marking is the bulk of the work and only evidence, so each beam marks free
+        // cells on every other scan (odd beams on odd scans, even beams on even ones). Near the
+        // scanner neighbouring beams cross the same cells: of the beams marking this scan, beam
+        // `j` starts only where the beams with more trailing zero bits in their index leave gaps
+        // wider than a cell (every 8th from the start, every 4th from 1/(16·step) cells, ...).
+        let skip_cells = |j: usize| -> i32 {
+            let k = (j.trailing_zeros()).min(3);
             if k >= 3 {
                 0
             } else {
-                (res / (STEP_RAD * (1u32 << (k + 1)) as f32) / res) as i32
+                (1.0 / (2.0 * STEP_RAD * (1u32 << (k + 1)) as f32)) as i32
             }
         };
-        let far_cells = (FAR_FREE_M / res) as i32;
         let parity = (self.scans & 1) as usize;
         self.scans = self.scans.wrapping_add(1);
         for (i, ray) in rays.enumerate() {
-            // Far from the scanner cells are seen free often enough on every other scan.
-            let reach = if i & 1 == parity { i32::MAX } else { far_cells };
+            let reach = if i & 1 == parity { i32::MAX } else { 0 };
             let (range, hit) = match ray.range_m {
                 Some(r) => (r, true),
                 None => (free_range_m, false),
@@ -272,7 +268,7 @@ impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
             let end = sensor_pose.transform(local);
             let (ec, er) = self.cell_coords(end);
             let guard = if hit { FREE_GUARD_CELLS } else { 0 };
-            self.trace_free(sc, sr, ec, er, skip_cells(i), reach, guard);
+            self.trace_free(sc, sr, ec, er, skip_cells(i >> 1), reach, guard);
             if hit && ec >= 0 && er >= 0 && (ec as usize) < W && (er as usize) < H {
                 self.update(ec as usize, er as usize, true);
             }
@@ -458,28 +454,22 @@ mod tests {
         );
         // Eight misses through the cell: a hit cell stays occupied (8 ≤ 8·1).
         for _ in 0..8 {
-            g.integrate_scan(
-                &pose,
-                [ScanRay {
-                    bearing_rad: 0.0,
-                    range_m: Some(2.0),
-                }]
-                .into_iter(),
-                4.0,
-            );
+            // The same beam twice: each scan, one of the pair marks free cells.
+            let beam = ScanRay {
+                bearing_rad: 0.0,
+                range_m: Some(2.0),
+            };
+            g.integrate_scan(&pose, [beam, beam].into_iter(), 4.0);
         }
         assert!(g.is_occupied(target));
         // One more and the single hit is judged noise.
         for _ in 0..1 {
-            g.integrate_scan(
-                &pose,
-                [ScanRay {
-                    bearing_rad: 0.0,
-                    range_m: Some(2.0),
-                }]
-                .into_iter(),
-                4.0,
-            );
+            // The same beam twice: each scan, one of the pair marks free cells.
+            let beam = ScanRay {
+                bearing_rad: 0.0,
+                range_m: Some(2.0),
+            };
+            g.integrate_scan(&pose, [beam, beam].into_iter(), 4.0);
         }
         assert!(!g.is_occupied(target));
         assert!(g.changes().iter().any(|c| c.cell == target && !c.occupied));
