@@ -156,17 +156,7 @@ fn cmd_run(args: &[String]) -> Result<ExitCode, CliError> {
             .ok_or_else(|| CliError(format!("unknown planner `{name}` (clearway, thesis)")))?,
         None => PlannerKind::default(),
     };
-    let noise = match a.value("--noise") {
-        Some(name) => NoiseModel::from_name(name)
-            .ok_or_else(|| CliError(format!("unknown noise `{name}` (none, datasheet)")))?,
-        None => NoiseModel::None,
-    };
-    let seed = match a.value("--seed") {
-        Some(s) => s
-            .parse::<u64>()
-            .map_err(|_| CliError(format!("--seed takes a whole number, got `{s}`")))?,
-        None => 0,
-    };
+    let (noise, seed) = noise_args(&a)?;
     let max_sim_time_s = match a.value("--max-sim-time") {
         Some(s) => s
             .parse::<f64>()
@@ -287,6 +277,22 @@ fn cmd_run(args: &[String]) -> Result<ExitCode, CliError> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// `--noise` (default none) and `--seed` (default 0).
+fn noise_args(a: &Args) -> Result<(NoiseModel, u64), CliError> {
+    let noise = match a.value("--noise") {
+        Some(name) => NoiseModel::from_name(name)
+            .ok_or_else(|| CliError(format!("unknown noise `{name}` (none, datasheet)")))?,
+        None => NoiseModel::None,
+    };
+    let seed = match a.value("--seed") {
+        Some(s) => s
+            .parse::<u64>()
+            .map_err(|_| CliError(format!("--seed takes a whole number, got `{s}`")))?,
+        None => 0,
+    };
+    Ok((noise, seed))
+}
+
 /// What `--world`, `--cell-size`, `--bounds`, `--start` and `--goal` describe.
 struct WorldArgs {
     path: PathBuf,
@@ -375,17 +381,7 @@ fn cmd_serve(args: &[String]) -> Result<ExitCode, CliError> {
         goal,
         ..
     } = world_args(&a)?;
-    let noise = match a.value("--noise") {
-        Some(name) => NoiseModel::from_name(name)
-            .ok_or_else(|| CliError(format!("unknown noise `{name}` (none, datasheet)")))?,
-        None => NoiseModel::None,
-    };
-    let seed = match a.value("--seed") {
-        Some(s) => s
-            .parse::<u64>()
-            .map_err(|_| CliError(format!("--seed takes a whole number, got `{s}`")))?,
-        None => 0,
-    };
+    let (noise, seed) = noise_args(&a)?;
     let urg_tcp = match a.value("--urg-tcp") {
         Some(s) => Some(s.parse::<std::net::SocketAddr>().map_err(|_| {
             CliError(format!(

@@ -166,6 +166,18 @@ impl<const W: usize, const H: usize> ClearanceGrid<W, H> {
             fy.div_euclid(CELL_FACTOR as i32),
         );
         let k = (radius_m / self.cell_size_m()) as i32 + 1;
+        let (origin, res) = (self.fine_origin, self.fine_res_m);
+        self.for_each_occupied_fine_cell(c, r, k, |fc, fr| {
+            f(Point2::new(
+                origin.x + fc as f32 * res,
+                origin.y - fr as f32 * res,
+            ))
+        });
+    }
+
+    /// Calls `f` with the fine-grid coordinates of every occupied fine cell in the planning cells
+    /// within `k` cells (a square) of planning cell (`c`, `r`), skipping empty masks.
+    fn for_each_occupied_fine_cell(&self, c: i32, r: i32, k: i32, mut f: impl FnMut(i32, i32)) {
         for pr in (r - k).max(0)..=(r + k).min(H as i32 - 1) {
             for pc in (c - k).max(0)..=(c + k).min(W as i32 - 1) {
                 let m = self.masks[pr as usize][pc as usize];
@@ -174,12 +186,10 @@ impl<const W: usize, const H: usize> ClearanceGrid<W, H> {
                 }
                 for bit in 0..(CELL_FACTOR * CELL_FACTOR) as i32 {
                     if m & (1 << bit) != 0 {
-                        let fc = pc * CELL_FACTOR as i32 + bit % CELL_FACTOR as i32;
-                        let fr = pr * CELL_FACTOR as i32 + bit / CELL_FACTOR as i32;
-                        f(Point2::new(
-                            self.fine_origin.x + fc as f32 * self.fine_res_m,
-                            self.fine_origin.y - fr as f32 * self.fine_res_m,
-                        ));
+                        f(
+                            pc * CELL_FACTOR as i32 + bit % CELL_FACTOR as i32,
+                            pr * CELL_FACTOR as i32 + bit / CELL_FACTOR as i32,
+                        );
                     }
                 }
             }
@@ -262,21 +272,9 @@ impl<const W: usize, const H: usize> ClearanceGrid<W, H> {
             (pr * CELL_FACTOR as i32) as f32 + half,
         );
         let mut best = self.cap;
-        for qr in (pr - reach).max(0)..=(pr + reach).min(H as i32 - 1) {
-            for qc in (pc - reach).max(0)..=(pc + reach).min(W as i32 - 1) {
-                let m = self.masks[qr as usize][qc as usize];
-                if m == 0 {
-                    continue;
-                }
-                for bit in 0..(CELL_FACTOR * CELL_FACTOR) as i32 {
-                    if m & (1 << bit) != 0 {
-                        let fx = qc * CELL_FACTOR as i32 + bit % CELL_FACTOR as i32;
-                        let fy = qr * CELL_FACTOR as i32 + bit / CELL_FACTOR as i32;
-                        best = best.min(fixed_clearance(cx - fx as f32, cy - fy as f32));
-                    }
-                }
-            }
-        }
+        self.for_each_occupied_fine_cell(pc, pr, reach, |fx, fy| {
+            best = best.min(fixed_clearance(cx - fx as f32, cy - fy as f32));
+        });
         best
     }
 

@@ -175,35 +175,33 @@ impl<const W: usize, const H: usize> AStar<W, H> {
     ) -> Result<(), SearchError> {
         // Walk back from the goal, then reverse; a route longer than `path` keeps its start end.
         let mut len = 0usize;
-        let (mut c, mut r) = goal;
-        loop {
-            len += 1;
-            let p = self.parent[r][c];
-            if p == NO_PARENT || len > W * H {
-                break;
-            }
-            let (dc, dr, _) = NEIGHBOURS[p as usize];
-            c = (c as i32 - dc) as usize;
-            r = (r as i32 - dr) as usize;
-        }
+        self.walk_back(goal, |_| len += 1);
         let skip = len.saturating_sub(N);
-        let (mut c, mut r) = goal;
         let mut k = 0usize;
-        loop {
+        self.walk_back(goal, |(c, r)| {
             if k >= skip {
                 let _ = path.push((c as u16, r as u16));
             }
             k += 1;
+        });
+        path.reverse();
+        Ok(())
+    }
+
+    /// Calls `f` with each cell from `goal` back along the parents to the start (at most `W·H`
+    /// cells, so a corrupted parent chain cannot loop forever).
+    fn walk_back(&self, goal: (usize, usize), mut f: impl FnMut((usize, usize))) {
+        let (mut c, mut r) = goal;
+        for _ in 0..W * H {
+            f((c, r));
             let p = self.parent[r][c];
-            if p == NO_PARENT || k > W * H {
-                break;
+            if p == NO_PARENT {
+                return;
             }
             let (dc, dr, _) = NEIGHBOURS[p as usize];
             c = (c as i32 - dc) as usize;
             r = (r as i32 - dr) as usize;
         }
-        path.reverse();
-        Ok(())
     }
 }
 
