@@ -296,7 +296,10 @@ impl<'a, P: Planner> Controller<'a, P> {
                 return;
             }
         };
-        if self.nav.motion() != crate::nav::Motion::Blocked {
+        if !matches!(
+            self.nav.motion(),
+            crate::nav::Motion::Blocked | crate::nav::Motion::Escaping
+        ) {
             self.blocked_since = None;
             return;
         }

@@ -501,6 +501,18 @@ fn simulate<P: Planner>(
             };
             break;
         }
+        if std::env::var_os("ROTA_TRACE").is_some() && now_us % 1_000_000 == 0 {
+            eprintln!(
+                "t={:.0} pose=({:.2},{:.2},{:.2}) {:?} {:?} cmd={:?}",
+                now_us as f64 * 1e-6,
+                pose.x,
+                pose.y,
+                pose.theta,
+                report.phase,
+                controller.nav().motion(),
+                report.command
+            );
+        }
         if spec.progress && last_progress.elapsed().as_millis() >= 500 {
             last_progress = std::time::Instant::now();
             eprint!(

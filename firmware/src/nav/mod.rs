@@ -80,6 +80,8 @@ pub enum Motion {
     Driving,
     /// Stopped by the safety check: the commanded motion would reach a known obstacle.
     Blocked,
+    /// Backing off, slowly, from obstacles after being blocked.
+    Escaping,
 }
 
 /// Velocity control towards a target (see the module docs).
@@ -177,9 +179,14 @@ impl Navigator {
                 }
             }
         }
-        // Stopped by the safety check (not merely still accelerating from rest).
+        // Stopped by the safety check (not merely still accelerating from rest): nothing left of
+        // the motion but a crawl. A translation refused outright with only a sliver of turning
+        // left is no progress either, and would otherwise hold the robot in place for ever.
         let refused = safe != limited;
-        let stopped = refused && safe == BodyVelocity::default();
+        let speed_of = |v: &BodyVelocity| Point2::new(v.vx_m_s, v.vy_m_s).norm();
+        let stopped = refused
+            && speed_of(&safe) < 1e-3
+            && (safe.omega_rad_s.abs() < 0.05 || speed_of(&limited) > 1e-3);
         if refused {
             self.safety_interventions += 1;
         }
@@ -201,7 +208,7 @@ impl Navigator {
                 };
                 let alt = safety::make_safe(grid, pose, back, &self.config);
                 if alt != BodyVelocity::default() {
-                    self.motion = Motion::Driving;
+                    self.motion = Motion::Escaping;
                     self.last = alt;
                     return alt;
                 }

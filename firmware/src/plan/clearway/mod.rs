@@ -105,7 +105,7 @@ pub struct ClearwayPlanner<const W: usize = 251, const H: usize = 251> {
 /// Most spots a mission remembers as impassable for the footprint (oldest forgotten first).
 pub const MAX_NO_GO: usize = 16;
 /// Radius of a spot reported blocked, metres.
-pub const NO_GO_RADIUS_M: f32 = 0.15;
+pub const NO_GO_RADIUS_M: f32 = 0.25;
 
 impl<const W: usize, const H: usize> ClearwayPlanner<W, H> {
     /// A planner with `config`.
