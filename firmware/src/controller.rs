@@ -231,9 +231,13 @@ impl<'a, P: Planner> Controller<'a, P> {
             }
             (None, Some(pose)) if self.mission.is_some() => {
                 self.phase = self.phase_for(&self.decision);
-                let v = self
-                    .nav
-                    .update(now, &self.decision, &pose, &self.maps.clearance);
+                let v = self.nav.update(
+                    now,
+                    &self.decision,
+                    &pose,
+                    &self.maps.clearance,
+                    &self.maps.grid,
+                );
                 self.watch_blocked(now, &pose);
                 self.base.command(now, v);
                 v

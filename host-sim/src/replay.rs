@@ -182,7 +182,11 @@ fn replay_on_this_thread(capture: &Capture) -> ReplayOutcome {
         clearance: ClearanceGrid::new(),
     });
     maps.reset(geometry);
-    with_planner(capture.params.planner, Replayer { capture, maps })
+    with_planner(
+        capture.params.planner,
+        capture.params.noise,
+        Replayer { capture, maps },
+    )
 }
 
 struct Replayer<'c> {

@@ -11,6 +11,9 @@
 //!
 //! Nothing here reads the wall clock except to time the firmware, so the same world, goal and seed
 //! give the same bytes on every link.
+//!
+//! For debugging, `ROTA_TRACE=1` prints the true pose, phase, motion and command once per simulated
+//! second, and `ROTA_DEBUG=1` the state at a collision, on stderr.
 
 use crate::capture::{BaseTap, TappedBase};
 use crate::devices::base::{SimBase, SimBaseConfig};
@@ -251,17 +254,31 @@ pub trait PlannerRun {
     fn run<P: Planner>(self, planner: &mut P, nav_mode: NavMode) -> Self::Output;
 }
 
-/// Builds the planner `kind` names, with its default configuration, and runs `r` with it.
-pub fn with_planner<R: PlannerRun>(kind: PlannerKind, r: R) -> R::Output {
+/// Builds the planner `kind` names, configured as a robot with the GPS that `noise` models would
+/// be, and runs `r` with it.
+pub fn with_planner<R: PlannerRun>(kind: PlannerKind, noise: NoiseModel, r: R) -> R::Output {
     match kind {
         PlannerKind::Clearway => {
-            let mut planner = Box::new(ClearwayPlanner::new(ClearwayConfig::default()));
+            let config = ClearwayConfig {
+                goal_uncertainty_m: goal_uncertainty_m(noise),
+                ..ClearwayConfig::default()
+            };
+            let mut planner = Box::new(ClearwayPlanner::new(config));
             r.run(&mut *planner, NavMode::Omni)
         }
         PlannerKind::Thesis => {
             let mut planner = Box::new(ThesisPlanner::new(ThesisConfig::default()));
             r.run(&mut *planner, NavMode::Thesis)
         }
+    }
+}
+
+/// How far the true goal may lie from the one the firmware is given, metres: twice the GP9's
+/// 2.5 m CEP under datasheet noise (about 94 % of fixes), nothing with a perfect GPS.
+pub fn goal_uncertainty_m(noise: NoiseModel) -> f32 {
+    match noise {
+        NoiseModel::None => 0.0,
+        NoiseModel::Datasheet => 5.0,
     }
 }
 
@@ -316,7 +333,7 @@ fn run_on_this_thread(world: &World, spec: &MissionSpec, taps: Option<LinkTaps>)
         taps,
         maps,
     };
-    with_planner(spec.planner, mission)
+    with_planner(spec.planner, spec.noise, mission)
 }
 
 struct Devices {

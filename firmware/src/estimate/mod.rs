@@ -6,7 +6,9 @@
 //! GP9's position error is 2.5 m CEP and wanders slowly, as GPS error does, so following it closely
 //! would shift the whole map under the robot. With low gains the map stays sharp (odometry is
 //! consistent over a mission) while the estimate still converges to the GPS frame in which the goal
-//! is given. Heading noise (±1°) is averaged in the same way.
+//! is given. Heading noise (±1°) is averaged in the same way. With the default 0.0002 per fix at
+//! 25 Hz the position follows the GPS with a time constant of about 200 s, longer than a mission:
+//! measured, a gain of 0.002 let the map smear by metres under datasheet noise.
 //!
 //! Start-up: the first [`EstimatorConfig::init_fixes`] fixes are averaged into the initial pose
 //! before the estimate is reported, so one noisy fix does not set the frame.
@@ -27,7 +29,7 @@ pub struct EstimatorConfig {
 impl Default for EstimatorConfig {
     fn default() -> Self {
         Self {
-            position_gain: 0.002,
+            position_gain: 0.0002,
             heading_gain: 0.02,
             init_fixes: 10,
         }

@@ -144,6 +144,7 @@ impl Navigator {
         decision: &Decision,
         pose: &Pose2,
         grid: &ClearanceGrid<W, H>,
+        seen: &impl safety::SeenMap,
     ) -> BodyVelocity {
         let dt = self
             .last_time
@@ -207,6 +208,7 @@ impl Navigator {
                     omega_rad_s: 0.0,
                 };
                 let alt = safety::make_safe(grid, pose, back, &self.config);
+                let alt = safety::no_blind_reversing(seen, pose, alt, &self.config);
                 if alt != BodyVelocity::default() {
                     self.motion = Motion::Escaping;
                     self.last = alt;
@@ -217,6 +219,7 @@ impl Navigator {
         if stopped && target.is_some() {
             self.motion = Motion::Blocked;
         }
+        let safe = safety::no_blind_reversing(seen, pose, safe, &self.config);
         self.last = safe;
         safe
     }
@@ -376,7 +379,7 @@ mod tests {
         let pose = Pose2::new(0.0, 0.0, 0.0);
         let d = drive(Point2::new(0.0, 1.0));
         let mut t = Instant::ZERO;
-        let v = nav.update(t, &d, &pose, &grid);
+        let v = nav.update(t, &d, &pose, &grid, &safety::AllSeen);
         assert_eq!(nav.motion(), Motion::Turning);
         assert_eq!((v.vx_m_s, v.vy_m_s), (0.0, 0.0));
         // Aligned: it translates, without rotating.
@@ -384,7 +387,7 @@ mod tests {
         nav.halt(t);
         for _ in 0..20 {
             t += crate::time::Duration::from_millis(10);
-            let v = nav.update(t, &d, &pose, &grid);
+            let v = nav.update(t, &d, &pose, &grid, &safety::AllSeen);
             assert_eq!(v.omega_rad_s, 0.0);
         }
         assert_eq!(nav.motion(), Motion::Driving);
@@ -400,10 +403,10 @@ mod tests {
         let d = drive(Point2::new(2.0, 0.0));
         let mut t = Instant::ZERO;
         let mut prev = 0.0f32;
-        nav.update(t, &d, &pose, &grid);
+        nav.update(t, &d, &pose, &grid, &safety::AllSeen);
         for _ in 0..300 {
             t += crate::time::Duration::from_millis(10);
-            let v = nav.update(t, &d, &pose, &grid);
+            let v = nav.update(t, &d, &pose, &grid, &safety::AllSeen);
             assert!(v.vx_m_s - prev <= config.max_accel_m_s2 * 0.01 + 1e-5);
             assert!(v.vx_m_s <= config.max_speed_m_s + 1e-5);
             prev = v.vx_m_s;
@@ -428,7 +431,7 @@ mod tests {
         let mut t = Instant::ZERO;
         for _ in 0..100 {
             t += crate::time::Duration::from_millis(10);
-            let v = nav.update(t, &d, &pose, &grid);
+            let v = nav.update(t, &d, &pose, &grid, &safety::AllSeen);
             // Whatever it commands, the stopping distance must end before the wall.
             let stop = v.vx_m_s * v.vx_m_s / (2.0 * NavConfig::default().max_accel_m_s2);
             assert!(0.29 + stop < 0.45, "v {} would hit", v.vx_m_s);

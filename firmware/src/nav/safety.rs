@@ -91,6 +91,60 @@ pub fn escape_direction<const W: usize, const H: usize>(
     (n > 1e-6).then(|| push * (1.0 / n))
 }
 
+/// What the laser has seen: the URG looks forward over 240°, so the space behind the robot is
+/// unknown until it turns round, and a map of obstacles alone cannot say it is safe to back into.
+pub trait SeenMap {
+    /// True if world point `p` (metres) has been seen, free or occupied.
+    fn is_seen(&self, p: Point2) -> bool;
+}
+
+impl<const W: usize, const H: usize> SeenMap for crate::map::OccupancyGrid<W, H> {
+    fn is_seen(&self, p: Point2) -> bool {
+        self.cell_at(p).is_some_and(|c| !self.is_unknown(c))
+    }
+}
+
+/// Treats every point as seen (tests of the obstacle checks alone).
+pub struct AllSeen;
+
+impl SeenMap for AllSeen {
+    fn is_seen(&self, _p: Point2) -> bool {
+        true
+    }
+}
+
+/// Drops the translation of `v` if it has a backward component and the body's rear edge would
+/// sweep, over the stopping distance, through space the laser has never seen. Rotation is kept.
+pub fn no_blind_reversing(
+    seen: &impl SeenMap,
+    pose: &Pose2,
+    v: BodyVelocity,
+    config: &NavConfig,
+) -> BodyVelocity {
+    if v.vx_m_s >= -1e-4 {
+        return v;
+    }
+    let speed = Point2::new(v.vx_m_s, v.vy_m_s).norm();
+    let dir = Point2::new(v.vx_m_s / speed, v.vy_m_s / speed);
+    let d = stopping_distance(speed, config) + config.safety_margin_m;
+    let rear = -(BODY_HALF_LENGTH_M + config.safety_margin_m);
+    let steps = ((d / 0.02) as usize).clamp(1, 32);
+    for k in 0..=steps {
+        let shift = dir * (d * k as f32 / steps as f32);
+        for j in 0..=8 {
+            let y = -BODY_HALF_WIDTH_M + 2.0 * BODY_HALF_WIDTH_M * j as f32 / 8.0;
+            if !seen.is_seen(pose.transform(Point2::new(rear, y) + shift)) {
+                return BodyVelocity {
+                    vx_m_s: 0.0,
+                    vy_m_s: 0.0,
+                    omega_rad_s: v.omega_rad_s,
+                };
+            }
+        }
+    }
+    v
+}
+
 /// Signed distance from robot-frame point `q` to the bare body rectangle, metres: positive
 /// outside, negative (the depth) inside.
 fn body_distance(q: Point2) -> f32 {

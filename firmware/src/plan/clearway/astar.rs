@@ -112,9 +112,9 @@ impl<const W: usize, const H: usize> AStar<W, H> {
             let (dc, dr) = (c as f32 - start.0 as f32, r as f32 - start.1 as f32);
             dc * dc + dr * dr <= escape_cells * escape_cells && d >= start_clearance * 0.9
         };
-        if !passable(goal.0, goal.1) {
-            return Err(SearchError::NoRoute);
-        }
+        // A goal the robot cannot stand on is never matched, but the search still floods every
+        // cell reachable from the start, so the caller can pick the nearest one instead.
+        let goal_ok = passable(goal.0, goal.1);
         let heuristic = |c: usize, r: usize| {
             let dx = (c as f32 - goal.0 as f32).abs();
             let dy = (r as f32 - goal.1 as f32).abs();
@@ -136,7 +136,7 @@ impl<const W: usize, const H: usize> AStar<W, H> {
                 continue;
             }
             self.expanded += 1;
-            if (c, r) == goal {
+            if goal_ok && (c, r) == goal {
                 return self.trace(goal, path);
             }
             for (k, &(dc, dr, len)) in NEIGHBOURS.iter().enumerate() {
@@ -166,6 +166,42 @@ impl<const W: usize, const H: usize> AStar<W, H> {
             }
         }
         Err(SearchError::NoRoute)
+    }
+
+    /// After a search that found no route: the cell reached by it that lies nearest to `target`
+    /// within `radius_cells`, if any.
+    pub fn nearest_reached(
+        &self,
+        target: (usize, usize),
+        radius_cells: f32,
+    ) -> Option<(usize, usize)> {
+        let k = radius_cells as i32 + 1;
+        let (tc, tr) = (target.0 as i32, target.1 as i32);
+        let mut best: Option<((usize, usize), i32)> = None;
+        for r in (tr - k).max(0)..=(tr + k).min(H as i32 - 1) {
+            for c in (tc - k).max(0)..=(tc + k).min(W as i32 - 1) {
+                let d2 = (c - tc) * (c - tc) + (r - tr) * (r - tr);
+                if (d2 as f32) > radius_cells * radius_cells
+                    || !self.g[r as usize][c as usize].is_finite()
+                {
+                    continue;
+                }
+                if best.is_none_or(|(_, b)| d2 < b) {
+                    best = Some(((c as usize, r as usize), d2));
+                }
+            }
+        }
+        best.map(|(cell, _)| cell)
+    }
+
+    /// The route the last search found to `cell` (one it reached), start first.
+    pub fn route_to<const N: usize>(
+        &self,
+        cell: (usize, usize),
+        path: &mut heapless::Vec<(u16, u16), N>,
+    ) {
+        path.clear();
+        let _ = self.trace(cell, path);
     }
 
     fn trace<const N: usize>(

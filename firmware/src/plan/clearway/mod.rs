@@ -42,6 +42,11 @@ pub struct ClearwayConfig {
     /// Distance at which the goal (or the start, when returning) counts as reached, metres
     /// (thesis: 0.05).
     pub goal_tolerance_m: f32,
+    /// How far the true goal may lie from the one given, metres: the GPS's error for a goal given
+    /// as latitude/longitude. When no route reaches the given goal, the robot goes to the reachable
+    /// point nearest to it within this distance instead, and says "impossible" only when there is
+    /// none. 0 (the default, the thesis's perfect GPS) disables this.
+    pub goal_uncertainty_m: f32,
 }
 
 impl Default for ClearwayConfig {
@@ -53,6 +58,7 @@ impl Default for ClearwayConfig {
             clearance_weight: 3.0,
             waypoint_tolerance_m: 0.08,
             goal_tolerance_m: 0.05,
+            goal_uncertainty_m: 0.0,
         }
     }
 }
@@ -100,6 +106,8 @@ pub struct ClearwayPlanner<const W: usize = 251, const H: usize = 251> {
     done: bool,
     stats: ClearwayStats,
     no_go: heapless::Deque<Point2, MAX_NO_GO>,
+    /// The reachable point standing in for an unreachable goal (see `goal_uncertainty_m`).
+    substitute: Option<Point2>,
 }
 
 /// Most spots a mission remembers as impassable for the footprint (oldest forgotten first).
@@ -123,6 +131,7 @@ impl<const W: usize, const H: usize> ClearwayPlanner<W, H> {
             done: false,
             stats: ClearwayStats::default(),
             no_go: heapless::Deque::new(),
+            substitute: None,
         }
     }
 
@@ -137,6 +146,7 @@ impl<const W: usize, const H: usize> ClearwayPlanner<W, H> {
         self.done = false;
         self.stats = ClearwayStats::default();
         self.no_go.clear();
+        self.substitute = None;
     }
 
     /// Counters.
@@ -149,7 +159,18 @@ impl<const W: usize, const H: usize> ClearwayPlanner<W, H> {
         self.route.vertices()
     }
 
+    /// Where the robot is heading: the start when returning, else the goal or its stand-in.
     fn destination(&self) -> Point2 {
+        if self.returning {
+            self.start
+        } else {
+            self.substitute.unwrap_or(self.goal)
+        }
+    }
+
+    /// The point searches aim at: the start when returning, else always the given goal (a
+    /// stand-in is only chosen when that search fails, and dropped when it succeeds again).
+    fn search_target(&self) -> Point2 {
         if self.returning {
             self.start
         } else {
@@ -159,7 +180,7 @@ impl<const W: usize, const H: usize> ClearwayPlanner<W, H> {
 
     fn plan(&mut self, grid: &ClearanceGrid<W, H>, from: Point2) -> Result<(), SearchError> {
         self.stats.searches += 1;
-        let to = self.destination();
+        let mut to = self.search_target();
         let (Some(s), Some(g)) = (grid.cell_at(from), grid.cell_at(to)) else {
             return Err(SearchError::OffGrid);
         };
@@ -186,7 +207,25 @@ impl<const W: usize, const H: usize> ClearwayPlanner<W, H> {
         if result == Err(SearchError::OpenListFull) {
             self.stats.inconclusive += 1;
         }
-        result?;
+        match result {
+            Ok(()) => {
+                if !self.returning {
+                    self.substitute = None;
+                }
+            }
+            Err(SearchError::NoRoute)
+                if !self.returning && self.config.goal_uncertainty_m > 0.0 =>
+            {
+                let radius = self.config.goal_uncertainty_m / grid.cell_size_m();
+                let Some(cell) = self.search.nearest_reached(g, radius) else {
+                    return Err(SearchError::NoRoute);
+                };
+                self.search.route_to(cell, &mut self.path);
+                to = grid.cell_centre(cell.0, cell.1);
+                self.substitute = Some(to);
+            }
+            Err(e) => return Err(e),
+        }
         self.route.build(
             grid,
             &self.path,
@@ -213,6 +252,7 @@ impl Planner for ClearwayPlanner {
         self.done = false;
         self.route.clear();
         self.no_go.clear();
+        self.substitute = None;
     }
 
     fn report_blocked(&mut self, pose: &Pose2, target: Point2) {
