@@ -234,3 +234,41 @@ proptest! {
         prop_assert!(ok.is_ok(), "{}", ok.unwrap_err());
     }
 }
+
+#[test]
+fn an_unreachable_gps_goal_falls_back_to_the_nearest_reachable_point_within_its_uncertainty() {
+    big_stack(|| {
+        let (mut grid, mut clearance) = maps();
+        // The goal sits just behind a wall the robot sees whole: no way round it.
+        let boxes = vec![Aabb::new(-5.0, 1.0, 5.0, 1.1)];
+        let start = Pose2::new(0.0, -1.0, core::f32::consts::FRAC_PI_2);
+        for pose in [
+            start,
+            Pose2::new(-2.0, -1.0, 1.2),
+            Pose2::new(2.0, -1.0, 1.9),
+        ] {
+            observe(&mut grid, &mut clearance, &boxes, &pose);
+        }
+        let goal = Point2::new(0.0, 1.5);
+        let view = MapView {
+            grid: &grid,
+            clearance: &clearance,
+        };
+        // A perfect GPS: the goal is where it says, and there is no route.
+        let mut strict = planner();
+        strict.begin(start.position, goal);
+        strict.step(&view, &start);
+        assert!(strict.impossible_declared());
+        // A 1 m uncertain GPS: the nearest reachable point, in front of the wall.
+        let mut lenient = Box::new(ClearwayPlanner::new(ClearwayConfig {
+            goal_uncertainty_m: 1.0,
+            ..ClearwayConfig::default()
+        }));
+        lenient.begin(start.position, goal);
+        let d = lenient.step(&view, &start);
+        assert!(!lenient.impossible_declared(), "{d:?}");
+        let end = *lenient.route().last().unwrap();
+        assert!(end.distance(goal) <= 1.0 + 1e-3, "{end:?}");
+        assert!(end.y < 1.0 - 0.2, "stand-in in front of the wall: {end:?}");
+    });
+}

@@ -292,6 +292,32 @@ mod tests {
         assert!(point_stays_clear(p, &v(0.0, 0.0, -1.0), &c, 0.02));
     }
 
+    /// Sees only what lies ahead of x = `seen_from_x` (world frame).
+    struct SeenAhead(f32);
+
+    impl SeenMap for SeenAhead {
+        fn is_seen(&self, p: Point2) -> bool {
+            p.x >= self.0
+        }
+    }
+
+    #[test]
+    fn backing_into_unseen_space_is_refused_turning_is_kept() {
+        let c = NavConfig::default();
+        let pose = Pose2::new(0.0, 0.0, 0.0);
+        let back = v(-0.2, 0.0, 0.3);
+        // Everything behind the robot has been seen: allowed as is.
+        assert_eq!(no_blind_reversing(&SeenAhead(-5.0), &pose, back, &c), back);
+        // The space just behind the rear bumper never was: the translation goes, the turn stays.
+        assert_eq!(
+            no_blind_reversing(&SeenAhead(-0.3), &pose, back, &c),
+            v(0.0, 0.0, 0.3)
+        );
+        // Driving forward is never affected.
+        let fwd = v(0.3, 0.1, 0.0);
+        assert_eq!(no_blind_reversing(&SeenAhead(-0.3), &pose, fwd, &c), fwd);
+    }
+
     #[test]
     fn a_point_already_close_may_not_come_closer() {
         let c = NavConfig::default();
