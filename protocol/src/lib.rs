@@ -39,6 +39,9 @@
 #![deny(missing_docs)]
 #![deny(unsafe_code)]
 
+#[macro_use]
+mod macros;
+
 pub mod gp9;
 pub mod scip;
 pub mod youbot;

@@ -3,125 +3,99 @@
 //! Config registers start at 0x00, data registers at 0x55, commands at 0xAA. Every register is a
 //! 32-bit word; a field in bits 31:16 is sent first.
 
-macro_rules! address_enum {
-    ($( $(#[$doc:meta])* $name:ident = $value:expr, )+) => {
-        /// A register or command address. Unknown addresses are kept as [`Address::Unknown`].
-        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-        pub enum Address {
-            $( $(#[$doc])* $name, )+
-            /// Any other address, kept as sent.
-            Unknown(u8),
-        }
-
-        impl From<u8> for Address {
-            fn from(b: u8) -> Self {
-                match b {
-                    $( $value => Address::$name, )+
-                    other => Address::Unknown(other),
-                }
-            }
-        }
-
-        impl From<Address> for u8 {
-            fn from(a: Address) -> u8 {
-                match a {
-                    $( Address::$name => $value, )+
-                    Address::Unknown(other) => other,
-                }
-            }
-        }
-    };
-}
-
-address_enum! {
-    /// CREG_COM_SETTINGS: baud code and GPS/SAT relay bits ([`ComSettings`]).
-    ComSettings = 0x00,
-    /// CREG_COM_RATES1: raw accel/gyro/mag/pressure rates, Hz.
-    ComRates1 = 0x01,
-    /// CREG_COM_RATES2: raw temperature and all-raw rates, Hz.
-    ComRates2 = 0x02,
-    /// CREG_COM_RATES3: processed accel/gyro/mag/pressure rates, Hz.
-    ComRates3 = 0x03,
-    /// CREG_COM_RATES4: processed temperature and all-processed rates, Hz.
-    ComRates4 = 0x04,
-    /// CREG_COM_RATES5: quaternion, Euler, position, velocity rates, Hz ([`ComRates5`]).
-    ComRates5 = 0x05,
-    /// CREG_COM_RATES6: pose rate (Hz), health rate code, variance and gyro-bias rates (Hz).
-    ComRates6 = 0x06,
-    /// CREG_COM_RATES7: NMEA-style ASCII sentence rate codes.
-    ComRates7 = 0x07,
-    /// CREG_FILTER_SETTINGS: GPS/MAG/ACC filter bits ([`FilterSettings`]).
-    FilterSettings = 0x08,
-    /// CREG_HOME_NORTH: home latitude, degrees, float.
-    HomeNorth = 0x09,
-    /// CREG_HOME_EAST: home longitude, degrees, float.
-    HomeEast = 0x0A,
-    /// CREG_HOME_UP: home altitude, metres, float.
-    HomeUp = 0x0B,
-    /// DREG_HEALTH: GPS and sensor health bitfield ([`Health`]).
-    Health = 0x55,
-    /// DREG_QUAT_AB: quaternion a (scalar) and b, int16 ÷ 29789.09091.
-    QuatAb = 0x75,
-    /// DREG_QUAT_CD: quaternion c and d, int16 ÷ 29789.09091.
-    QuatCd = 0x76,
-    /// DREG_QUAT_TIME: seconds, float.
-    QuatTime = 0x77,
-    /// DREG_EULER_PHI_THETA: roll (31:16) and pitch (15:0), int16 ÷ 5215.18917 = radians.
-    EulerPhiTheta = 0x78,
-    /// DREG_EULER_PSI: yaw (31:16), int16 ÷ 5215.18917 = radians from north, clockwise.
-    EulerPsi = 0x79,
-    /// DREG_EULER_TIME: seconds, float.
-    EulerTime = 0x7A,
-    /// DREG_POSITION_N: metres north of home, float.
-    PositionN = 0x7B,
-    /// DREG_POSITION_E: metres east of home, float.
-    PositionE = 0x7C,
-    /// DREG_POSITION_UP: altitude, metres, float.
-    PositionUp = 0x7D,
-    /// DREG_POSITION_TIME: seconds, float.
-    PositionTime = 0x7E,
-    /// DREG_VELOCITY_N: m/s north, float.
-    VelocityN = 0x7F,
-    /// DREG_VELOCITY_E: m/s east, float.
-    VelocityE = 0x80,
-    /// DREG_VELOCITY_UP: m/s up, float.
-    VelocityUp = 0x81,
-    /// DREG_VELOCITY_TIME: seconds, float (0x82 is reserved).
-    VelocityTime = 0x83,
-    /// DREG_GPS_LATITUDE: degrees, float.
-    GpsLatitude = 0x84,
-    /// DREG_GPS_LONGITUDE: degrees, float.
-    GpsLongitude = 0x85,
-    /// DREG_GPS_ALTITUDE: metres, float.
-    GpsAltitude = 0x86,
-    /// DREG_GPS_COURSE: degrees, float.
-    GpsCourse = 0x87,
-    /// DREG_GPS_SPEED: m/s, float.
-    GpsSpeed = 0x88,
-    /// DREG_GPS_TIME: seconds from the last epoch, float.
-    GpsTime = 0x89,
-    /// DREG_GYRO_BIAS_X: bias estimate, float (X; Y and Z follow).
-    GyroBiasX = 0x91,
-    /// DREG_BIAS_X_VARIANCE: first of seven variance registers, float.
-    BiasXVariance = 0x94,
-    /// Command: answer with the 4-byte ASCII firmware revision (e.g. `OR1A`).
-    GetFwRevision = 0xAA,
-    /// Command: store the configuration registers in flash.
-    FlashCommit = 0xAB,
-    /// Command: restore factory configuration.
-    ResetToFactory = 0xAC,
-    /// Command: measure and remove gyro biases (keep the unit still).
-    ZeroGyros = 0xAD,
-    /// Command: make the current GPS position the home.
-    SetHomePosition = 0xAE,
-    /// Command: restart the Kalman filter.
-    ResetEkf = 0xB3,
-    /// Error reply (firmware header, form unconfirmed): bad checksum.
-    BadChecksum = 0xFD,
-    /// Error reply (firmware header, form unconfirmed): unknown address.
-    UnknownAddress = 0xFE,
-    /// Error reply (firmware header, form unconfirmed): batch runs past the register array.
-    InvalidBatchSize = 0xFF,
+enum_with_unknown! {
+    /// A register or command address. Unknown addresses are kept as [`Address::Unknown`].
+    #[derive(PartialOrd, Ord)]
+    pub enum Address {
+        /// CREG_COM_SETTINGS: baud code and GPS/SAT relay bits ([`ComSettings`]).
+        ComSettings = 0x00,
+        /// CREG_COM_RATES1: raw accel/gyro/mag/pressure rates, Hz.
+        ComRates1 = 0x01,
+        /// CREG_COM_RATES2: raw temperature and all-raw rates, Hz.
+        ComRates2 = 0x02,
+        /// CREG_COM_RATES3: processed accel/gyro/mag/pressure rates, Hz.
+        ComRates3 = 0x03,
+        /// CREG_COM_RATES4: processed temperature and all-processed rates, Hz.
+        ComRates4 = 0x04,
+        /// CREG_COM_RATES5: quaternion, Euler, position, velocity rates, Hz ([`ComRates5`]).
+        ComRates5 = 0x05,
+        /// CREG_COM_RATES6: pose rate (Hz), health rate code, variance and gyro-bias rates (Hz).
+        ComRates6 = 0x06,
+        /// CREG_COM_RATES7: NMEA-style ASCII sentence rate codes.
+        ComRates7 = 0x07,
+        /// CREG_FILTER_SETTINGS: GPS/MAG/ACC filter bits ([`FilterSettings`]).
+        FilterSettings = 0x08,
+        /// CREG_HOME_NORTH: home latitude, degrees, float.
+        HomeNorth = 0x09,
+        /// CREG_HOME_EAST: home longitude, degrees, float.
+        HomeEast = 0x0A,
+        /// CREG_HOME_UP: home altitude, metres, float.
+        HomeUp = 0x0B,
+        /// DREG_HEALTH: GPS and sensor health bitfield ([`Health`]).
+        Health = 0x55,
+        /// DREG_QUAT_AB: quaternion a (scalar) and b, int16 ÷ 29789.09091.
+        QuatAb = 0x75,
+        /// DREG_QUAT_CD: quaternion c and d, int16 ÷ 29789.09091.
+        QuatCd = 0x76,
+        /// DREG_QUAT_TIME: seconds, float.
+        QuatTime = 0x77,
+        /// DREG_EULER_PHI_THETA: roll (31:16) and pitch (15:0), int16 ÷ 5215.18917 = radians.
+        EulerPhiTheta = 0x78,
+        /// DREG_EULER_PSI: yaw (31:16), int16 ÷ 5215.18917 = radians from north, clockwise.
+        EulerPsi = 0x79,
+        /// DREG_EULER_TIME: seconds, float.
+        EulerTime = 0x7A,
+        /// DREG_POSITION_N: metres north of home, float.
+        PositionN = 0x7B,
+        /// DREG_POSITION_E: metres east of home, float.
+        PositionE = 0x7C,
+        /// DREG_POSITION_UP: altitude, metres, float.
+        PositionUp = 0x7D,
+        /// DREG_POSITION_TIME: seconds, float.
+        PositionTime = 0x7E,
+        /// DREG_VELOCITY_N: m/s north, float.
+        VelocityN = 0x7F,
+        /// DREG_VELOCITY_E: m/s east, float.
+        VelocityE = 0x80,
+        /// DREG_VELOCITY_UP: m/s up, float.
+        VelocityUp = 0x81,
+        /// DREG_VELOCITY_TIME: seconds, float (0x82 is reserved).
+        VelocityTime = 0x83,
+        /// DREG_GPS_LATITUDE: degrees, float.
+        GpsLatitude = 0x84,
+        /// DREG_GPS_LONGITUDE: degrees, float.
+        GpsLongitude = 0x85,
+        /// DREG_GPS_ALTITUDE: metres, float.
+        GpsAltitude = 0x86,
+        /// DREG_GPS_COURSE: degrees, float.
+        GpsCourse = 0x87,
+        /// DREG_GPS_SPEED: m/s, float.
+        GpsSpeed = 0x88,
+        /// DREG_GPS_TIME: seconds from the last epoch, float.
+        GpsTime = 0x89,
+        /// DREG_GYRO_BIAS_X: bias estimate, float (X; Y and Z follow).
+        GyroBiasX = 0x91,
+        /// DREG_BIAS_X_VARIANCE: first of seven variance registers, float.
+        BiasXVariance = 0x94,
+        /// Command: answer with the 4-byte ASCII firmware revision (e.g. `OR1A`).
+        GetFwRevision = 0xAA,
+        /// Command: store the configuration registers in flash.
+        FlashCommit = 0xAB,
+        /// Command: restore factory configuration.
+        ResetToFactory = 0xAC,
+        /// Command: measure and remove gyro biases (keep the unit still).
+        ZeroGyros = 0xAD,
+        /// Command: make the current GPS position the home.
+        SetHomePosition = 0xAE,
+        /// Command: restart the Kalman filter.
+        ResetEkf = 0xB3,
+        /// Error reply (firmware header, form unconfirmed): bad checksum.
+        BadChecksum = 0xFD,
+        /// Error reply (firmware header, form unconfirmed): unknown address.
+        UnknownAddress = 0xFE,
+        /// Error reply (firmware header, form unconfirmed): batch runs past the register array.
+        InvalidBatchSize = 0xFF,
+    }
 }
 
 /// First data register (gp9.md §2).

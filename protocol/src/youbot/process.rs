@@ -46,58 +46,25 @@ mod field {
     pub const RAMP_VELOCITY: usize = 28;
 }
 
-/// Controller mode byte of the wheel command (youbot.md §1.3).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum ControllerMode {
-    /// 0: motor stop.
-    MotorStop,
-    /// 1: position control, setpoint in encoder ticks.
-    Position,
-    /// 2: velocity control, setpoint in motor rpm.
-    Velocity,
-    /// 3: no more action (keep doing what it does).
-    NoMoreAction,
-    /// 4: set the current position as reference (zero the encoder).
-    SetPositionToReference,
-    /// 5: PWM (named only in microblx).
-    Pwm,
-    /// 6: current control, setpoint in mA.
-    Current,
-    /// 7: initialise (commutation, firmware 1.48).
-    Initialize,
-    /// Any other byte, kept as received.
-    Unknown(u8),
-}
-
-impl From<u8> for ControllerMode {
-    fn from(b: u8) -> Self {
-        match b {
-            0 => Self::MotorStop,
-            1 => Self::Position,
-            2 => Self::Velocity,
-            3 => Self::NoMoreAction,
-            4 => Self::SetPositionToReference,
-            5 => Self::Pwm,
-            6 => Self::Current,
-            7 => Self::Initialize,
-            other => Self::Unknown(other),
-        }
-    }
-}
-
-impl From<ControllerMode> for u8 {
-    fn from(m: ControllerMode) -> u8 {
-        match m {
-            ControllerMode::MotorStop => 0,
-            ControllerMode::Position => 1,
-            ControllerMode::Velocity => 2,
-            ControllerMode::NoMoreAction => 3,
-            ControllerMode::SetPositionToReference => 4,
-            ControllerMode::Pwm => 5,
-            ControllerMode::Current => 6,
-            ControllerMode::Initialize => 7,
-            ControllerMode::Unknown(b) => b,
-        }
+enum_with_unknown! {
+    /// Controller mode byte of the wheel command (youbot.md §1.3).
+    pub enum ControllerMode {
+        /// 0: motor stop.
+        MotorStop = 0,
+        /// 1: position control, setpoint in encoder ticks.
+        Position = 1,
+        /// 2: velocity control, setpoint in motor rpm.
+        Velocity = 2,
+        /// 3: no more action (keep doing what it does).
+        NoMoreAction = 3,
+        /// 4: set the current position as reference (zero the encoder).
+        SetPositionToReference = 4,
+        /// 5: PWM (named only in microblx).
+        Pwm = 5,
+        /// 6: current control, setpoint in mA.
+        Current = 6,
+        /// 7: initialise (commutation, firmware 1.48).
+        Initialize = 7,
     }
 }
 

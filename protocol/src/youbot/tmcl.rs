@@ -65,129 +65,55 @@ mod field {
     pub const REPLY_OPCODE: usize = 3;
 }
 
-/// TMCL instruction numbers (youbot.md §1.7).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Opcode {
-    /// 1: rotate right.
-    Ror,
-    /// 2: rotate left.
-    Rol,
-    /// 3: motor stop.
-    Mst,
-    /// 4: move to position.
-    Mvp,
-    /// 5: set axis parameter.
-    Sap,
-    /// 6: get axis parameter.
-    Gap,
-    /// 7: store axis parameter to EEPROM.
-    Stap,
-    /// 8: restore axis parameter from EEPROM.
-    Rsap,
-    /// 9: set global parameter.
-    Sgp,
-    /// 10: get global parameter.
-    Ggp,
-    /// 11: store global parameter to EEPROM.
-    Stgp,
-    /// 12: restore global parameter from EEPROM.
-    Rsgp,
-    /// 136: firmware version (reply is ASCII, see [`FirmwareVersion`]).
-    FirmwareVersion,
-    /// Any other byte, kept as received.
-    Unknown(u8),
-}
-
-impl From<u8> for Opcode {
-    fn from(b: u8) -> Self {
-        match b {
-            1 => Self::Ror,
-            2 => Self::Rol,
-            3 => Self::Mst,
-            4 => Self::Mvp,
-            5 => Self::Sap,
-            6 => Self::Gap,
-            7 => Self::Stap,
-            8 => Self::Rsap,
-            9 => Self::Sgp,
-            10 => Self::Ggp,
-            11 => Self::Stgp,
-            12 => Self::Rsgp,
-            136 => Self::FirmwareVersion,
-            other => Self::Unknown(other),
-        }
+enum_with_unknown! {
+    /// TMCL instruction numbers (youbot.md §1.7).
+    pub enum Opcode {
+        /// 1: rotate right.
+        Ror = 1,
+        /// 2: rotate left.
+        Rol = 2,
+        /// 3: motor stop.
+        Mst = 3,
+        /// 4: move to position.
+        Mvp = 4,
+        /// 5: set axis parameter.
+        Sap = 5,
+        /// 6: get axis parameter.
+        Gap = 6,
+        /// 7: store axis parameter to EEPROM.
+        Stap = 7,
+        /// 8: restore axis parameter from EEPROM.
+        Rsap = 8,
+        /// 9: set global parameter.
+        Sgp = 9,
+        /// 10: get global parameter.
+        Ggp = 10,
+        /// 11: store global parameter to EEPROM.
+        Stgp = 11,
+        /// 12: restore global parameter from EEPROM.
+        Rsgp = 12,
+        /// 136: firmware version (reply is ASCII, see [`FirmwareVersion`]).
+        FirmwareVersion = 136,
     }
 }
 
-impl From<Opcode> for u8 {
-    fn from(o: Opcode) -> u8 {
-        match o {
-            Opcode::Ror => 1,
-            Opcode::Rol => 2,
-            Opcode::Mst => 3,
-            Opcode::Mvp => 4,
-            Opcode::Sap => 5,
-            Opcode::Gap => 6,
-            Opcode::Stap => 7,
-            Opcode::Rsap => 8,
-            Opcode::Sgp => 9,
-            Opcode::Ggp => 10,
-            Opcode::Stgp => 11,
-            Opcode::Rsgp => 12,
-            Opcode::FirmwareVersion => 136,
-            Opcode::Unknown(b) => b,
-        }
-    }
-}
-
-/// TMCL reply status byte (youbot.md §1.7, `ProtocolDefinitions.hpp`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum TmclStatus {
-    /// 100: success.
-    Ok,
-    /// 2: invalid command.
-    InvalidCommand,
-    /// 3: wrong type.
-    WrongType,
-    /// 4: invalid value.
-    InvalidValue,
-    /// 5: configuration EEPROM locked.
-    EepromLocked,
-    /// 6: command not available.
-    CommandNotAvailable,
-    /// 8: parameter write-protected.
-    WriteProtected,
-    /// Any other byte, kept as received.
-    Unknown(u8),
-}
-
-impl From<u8> for TmclStatus {
-    fn from(b: u8) -> Self {
-        match b {
-            100 => Self::Ok,
-            2 => Self::InvalidCommand,
-            3 => Self::WrongType,
-            4 => Self::InvalidValue,
-            5 => Self::EepromLocked,
-            6 => Self::CommandNotAvailable,
-            8 => Self::WriteProtected,
-            other => Self::Unknown(other),
-        }
-    }
-}
-
-impl From<TmclStatus> for u8 {
-    fn from(s: TmclStatus) -> u8 {
-        match s {
-            TmclStatus::Ok => 100,
-            TmclStatus::InvalidCommand => 2,
-            TmclStatus::WrongType => 3,
-            TmclStatus::InvalidValue => 4,
-            TmclStatus::EepromLocked => 5,
-            TmclStatus::CommandNotAvailable => 6,
-            TmclStatus::WriteProtected => 8,
-            TmclStatus::Unknown(b) => b,
-        }
+enum_with_unknown! {
+    /// TMCL reply status byte (youbot.md §1.7, `ProtocolDefinitions.hpp`).
+    pub enum TmclStatus {
+        /// 100: success.
+        Ok = 100,
+        /// 2: invalid command.
+        InvalidCommand = 2,
+        /// 3: wrong type.
+        WrongType = 3,
+        /// 4: invalid value.
+        InvalidValue = 4,
+        /// 5: configuration EEPROM locked.
+        EepromLocked = 5,
+        /// 6: command not available.
+        CommandNotAvailable = 6,
+        /// 8: parameter write-protected.
+        WriteProtected = 8,
     }
 }
 
