@@ -493,19 +493,6 @@ impl<L> core::ops::DerefMut for TappedBase<L> {
     }
 }
 
-/// The payload-free kind of a link error, without consuming it (`LinkError<E>` is not `Copy`).
-pub fn link_error_kind<E>(e: &LinkError<E>) -> LinkErrorKind {
-    match *e {
-        LinkError::Transport(_) => LinkErrorKind::Transport,
-        LinkError::WorkingCounter { expected, received } => {
-            LinkErrorKind::WorkingCounter { expected, received }
-        }
-        LinkError::NotOperational => LinkErrorKind::NotOperational,
-        LinkError::MailboxTimeout => LinkErrorKind::MailboxTimeout,
-        LinkError::InvalidWheel { wheel } => LinkErrorKind::InvalidWheel { wheel },
-    }
-}
-
 impl<L: BaseLink> BaseLink for TappedBase<L> {
     type Error = L::Error;
 
@@ -518,7 +505,7 @@ impl<L: BaseLink> BaseLink for TappedBase<L> {
         if let Some(tap) = self.tap.as_mut() {
             match &r {
                 Ok(()) => tap.exchange(commands, Ok(statuses)),
-                Err(e) => tap.exchange(commands, Err(link_error_kind(e))),
+                Err(e) => tap.exchange(commands, Err(e.kind())),
             }
         }
         r
@@ -533,7 +520,7 @@ impl<L: BaseLink> BaseLink for TappedBase<L> {
         if let Some(tap) = self.tap.as_mut() {
             match &r {
                 Ok(reply) => tap.mailbox(wheel, request, Ok(reply)),
-                Err(e) => tap.mailbox(wheel, request, Err(link_error_kind(e))),
+                Err(e) => tap.mailbox(wheel, request, Err(e.kind())),
             }
         }
         r

@@ -255,33 +255,16 @@ impl<'a> Request<'a> {
             b"HS" => Command::Sensitivity(fields(symbol, params, [1])?[0] as u8),
             b"GD" | b"GS" => {
                 let [start, end, cluster] = fields(symbol, params, [4, 4, 2])?;
-                Command::Single {
-                    encoding: if symbol[1] == b'D' {
-                        Encoding::Three
-                    } else {
-                        Encoding::Two
-                    },
-                    range: ScanRange {
-                        start: start as u16,
-                        end: end as u16,
-                        cluster: cluster as u8,
-                    },
-                }
+                let (encoding, range) = scan_head(symbol, start, end, cluster);
+                Command::Single { encoding, range }
             }
             b"MD" | b"MS" => {
                 let [start, end, cluster, interval, scans] =
                     fields(symbol, params, [4, 4, 2, 1, 2])?;
+                let (encoding, range) = scan_head(symbol, start, end, cluster);
                 Command::Stream {
-                    encoding: if symbol[1] == b'D' {
-                        Encoding::Three
-                    } else {
-                        Encoding::Two
-                    },
-                    range: ScanRange {
-                        start: start as u16,
-                        end: end as u16,
-                        cluster: cluster as u8,
-                    },
+                    encoding,
+                    range,
                     interval: interval as u8,
                     scans: scans as u8,
                 }
@@ -380,4 +363,19 @@ fn put_range(out: &mut [u8], pos: &mut usize, r: ScanRange) -> Result<(), Encode
     put_decimal(out, pos, r.start.into(), 4)?;
     put_decimal(out, pos, r.end.into(), 4)?;
     put_decimal(out, pos, r.cluster.into(), 2)
+}
+
+/// The value encoding a G*/M* symbol names (`D`: 3 characters, `S`: 2) and its step range.
+fn scan_head(symbol: [u8; 2], start: u32, end: u32, cluster: u32) -> (Encoding, ScanRange) {
+    let encoding = if symbol[1] == b'D' {
+        Encoding::Three
+    } else {
+        Encoding::Two
+    };
+    let range = ScanRange {
+        start: start as u16,
+        end: end as u16,
+        cluster: cluster as u8,
+    };
+    (encoding, range)
 }

@@ -117,17 +117,24 @@ pub enum LinkErrorKind {
     },
 }
 
+impl<E> LinkError<E> {
+    /// The error without the transport's payload.
+    pub fn kind(&self) -> LinkErrorKind {
+        match *self {
+            LinkError::Transport(_) => LinkErrorKind::Transport,
+            LinkError::WorkingCounter { expected, received } => {
+                LinkErrorKind::WorkingCounter { expected, received }
+            }
+            LinkError::NotOperational => LinkErrorKind::NotOperational,
+            LinkError::MailboxTimeout => LinkErrorKind::MailboxTimeout,
+            LinkError::InvalidWheel { wheel } => LinkErrorKind::InvalidWheel { wheel },
+        }
+    }
+}
+
 impl<E> From<LinkError<E>> for LinkErrorKind {
     fn from(e: LinkError<E>) -> Self {
-        match e {
-            LinkError::Transport(_) => Self::Transport,
-            LinkError::WorkingCounter { expected, received } => {
-                Self::WorkingCounter { expected, received }
-            }
-            LinkError::NotOperational => Self::NotOperational,
-            LinkError::MailboxTimeout => Self::MailboxTimeout,
-            LinkError::InvalidWheel { wheel } => Self::InvalidWheel { wheel },
-        }
+        e.kind()
     }
 }
 
