@@ -3,9 +3,11 @@
 //! Each call, without blocking on any device:
 //! 1. pumps the GP9 driver, exchanges process data with the base (last command out, encoder
 //!    ticks in), moves the estimate by the odometry and blends in a fresh GP9 fix;
-//! 2. pumps the URG driver; on a new scan: maps it from the current pose estimate, updates the
-//!    clearance grid, and asks the planner for a decision (this is the per-scan work the
-//!    benchmarks time);
+//! 2. pumps the URG driver; on a new scan: matches it against the map to correct the pose
+//!    ([`crate::estimate::scan_match`]), maps it from the corrected pose, updates the clearance
+//!    grid, keeps its returns for the map-independent safety check
+//!    ([`crate::nav::scan_guard`]), and asks the planner for a decision (this is the per-scan work
+//!    the benchmarks time);
 //! 3. computes the velocity for the current decision and hands it to the base for the next cycle.
 //!
 //! A robot that loses its sensors stops: no valid scan for [`ControllerConfig::scan_timeout`] or
@@ -19,9 +21,10 @@
 use crate::drivers::base::{BaseLink, BodyVelocity, YoubotBase, YoubotBaseConfig};
 use crate::drivers::gp9::{latlon_to_north_east, GeoPoint, Gp9Config, Gp9Driver};
 use crate::drivers::urg::{UrgConfig, UrgDriver};
-use crate::estimate::{Estimator, EstimatorConfig};
+use crate::estimate::{Estimator, EstimatorConfig, MatchConfig, ScanMatcher};
 use crate::geometry::{Point2, Pose2, URG_MOUNT};
 use crate::map::{ClearanceGrid, GridGeometry, OccupancyGrid};
+use crate::nav::scan_guard::{GuardPoint, ScanGuard, MAX_RETURNS};
 use crate::nav::{NavConfig, NavMode, Navigator};
 use crate::plan::{Decision, MapView, Planner};
 use crate::time::{Duration, Instant};
@@ -79,6 +82,8 @@ pub struct ControllerConfig {
     pub nav_mode: NavMode,
     /// Pose filter settings.
     pub estimator: EstimatorConfig,
+    /// Scan-to-map matching settings.
+    pub matcher: MatchConfig,
     /// Longest gap between valid scans before the robot stops (issue: 250 ms).
     pub scan_timeout: Duration,
     /// How far a beam without a return is taken as seen-free, metres (thesis: 4 m rated range).
@@ -94,6 +99,7 @@ impl Default for ControllerConfig {
             nav: NavConfig::default(),
             nav_mode: NavMode::Omni,
             estimator: EstimatorConfig::default(),
+            matcher: MatchConfig::default(),
             scan_timeout: Duration::from_millis(250),
             free_range_m: 4.0,
         }
@@ -137,6 +143,8 @@ pub struct Controller<'a, P: Planner> {
     gp9: Gp9Driver,
     base: YoubotBase,
     estimator: Estimator,
+    matcher: ScanMatcher,
+    guard: ScanGuard,
     nav: Navigator,
     config: ControllerConfig,
     goal: Goal,
@@ -169,6 +177,8 @@ impl<'a, P: Planner> Controller<'a, P> {
             gp9: Gp9Driver::new(config.gp9.clone()),
             base: YoubotBase::new(config.base.clone()),
             estimator: Estimator::new(config.estimator),
+            matcher: ScanMatcher::new(config.matcher),
+            guard: ScanGuard::new(),
             nav: Navigator::new(config.nav_mode, config.nav),
             config,
             goal,
@@ -194,13 +204,22 @@ impl<'a, P: Planner> Controller<'a, P> {
         // 3 m away by 3 cm).
         self.gp9.poll(now, gp9);
         let base_ok = self.base.poll(now, base).is_ok();
-        self.estimator.predict(self.base.odometry().pose);
+        let odometry = self.base.odometry().pose;
+        self.estimator.predict(now, odometry);
         let fix = self.gp9.fix(now);
         if let Some(fix) = fix {
             if Some(fix.position_at) != self.last_fix_at {
                 self.last_fix_at = Some(fix.position_at);
-                self.estimator
-                    .correct(Point2::new(fix.east_m, fix.north_m), fix.heading_rad);
+                self.estimator.correct_heading(fix.heading_rad);
+                let position = Point2::new(fix.east_m, fix.north_m);
+                // A fix off the map is outside anything this mission can reach: refused before
+                // it can move the frame (the filter counts it).
+                let position = if self.maps.grid.cell_at(position).is_some() {
+                    position
+                } else {
+                    Point2::new(f32::NAN, f32::NAN)
+                };
+                self.estimator.correct_position(fix.position_at, position);
             }
         }
         let mut scan_processed = false;
@@ -231,12 +250,15 @@ impl<'a, P: Planner> Controller<'a, P> {
             }
             (None, Some(pose)) if self.mission.is_some() => {
                 self.phase = self.phase_for(&self.decision);
+                let mut returns: heapless::Vec<GuardPoint, MAX_RETURNS> = heapless::Vec::new();
+                self.guard.current_into(&odometry, &mut returns);
                 let v = self.nav.update(
                     now,
                     &self.decision,
                     &pose,
                     &self.maps.clearance,
                     &self.maps.grid,
+                    &returns,
                 );
                 self.watch_blocked(now, &pose);
                 self.base.command(now, v);
@@ -277,6 +299,20 @@ impl<'a, P: Planner> Controller<'a, P> {
         let Some(scan) = self.urg.last_scan() else {
             return false;
         };
+        self.guard
+            .update(scan.rays(), &URG_MOUNT, self.base.odometry().pose);
+        if self.maps.grid.occupied_count() > 0 {
+            match self
+                .matcher
+                .match_scan(&self.maps.grid, &pose, &URG_MOUNT, scan.rays())
+            {
+                Ok(m) => {
+                    self.estimator.correct_match(&m);
+                }
+                Err(_) => self.estimator.reject_match(),
+            }
+        }
+        let pose = self.estimator.pose().unwrap_or(pose);
         let sensor = pose.compose(&URG_MOUNT);
         self.maps
             .grid
@@ -359,6 +395,11 @@ impl<'a, P: Planner> Controller<'a, P> {
     /// The navigator (motion state, safety interventions).
     pub fn nav(&self) -> &Navigator {
         &self.nav
+    }
+
+    /// The pose filter (estimate, covariance, what it took and refused).
+    pub fn estimator(&self) -> &Estimator {
+        &self.estimator
     }
 
     /// Scans received so far.

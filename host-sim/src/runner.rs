@@ -284,10 +284,26 @@ pub fn goal_uncertainty_m(noise: NoiseModel) -> f32 {
 
 /// The controller configuration of a simulated mission.
 pub fn controller_config(nav_mode: NavMode) -> ControllerConfig {
-    ControllerConfig {
+    let mut c = ControllerConfig {
         nav_mode,
         ..Default::default()
+    };
+    if let Ok(v) = std::env::var("ROTA_XH") {
+        c.estimator.heading_sigma_rad = v.parse().unwrap();
     }
+    if let Ok(v) = std::env::var("ROTA_XF") {
+        c.matcher.fit_radius_m = v.parse().unwrap();
+    }
+    if let Ok(v) = std::env::var("ROTA_XR") {
+        c.matcher.max_range_m = v.parse().unwrap();
+    }
+    if let Ok(v) = std::env::var("ROTA_XS") {
+        c.matcher.search_radius_m = v.parse().unwrap();
+    }
+    if let Ok(v) = std::env::var("ROTA_XM") {
+        c.matcher.min_points = v.parse().unwrap();
+    }
+    c
 }
 
 /// The goal as the firmware gets it: world metres, or latitude/longitude through `home`.
@@ -372,7 +388,7 @@ fn simulate<P: Planner>(
     let noise = Noise::new(spec.noise, spec.seed);
     let slip = match spec.noise {
         NoiseModel::None => 0.0,
-        NoiseModel::Datasheet => 0.02,
+        NoiseModel::Datasheet => std::env::var("ROTA_XSLIP").ok().and_then(|v| v.parse().ok()).unwrap_or(0.02),
     };
     let mut dev = Devices {
         urg: UrgEmulator::new(UrgEmulatorConfig::default()),
@@ -420,6 +436,7 @@ fn simulate<P: Planner>(
     let max_us = (spec.max_sim_time_s * 1e6) as u64;
     let mut now_us = 0u64;
     let mut fault_since: Option<u64> = None;
+    let mut trace_origin = None;
     let wall_start = std::time::Instant::now();
     let mut last_progress = wall_start;
     let dt = CYCLE_US as f64 * 1e-6;
@@ -518,16 +535,37 @@ fn simulate<P: Planner>(
             };
             break;
         }
+        if let (Some(est), None) = (report.pose, trace_origin) {
+            trace_origin = Some((est, pose));
+            if std::env::var_os("ROTA_TRACE").is_some() { eprintln!("origin est={est:?} true={pose:?} t={now_us}"); }
+        }
         if std::env::var_os("ROTA_TRACE").is_some() && now_us % 1_000_000 == 0 {
+            let err = match (report.pose, trace_origin) {
+                (Some(e), Some((e0, t0))) => {
+                    let de = (e.position.x - e0.position.x, e.position.y - e0.position.y);
+                    let dt = ((pose.x - t0.x) as f32, (pose.y - t0.y) as f32);
+                    let pe = ((de.0 - dt.0).powi(2) + (de.1 - dt.1).powi(2)).sqrt();
+                    let he = wrap(((e.theta - e0.theta) as f64) - (pose.theta - t0.theta));
+                    format!(" est_err={pe:.3}m/{:.2}deg", he.to_degrees())
+                }
+                _ => String::new(),
+            };
+            let st = controller.estimator().stats();
             eprintln!(
-                "t={:.0} pose=({:.2},{:.2},{:.2}) {:?} {:?} cmd={:?}",
+                "t={:.0} pose=({:.4},{:.4},{:.4}) {:?} {:?} cmd={:?}{err} match={}/{} rej h{} f{} o{} est={:?}",
                 now_us as f64 * 1e-6,
                 pose.x,
                 pose.y,
                 pose.theta,
                 report.phase,
                 controller.nav().motion(),
-                report.command
+                report.command,
+                st.scan_matches,
+                st.match_rejects,
+                st.heading_rejects,
+                st.fix_rejects,
+                st.odometry_rejects,
+                report.pose,
             );
         }
         if spec.progress && last_progress.elapsed().as_millis() >= 500 {

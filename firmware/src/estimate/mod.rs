@@ -1,50 +1,120 @@
-//! Pose estimation: wheel odometry for short-term motion, the GP9 for the absolute frame.
+//! Pose estimation: an extended Kalman filter over (x, y, θ).
 //!
-//! A complementary filter. Between GP9 fixes the estimate moves by the odometry increment (the
-//! youBot's encoders resolve about 3 µm of travel). Each GP9 fix pulls the estimate towards the
-//! fix by a small gain, separately for position and heading. The gains are deliberately low: the
-//! GP9's position error is 2.5 m CEP and wanders slowly, as GPS error does, so following it closely
-//! would shift the whole map under the robot. With low gains the map stays sharp (odometry is
-//! consistent over a mission) while the estimate still converges to the GPS frame in which the goal
-//! is given. Heading noise (±1°) is averaged in the same way. With the default 0.0002 per fix at
-//! 25 Hz the position follows the GPS with a time constant of about 200 s, longer than a mission:
-//! measured, a gain of 0.002 let the map smear by metres under datasheet noise.
+//! Sources, and how much each is trusted:
+//! - **Wheel odometry** predicts. Its process noise grows with the distance and angle travelled
+//!   (slip is proportional to motion), as a random walk: variance per metre, not per step, so the
+//!   filter's σ grows like the square root of the distance, as slip-driven drift does.
+//! - **Scan-to-map matching** ([`scan_match`]) is the main correction: a pose measurement with the
+//!   matcher's own covariance. It keeps the map sharp, because every scan is inserted from the pose
+//!   at which it fits what was mapped before.
+//! - **GP9 heading** (an AHRS, ±1°): a strong heading measurement.
+//! - **GP9 position** (GPS, 2.5 m CEP, wandering with a time constant of minutes): a weak one. Its
+//!   error is strongly correlated in time, so treating 25 fixes a second as independent would let
+//!   the GPS drag the pose, and the map with it, by its wander. Each fix's variance is therefore
+//!   inflated by the number of fixes per correlation time (`2τ/Δt`), which is what a
+//!   Gauss–Markov error of that time constant is worth; the GPS sets the global frame at start-up
+//!   (the average of the first fixes) and bounds drift only over long stretches without matches.
 //!
-//! Start-up: the first [`EstimatorConfig::init_fixes`] fixes are averaged into the initial pose
-//! before the estimate is reported, so one noisy fix does not set the frame.
+//! Nothing physically impossible is ever applied: a non-finite input, an odometry step faster than
+//! the base can move, a fix farther from the estimate than the GPS can err, or any measurement
+//! whose Mahalanobis distance exceeds its gate is rejected and counted ([`EstimatorStats`]).
+//!
+//! The covariance ([`Estimator::covariance`]) is the pose's uncertainty relative to the map. The
+//! map's frame itself is offset from the true world by the GPS error of the start-up average,
+//! which no local measurement can observe; the planners account for it by the goal's uncertainty.
+
+pub mod scan_match;
 
 use crate::geometry::{wrap_angle, Point2, Pose2};
+use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
+pub use scan_match::{MatchConfig, MatchError, MatchResult, ScanMatcher};
+
+/// χ² gate for one degree of freedom at 99.9 %.
+const GATE_1DOF: f32 = 10.83;
+/// χ² gate for two degrees of freedom at 99.9 %.
+const GATE_2DOF: f32 = 13.82;
+/// χ² gate for three degrees of freedom at 99.9 %.
+const GATE_3DOF: f32 = 16.27;
+/// Scan matches refused by the gate in a row after which the filter admits it is less sure
+/// (inflates its covariance) rather than ignore the map for ever.
+const MATCH_REJECTS_BEFORE_INFLATE: u16 = 5;
 
 /// Filter parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EstimatorConfig {
-    /// Fraction of the position difference to a fix applied per fix (dimensionless, 0..1).
-    pub position_gain: f32,
-    /// Fraction of the heading difference to a fix applied per fix (dimensionless, 0..1).
-    pub heading_gain: f32,
     /// Fixes averaged into the initial pose.
     pub init_fixes: u16,
+    /// A start-up fix farther than this from the running average restarts the average, metres
+    /// (one wild fix may not set the frame).
+    pub init_spread_m: f32,
+    /// Odometry position variance per metre travelled, m²/m.
+    pub odometry_var_per_m: f32,
+    /// Odometry heading variance per metre travelled, rad²/m.
+    pub odometry_heading_var_per_m: f32,
+    /// Odometry heading variance per radian turned, rad²/rad.
+    pub odometry_heading_var_per_rad: f32,
+    /// Fastest the base can really move, m/s: a faster odometry step is a corrupt reading.
+    pub max_speed_m_s: f32,
+    /// Fastest the base can really turn, rad/s.
+    pub max_turn_rate_rad_s: f32,
+    /// GP9 heading σ, radians.
+    pub heading_sigma_rad: f32,
+    /// GP9 position σ per axis, metres (2.5 m CEP / 1.1774).
+    pub gps_sigma_m: f32,
+    /// Correlation time of the GPS error, seconds.
+    pub gps_correlation_s: f32,
+    /// A fix farther than this from the estimate is impossible and rejected, metres.
+    pub gps_max_error_m: f32,
 }
 
 impl Default for EstimatorConfig {
     fn default() -> Self {
         Self {
-            position_gain: 0.0002,
-            heading_gain: 0.02,
             init_fixes: 10,
+            init_spread_m: 15.0,
+            odometry_var_per_m: 0.02 * 0.02,
+            odometry_heading_var_per_m: 0.02 * 0.02,
+            odometry_heading_var_per_rad: 0.03 * 0.03,
+            max_speed_m_s: 2.0,
+            max_turn_rate_rad_s: 4.0,
+            heading_sigma_rad: 1.0f32.to_radians(),
+            gps_sigma_m: 2.5 / 1.1774,
+            gps_correlation_s: 120.0,
+            gps_max_error_m: 6.0 * 2.5 / 1.1774,
         }
     }
 }
 
-/// The pose estimate (see the module docs).
+/// What the filter took and what it refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct EstimatorStats {
+    /// Scan matches applied.
+    pub scan_matches: u32,
+    /// Scan matches refused (by the matcher's own checks or by the gate).
+    pub match_rejects: u32,
+    /// GP9 position fixes refused (non-finite, impossible, or outside the gate).
+    pub fix_rejects: u32,
+    /// GP9 headings refused.
+    pub heading_rejects: u32,
+    /// Odometry steps refused (non-finite or faster than the base can move).
+    pub odometry_rejects: u32,
+}
+
+/// The pose filter (see the module docs).
 #[derive(Debug, Clone)]
 pub struct Estimator {
     config: EstimatorConfig,
-    pose: Pose2,
-    last_odometry: Option<Pose2>,
+    x: Vector3<f32>,
+    p: Matrix3<f32>,
+    last_odometry: Option<(Pose2, crate::time::Instant)>,
+    last_fix_at: Option<crate::time::Instant>,
     init_count: u16,
     init_sum: Point2,
     init_heading: Point2,
+    /// Odometry rotation since the filter was created, until it is initialised, radians.
+    init_odometry_turn: f32,
+    match_rejects_in_a_row: u16,
+    stats: EstimatorStats,
 }
 
 impl Estimator {
@@ -52,17 +122,35 @@ impl Estimator {
     pub const fn new(config: EstimatorConfig) -> Self {
         Self {
             config,
-            pose: Pose2::new(0.0, 0.0, 0.0),
+            x: Vector3::new(0.0, 0.0, 0.0),
+            p: Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
             last_odometry: None,
+            last_fix_at: None,
             init_count: 0,
             init_sum: Point2::new(0.0, 0.0),
             init_heading: Point2::new(0.0, 0.0),
+            init_odometry_turn: 0.0,
+            match_rejects_in_a_row: 0,
+            stats: EstimatorStats {
+                scan_matches: 0,
+                match_rejects: 0,
+                fix_rejects: 0,
+                heading_rejects: 0,
+                odometry_rejects: 0,
+            },
         }
     }
 
     /// The estimate, once initialised: world frame, metres and radians.
     pub fn pose(&self) -> Option<Pose2> {
-        self.initialised().then_some(self.pose)
+        self.initialised()
+            .then(|| Pose2::new(self.x.x, self.x.y, self.x.z))
+    }
+
+    /// The estimate's covariance over (x, y, θ) relative to the map (m², m·rad, rad²), once
+    /// initialised.
+    pub fn covariance(&self) -> Option<Matrix3<f32>> {
+        self.initialised().then_some(self.p)
     }
 
     /// True once enough fixes have been averaged.
@@ -70,47 +158,258 @@ impl Estimator {
         self.init_count >= self.config.init_fixes.max(1)
     }
 
-    /// Applies the motion between the previous odometry pose and `odometry` (both in the base's
-    /// odometry frame) to the estimate.
-    pub fn predict(&mut self, odometry: Pose2) {
-        if let Some(prev) = self.last_odometry {
-            let rel = Pose2 {
-                position: prev.inverse_transform(odometry.position),
-                theta: wrap_angle(odometry.theta - prev.theta),
-            };
-            self.pose = self.pose.compose(&rel);
-        }
-        self.last_odometry = Some(odometry);
+    /// What was applied and refused so far.
+    pub fn stats(&self) -> &EstimatorStats {
+        &self.stats
     }
 
-    /// Blends in a GP9 fix: `position` in the world frame (x east, y north, metres) and
-    /// `heading` (radians, counter-clockwise from east).
-    pub fn correct(&mut self, position: Point2, heading: f32) {
-        let target = self.config.init_fixes.max(1);
-        if self.init_count < target {
-            self.init_count += 1;
-            self.init_sum = self.init_sum + position;
-            self.init_heading =
-                self.init_heading + Point2::new(libm::cosf(heading), libm::sinf(heading));
-            if self.init_count == target {
-                let n = target as f32;
-                self.pose = Pose2 {
-                    position: self.init_sum * (1.0 / n),
-                    theta: self.init_heading.angle(),
-                };
-            }
+    /// Applies the motion between the previous odometry pose and `odometry` (both in the base's
+    /// odometry frame, read at `now`) to the estimate. A step the base cannot physically make in
+    /// the time since the previous one is refused (the baseline still moves on, so one corrupt
+    /// reading costs one step, not the frame).
+    pub fn predict(&mut self, now: crate::time::Instant, odometry: Pose2) {
+        let finite = odometry.position.x.is_finite()
+            && odometry.position.y.is_finite()
+            && odometry.theta.is_finite();
+        if !finite {
+            self.stats.odometry_rejects = self.stats.odometry_rejects.saturating_add(1);
             return;
         }
-        let k = self.config.position_gain;
-        self.pose.position = self.pose.position + (position - self.pose.position) * k;
-        let err = wrap_angle(heading - self.pose.theta);
-        self.pose.theta = wrap_angle(self.pose.theta + self.config.heading_gain * err);
+        let Some((prev, at)) = self.last_odometry.replace((odometry, now)) else {
+            return;
+        };
+        let rel = Pose2 {
+            position: prev.inverse_transform(odometry.position),
+            theta: wrap_angle(odometry.theta - prev.theta),
+        };
+        let dt = now.saturating_since(at).as_secs_f32();
+        let (dist, turn) = (rel.position.norm(), rel.theta.abs());
+        // Generous: a little slack for a reading that arrives late.
+        let slack = dt + 0.02;
+        if dist > self.config.max_speed_m_s * slack || turn > self.config.max_turn_rate_rad_s * slack
+        {
+            self.stats.odometry_rejects = self.stats.odometry_rejects.saturating_add(1);
+            return;
+        }
+        if !self.initialised() {
+            // The base may turn before the filter starts (the wheels move while commutation is
+            // initialised): start-up headings are taken relative to the odometry's, so their
+            // average is the heading at the end of the start-up, not in the middle of it.
+            self.init_odometry_turn = wrap_angle(self.init_odometry_turn + rel.theta);
+            return;
+        }
+        if dist == 0.0 && turn == 0.0 {
+            return;
+        }
+        let theta = self.x.z;
+        let (s, c) = (libm::sinf(theta), libm::cosf(theta));
+        let (dx, dy) = (rel.position.x, rel.position.y);
+        self.x.x += c * dx - s * dy;
+        self.x.y += s * dx + c * dy;
+        self.x.z = wrap_angle(theta + rel.theta);
+        // Jacobian of the composition with respect to the state.
+        let f = Matrix3::new(
+            1.0,
+            0.0,
+            -s * dx - c * dy,
+            0.0,
+            1.0,
+            c * dx - s * dy,
+            0.0,
+            0.0,
+            1.0,
+        );
+        let cfg = &self.config;
+        let var_xy = cfg.odometry_var_per_m * dist + 1e-8;
+        let var_t = cfg.odometry_heading_var_per_m * dist + cfg.odometry_heading_var_per_rad * turn;
+        let q = Matrix3::from_diagonal(&Vector3::new(var_xy, var_xy, var_t + 1e-10));
+        self.p = f * self.p * f.transpose() + q;
+        self.symmetrise();
+    }
+
+    /// Takes a GP9 position fix (world frame: x east, y north, metres) read at `now`. Returns
+    /// false if it was refused.
+    pub fn correct_position(&mut self, now: crate::time::Instant, position: Point2) -> bool {
+        if !(position.x.is_finite() && position.y.is_finite()) {
+            self.stats.fix_rejects = self.stats.fix_rejects.saturating_add(1);
+            return false;
+        }
+        if !self.initialised() {
+            return self.take_init_position(position);
+        }
+        let innovation = Vector2::new(position.x - self.x.x, position.y - self.x.y);
+        if innovation.norm() > self.config.gps_max_error_m {
+            self.stats.fix_rejects = self.stats.fix_rejects.saturating_add(1);
+            return false;
+        }
+        let dt = self
+            .last_fix_at
+            .map_or(0.04, |t| now.saturating_since(t).as_secs_f32())
+            .clamp(1e-3, self.config.gps_correlation_s);
+        self.last_fix_at = Some(now);
+        // The error is correlated over τ: a fix Δt after the last is worth Δt/2τ of an
+        // independent one.
+        let inflation = 2.0 * self.config.gps_correlation_s / dt;
+        let sigma2 = self.config.gps_sigma_m * self.config.gps_sigma_m;
+        let r = Matrix2::identity() * (sigma2 * inflation);
+        let h = nalgebra::Matrix2x3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0);
+        let s = h * self.p * h.transpose() + r;
+        let Some(s_inv) = s.try_inverse() else {
+            self.stats.fix_rejects = self.stats.fix_rejects.saturating_add(1);
+            return false;
+        };
+        // The gate uses the un-inflated σ: a fix beyond what the GPS can err by is refused even
+        // though the filter will only take a sliver of a good one.
+        let gate_s = h * self.p * h.transpose() + Matrix2::identity() * sigma2;
+        let d2 = gate_s
+            .try_inverse()
+            .map_or(f32::INFINITY, |g| (innovation.transpose() * g * innovation)[0]);
+        if !(d2 <= GATE_2DOF) {
+            self.stats.fix_rejects = self.stats.fix_rejects.saturating_add(1);
+            return false;
+        }
+        let k = self.p * h.transpose() * s_inv;
+        self.apply(k * innovation, k * h);
+        true
+    }
+
+    /// Takes a GP9 heading (radians, counter-clockwise from east). Returns false if refused.
+    pub fn correct_heading(&mut self, heading: f32) -> bool {
+        if !heading.is_finite() {
+            self.stats.heading_rejects = self.stats.heading_rejects.saturating_add(1);
+            return false;
+        }
+        if !self.initialised() {
+            let h = heading - self.init_odometry_turn;
+            self.init_heading = self.init_heading + Point2::new(libm::cosf(h), libm::sinf(h));
+            return true;
+        }
+        let r = self.config.heading_sigma_rad * self.config.heading_sigma_rad;
+        let innovation = wrap_angle(heading - self.x.z);
+        let s = self.p[(2, 2)] + r;
+        if !(innovation * innovation / s <= GATE_1DOF) {
+            self.stats.heading_rejects = self.stats.heading_rejects.saturating_add(1);
+            return false;
+        }
+        let k = self.p.column(2) / s;
+        let mut kh = Matrix3::zeros();
+        kh.set_column(2, &k);
+        self.apply(k * innovation, kh);
+        true
+    }
+
+    /// Takes a scan match (a pose with its covariance). Returns false if the gate refused it.
+    pub fn correct_match(&mut self, m: &MatchResult) -> bool {
+        if !self.initialised() {
+            return false;
+        }
+        let innovation = Vector3::new(
+            m.pose.position.x - self.x.x,
+            m.pose.position.y - self.x.y,
+            wrap_angle(m.pose.theta - self.x.z),
+        );
+        let s = self.p + m.covariance;
+        let Some(s_inv) = s.try_inverse() else {
+            self.reject_match();
+            return false;
+        };
+        let d2 = (innovation.transpose() * s_inv * innovation)[0];
+        if !(d2 <= GATE_3DOF) {
+            self.match_rejects_in_a_row = self.match_rejects_in_a_row.saturating_add(1);
+            self.reject_match();
+            if self.match_rejects_in_a_row >= MATCH_REJECTS_BEFORE_INFLATE {
+                // The map keeps disagreeing with the filter by more than it believes possible:
+                // the filter is overconfident. Widen it so the next good match can land.
+                self.p *= 4.0;
+                self.match_rejects_in_a_row = 0;
+            }
+            return false;
+        }
+        self.match_rejects_in_a_row = 0;
+        let k = self.p * s_inv;
+        self.apply(k * innovation, k);
+        self.stats.scan_matches = self.stats.scan_matches.saturating_add(1);
+        true
+    }
+
+    /// Counts a match the matcher itself refused.
+    pub fn reject_match(&mut self) {
+        self.stats.match_rejects = self.stats.match_rejects.saturating_add(1);
+    }
+
+    fn take_init_position(&mut self, position: Point2) -> bool {
+        let target = self.config.init_fixes.max(1);
+        if self.init_count > 0 {
+            let mean = self.init_sum * (1.0 / self.init_count as f32);
+            if mean.distance(position) > self.config.init_spread_m {
+                // One of them is wild: start the average again from this fix.
+                self.stats.fix_rejects = self.stats.fix_rejects.saturating_add(1);
+                self.init_count = 0;
+                self.init_sum = Point2::default();
+                self.init_heading = Point2::default();
+            }
+        }
+        self.init_count += 1;
+        self.init_sum = self.init_sum + position;
+        if self.init_count == target {
+            let n = target as f32;
+            let mean = self.init_sum * (1.0 / n);
+            let heading = if self.init_heading.norm() > 1e-6 {
+                wrap_angle(self.init_heading.angle() + self.init_odometry_turn)
+            } else {
+                0.0
+            };
+            self.x = Vector3::new(mean.x, mean.y, heading);
+            // Relative to the map, which starts here, the pose is exact; the heading is as good
+            // as the averaged AHRS.
+            let h2 = self.config.heading_sigma_rad * self.config.heading_sigma_rad / n;
+            self.p = Matrix3::from_diagonal(&Vector3::new(1e-6, 1e-6, h2));
+        }
+        true
+    }
+
+    fn apply(&mut self, dx: Vector3<f32>, kh: Matrix3<f32>) {
+        if !dx.iter().all(|v| v.is_finite()) {
+            return;
+        }
+        self.x += dx;
+        self.x.z = wrap_angle(self.x.z);
+        self.p = (Matrix3::identity() - kh) * self.p;
+        self.symmetrise();
+    }
+
+    fn symmetrise(&mut self) {
+        let p = (self.p + self.p.transpose()) * 0.5;
+        // Keep it finite and positive: a corrupt step must not poison the filter for ever.
+        self.p = if p.iter().all(|v| v.is_finite()) {
+            p
+        } else {
+            Matrix3::from_diagonal(&Vector3::new(0.01, 0.01, 0.01))
+        };
+        for i in 0..3 {
+            self.p[(i, i)] = self.p[(i, i)].clamp(1e-10, 1e4);
+        }
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::time::{Duration, Instant};
+
+    fn at(ms: u64) -> Instant {
+        Instant::ZERO + Duration::from_millis(ms)
+    }
+
+    fn ready(x: f32, y: f32, heading: f32) -> Estimator {
+        let mut e = Estimator::new(EstimatorConfig {
+            init_fixes: 1,
+            ..Default::default()
+        });
+        e.correct_heading(heading);
+        e.correct_position(at(0), Point2::new(x, y));
+        e
+    }
 
     #[test]
     fn initial_pose_is_the_average_of_the_first_fixes() {
@@ -120,7 +419,8 @@ mod tests {
         });
         for (i, x) in [1.0, 1.2, 0.8, 1.0].iter().enumerate() {
             assert!(e.pose().is_none(), "reported after {i} fixes");
-            e.correct(Point2::new(*x, 2.0), 0.1);
+            e.correct_heading(0.1);
+            e.correct_position(at(i as u64 * 40), Point2::new(*x, 2.0));
         }
         let p = e.pose().unwrap();
         assert!((p.position.x - 1.0).abs() < 1e-5 && (p.position.y - 2.0).abs() < 1e-5);
@@ -128,37 +428,105 @@ mod tests {
     }
 
     #[test]
-    fn odometry_moves_the_estimate_in_the_world_frame() {
+    fn a_wild_start_up_fix_does_not_set_the_frame() {
         let mut e = Estimator::new(EstimatorConfig {
-            init_fixes: 1,
+            init_fixes: 3,
             ..Default::default()
         });
-        e.correct(Point2::new(0.0, 0.0), core::f32::consts::FRAC_PI_2);
-        // Odometry frame starts at its own origin facing its own +x.
-        e.predict(Pose2::new(0.0, 0.0, 0.0));
-        e.predict(Pose2::new(1.0, 0.0, 0.0));
+        for (i, x) in [1e20, 1.0, 1.0, 1.0].iter().enumerate() {
+            e.correct_heading(0.0);
+            e.correct_position(at(i as u64 * 40), Point2::new(*x, 0.0));
+        }
         let p = e.pose().unwrap();
-        // Facing north, one metre forward is one metre north.
-        assert!((p.position.x).abs() < 1e-5 && (p.position.y - 1.0).abs() < 1e-5);
+        assert!((p.position.x - 1.0).abs() < 1e-5, "{p:?}");
     }
 
     #[test]
-    fn a_biased_fix_moves_the_estimate_only_slowly() {
-        let mut e = Estimator::new(EstimatorConfig {
-            init_fixes: 1,
-            ..Default::default()
-        });
-        e.correct(Point2::new(0.0, 0.0), 0.0);
-        for _ in 0..20 {
-            e.correct(Point2::new(2.0, 0.0), 0.0);
+    fn odometry_moves_the_estimate_in_the_world_frame() {
+        let mut e = ready(0.0, 0.0, core::f32::consts::FRAC_PI_2);
+        // Odometry frame starts at its own origin facing its own +x.
+        e.predict(at(0), Pose2::new(0.0, 0.0, 0.0));
+        for k in 1..=100 {
+            e.predict(at(10 * k), Pose2::new(0.01 * k as f32, 0.0, 0.0));
+        }
+        let p = e.pose().unwrap();
+        // Facing north, one metre forward is one metre north.
+        assert!((p.position.x).abs() < 1e-4 && (p.position.y - 1.0).abs() < 1e-4);
+        // And the uncertainty grew with the distance.
+        assert!(e.covariance().unwrap()[(0, 0)] > 1e-4);
+    }
+
+    #[test]
+    fn an_impossible_odometry_step_is_refused() {
+        let mut e = ready(0.0, 0.0, 0.0);
+        e.predict(at(0), Pose2::new(0.0, 0.0, 0.0));
+        // 3 m in 10 ms: corrupt encoder ticks.
+        e.predict(at(10), Pose2::new(3.0, 0.0, 0.0));
+        // Back to the true reading: relative to the corrupt one also impossible.
+        e.predict(at(20), Pose2::new(0.005, 0.0, 0.0));
+        e.predict(at(30), Pose2::new(0.010, 0.0, 0.0));
+        let p = e.pose().unwrap();
+        assert!(p.position.x.abs() < 0.01, "{p:?}");
+        assert_eq!(e.stats().odometry_rejects, 2);
+        e.predict(at(40), Pose2::new(f32::NAN, 0.0, 0.0));
+        assert_eq!(e.stats().odometry_rejects, 3);
+        assert!(e.pose().unwrap().position.x.is_finite());
+    }
+
+    #[test]
+    fn absurd_fixes_are_refused_and_good_ones_move_the_estimate_only_slowly() {
+        let mut e = ready(0.0, 0.0, 0.0);
+        for (i, x) in [1e20f32, 1e4, f32::NAN, 40.0].iter().enumerate() {
+            assert!(!e.correct_position(at(40 * (i as u64 + 1)), Point2::new(*x, *x)));
+        }
+        assert_eq!(e.stats().fix_rejects, 4);
+        assert_eq!(e.pose().unwrap().position, Point2::new(0.0, 0.0));
+        // A plausible but biased fix (2 m off) for a second: the estimate barely follows.
+        for i in 0..25 {
+            assert!(e.correct_position(at(200 + 40 * i), Point2::new(2.0, 0.0)));
         }
         let x = e.pose().unwrap().position.x;
-        assert!(x > 0.0 && x < 0.2, "{x}");
-        // Heading converges faster than position but also without jumping.
-        for _ in 0..20 {
-            e.correct(Point2::new(0.0, 0.0), 0.5);
+        assert!(x > 0.0 && x < 0.05, "{x}");
+    }
+
+    #[test]
+    fn heading_is_a_strong_measurement_but_gated() {
+        let mut e = ready(0.0, 0.0, 0.0);
+        e.predict(at(0), Pose2::new(0.0, 0.0, 0.0));
+        // Odometry says the robot turned 0.2 rad; the AHRS says 0.1 over a second of fixes.
+        e.predict(at(10), Pose2::new(0.0, 0.0, 0.02));
+        for _ in 0..25 {
+            e.correct_heading(0.01);
         }
-        let th = e.pose().unwrap().theta;
-        assert!(th > 0.05 && th < 0.5, "{th}");
+        assert!((e.pose().unwrap().theta - 0.01).abs() < 0.005);
+        // A heading 90° off the estimate is not believed.
+        assert!(!e.correct_heading(1.6));
+        assert_eq!(e.stats().heading_rejects, 1);
+    }
+
+    #[test]
+    fn a_match_corrects_and_an_absurd_one_is_gated() {
+        let mut e = ready(0.0, 0.0, 0.0);
+        e.predict(at(0), Pose2::new(0.0, 0.0, 0.0));
+        for k in 1..=100 {
+            e.predict(at(10 * k), Pose2::new(0.01 * k as f32, 0.0, 0.0));
+        }
+        // The scan says the robot is 3 cm short of where odometry put it.
+        let m = MatchResult {
+            pose: Pose2::new(0.97, 0.0, 0.0),
+            covariance: Matrix3::from_diagonal(&Vector3::new(1e-4, 1e-4, 1e-5)),
+            points: 200,
+            rms_m: 0.01,
+        };
+        assert!(e.correct_match(&m));
+        let x = e.pose().unwrap().position.x;
+        assert!((x - 0.97).abs() < 0.01, "{x}");
+        let far = MatchResult {
+            pose: Pose2::new(2.0, 0.0, 0.0),
+            ..m
+        };
+        assert!(!e.correct_match(&far));
+        assert_eq!(e.stats().scan_matches, 1);
+        assert_eq!(e.stats().match_rejects, 1);
     }
 }

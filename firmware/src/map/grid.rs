@@ -194,6 +194,19 @@ impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
                 .is_some_and(|&v| occupied(v))
     }
 
+    /// Hit evidence of the occupied cell at signed coordinates (`col`, `row`): 1..=7, more for a
+    /// cell returns keep landing in; 0 for a cell that is not occupied or is off the grid.
+    pub fn occupied_hits_at(&self, col: i32, row: i32) -> u8 {
+        if col < 0 || row < 0 {
+            return 0;
+        }
+        self.cells
+            .get(row as usize)
+            .and_then(|r| r.get(col as usize))
+            .filter(|&&v| occupied(v))
+            .map_or(0, |&v| ((v >> HIT_SHIFT) & HIT_MAX).max(1))
+    }
+
     /// Number of occupied cells.
     pub fn occupied_count(&self) -> u32 {
         self.occupied_count

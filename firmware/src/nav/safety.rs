@@ -1,17 +1,26 @@
-//! The last check before a command reaches the wheels: never move into a known obstacle.
+//! The last check before a command reaches the wheels: never move into an obstacle.
 //!
 //! The youBot's rectangular footprint (plus a margin) is swept along the commanded translation over
 //! its stopping distance (`v²/2a` plus one scan period of travel, as the map is only as fresh as the
-//! last scan), and turned through its stopping angle for the commanded rotation. If an occupied
-//! cell of the map lies in the sweep, the command is scaled down until it is clear (first as a
-//! whole, then rotation or translation alone), down to a stop. A cell already within the margin
-//! may not come any closer than the bare body; a cell inside the bare body (a map artefact, or an
-//! obstacle that moved) does not freeze the robot.
+//! last scan), and turned through its stopping angle for the commanded rotation. Two sets of
+//! obstacle points are held against the sweep:
+//! - the newest scan's confirmed returns in the robot frame ([`super::scan_guard`]): they do not
+//!   depend on the map or the pose estimate, so a drifted estimate cannot let the robot into
+//!   anything the laser sees;
+//! - the map's occupied cells near the robot, for the URG's blind sector behind it.
+//!
+//! If a point lies in the sweep, the command is scaled down until it is clear (first as a whole,
+//! then rotation or translation alone), down to a stop. A point already within the margin may not
+//! come any closer; a point inside the bare body (a map artefact, or an obstacle that moved) does
+//! not freeze the robot. Every capacity limit fails closed: when more map cells lie near the robot
+//! than the buffer holds, the rest are checked by walking the map again for each candidate, never
+//! skipped.
 
 use super::NavConfig;
 use crate::drivers::base::BodyVelocity;
 use crate::geometry::{body_circumradius_m, Point2, Pose2, BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M};
 use crate::map::ClearanceGrid;
+use super::scan_guard::GuardPoint;
 
 /// Time the robot keeps moving on a command before the next scan can stop it, seconds.
 const REACTION_S: f32 = 0.1;
@@ -25,12 +34,13 @@ const MAX_NEAR: usize = 4096;
 const SCALES: [f32; 5] = [1.0, 0.7, 0.5, 0.3, 0.15];
 
 /// Returns `v` scaled down as far as needed for its stopping sweep to stay clear of the map's
-/// obstacles (see the module docs).
+/// obstacles and of the newest scan's returns `scan` (robot frame, now), see the module docs.
 pub fn make_safe<const W: usize, const H: usize>(
     grid: &ClearanceGrid<W, H>,
     pose: &Pose2,
     v: BodyVelocity,
     config: &NavConfig,
+    scan: &[GuardPoint],
 ) -> BodyVelocity {
     let speed = Point2::new(v.vx_m_s, v.vy_m_s).norm();
     let reach = body_circumradius_m()
@@ -38,8 +48,9 @@ pub fn make_safe<const W: usize, const H: usize>(
         + stopping_distance(speed, config)
         + 2.0 * grid.fine_resolution_m();
     let mut near: heapless::Vec<Point2, MAX_NEAR> = heapless::Vec::new();
-    collect_near(grid, pose, reach, &mut near);
-    if near.is_empty() {
+    let overflowed = collect_near(grid, pose, reach, &mut near);
+    let scan_reach = |g: &GuardPoint| g.position.norm() <= reach + g.want_m;
+    if near.is_empty() && !overflowed && !scan.iter().any(scan_reach) {
         return v;
     }
     // A cell's obstacle may lie anywhere in the cell, up to half its diagonal from the centre we
@@ -62,25 +73,51 @@ pub fn make_safe<const W: usize, const H: usize>(
             omega_rad_s: v.omega_rad_s * rs,
         };
         let sweep = Sweep::new(&cand, config);
-        if near.iter().all(|&p| sweep.keeps_clear(p, want)) {
+        let clear = scan
+            .iter()
+            .all(|g| sweep.keeps_clear(g.position, g.want_m.max(config.safety_margin_m)))
+            && near.iter().all(|&p| sweep.keeps_clear(p, want))
+            && (!overflowed || map_stays_clear(grid, pose, reach, &sweep, want));
+        if clear {
             return cand;
         }
     }
     BodyVelocity::default()
 }
 
-/// The robot-frame direction away from the nearest known obstacle within `reach_m` of the body
-/// (a unit vector), if there is one: where to back off to when every wanted motion is refused.
+/// The exhaustive map check for when the near-cell buffer overflowed: walks every occupied cell
+/// within `reach` again (slower, never partial).
+fn map_stays_clear<const W: usize, const H: usize>(
+    grid: &ClearanceGrid<W, H>,
+    pose: &Pose2,
+    reach: f32,
+    sweep: &Sweep,
+    want: f32,
+) -> bool {
+    let mut clear = true;
+    grid.for_each_obstacle_near(pose.position, reach, |centre| {
+        if clear {
+            let p = pose.inverse_transform(centre);
+            clear = p.norm() > reach || sweep.keeps_clear(p, want);
+        }
+    });
+    clear
+}
+
+/// The robot-frame direction away from the nearest known obstacles within `reach_m` of the body
+/// (a unit vector), if there are any: where to back off to when every wanted motion is refused.
+/// Both the map's cells and the newest scan's returns `scan` push.
 pub fn escape_direction<const W: usize, const H: usize>(
     grid: &ClearanceGrid<W, H>,
     pose: &Pose2,
     reach_m: f32,
+    scan: &[GuardPoint],
 ) -> Option<Point2> {
     let mut near: heapless::Vec<Point2, MAX_NEAR> = heapless::Vec::new();
     collect_near(grid, pose, body_circumradius_m() + reach_m, &mut near);
     // Push away from every close point, the closest the hardest.
     let mut push = Point2::default();
-    for &p in near.iter() {
+    for p in near.iter().copied().chain(scan.iter().map(|g| g.position)) {
         let d = body_distance(p);
         if d < reach_m && p.norm() > 1e-6 {
             let w = 1.0 / (d.max(0.002) * d.max(0.002));
@@ -229,15 +266,17 @@ pub fn stopping_distance(v: f32, config: &NavConfig) -> f32 {
     v * v / (2.0 * config.max_accel_m_s2) + v * REACTION_S
 }
 
+/// Collects the robot-frame positions of the occupied cells within `reach` metres into `out`;
+/// true if there were more than it holds (the caller must then not trust `out` alone).
 fn collect_near<const W: usize, const H: usize, const N: usize>(
     grid: &ClearanceGrid<W, H>,
     pose: &Pose2,
     reach: f32,
     out: &mut heapless::Vec<Point2, N>,
-) {
+) -> bool {
     // Nothing within the clearance: nothing to collect (clearance is exact up to its cap).
     if grid.clearance_at(pose.position) > reach {
-        return;
+        return false;
     }
     let mut full = false;
     grid.for_each_obstacle_near(pose.position, reach, |centre| {
@@ -246,6 +285,7 @@ fn collect_near<const W: usize, const H: usize, const N: usize>(
             full = true;
         }
     });
+    full
 }
 
 #[cfg(test)]

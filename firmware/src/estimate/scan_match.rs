@@ -1,0 +1,560 @@
+//! Scan-to-map matching: where must the robot be for this scan to lie on the map built so far?
+//!
+//! An iterative closest-line search (point-to-line ICP over the occupancy grid, solved by
+//! Gauss–Newton, in the spirit of Hector SLAM's optimisation on the map itself rather than on a
+//! second scan). For each scan return, projected from the current guess:
+//! 1. the nearest occupied fine cell within [`MatchConfig::search_radius_m`] is found by a bounded
+//!    window walk over the grid;
+//! 2. the occupied cells within [`fit_cells`] of it are fitted with a line (centroid and
+//!    principal direction). A wall smeared over several cells by range noise still has its centre
+//!    line there, so the residual is the point's distance to that line along its normal, with
+//!    sub-cell precision. Where the cells form no line (a post, a corner) the residual is the
+//!    vector to the nearest cell;
+//! 3. the 3 x 3 normal equations over all points (Huber-weighted) give a pose step; association
+//!    is redone from the new pose, up to [`MatchConfig::iterations`] times.
+//!
+//! The result carries a covariance (residual variance times the inverse information), so a
+//! corridor that only fixes the robot across its axis says so and the estimator keeps odometry
+//! along it. A match with too few associated points, too few inliers or a step larger than the
+//! search could justify is refused: a bad match must never move the pose.
+//!
+//! Work is bounded by the scan's size, the iteration count and the window: at most
+//! `STEPS / stride · iterations · (2R+1)²` cell reads, independent of the pose's magnitude (a pose
+//! off the grid simply finds nothing).
+
+use crate::geometry::{Point2, Pose2};
+use crate::map::{OccupancyGrid, ScanRay};
+use nalgebra::{Matrix2, Matrix3, Vector3};
+
+/// Most points matched per scan.
+const MAX_POINTS: usize = 400;
+
+/// Matching parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MatchConfig {
+    /// Farthest a return may lie from the nearest mapped obstacle to be associated with it,
+    /// metres. Bounds how far off the guess may be.
+    pub search_radius_m: f32,
+    /// Returns nearer than this to the sensor are not matched, metres.
+    pub min_range_m: f32,
+    /// Returns farther than this are not matched (their range error grows with range), metres.
+    pub max_range_m: f32,
+    /// Every `stride`-th beam is matched.
+    pub stride: usize,
+    /// Gauss–Newton iterations (each re-associates).
+    pub iterations: u8,
+    /// Residual beyond which a point's weight falls off (Huber), metres.
+    pub huber_m: f32,
+    /// Fewest associated points for a match.
+    pub min_points: u16,
+    /// Smallest share of the candidate returns that must be associated (0..1).
+    pub min_inlier_share: f32,
+    /// Largest correction a match may make, metres and radians.
+    pub max_step_m: f32,
+    /// Largest heading correction a match may make, radians.
+    pub max_step_rad: f32,
+    /// Floor of the per-point residual σ used for the covariance, metres (the map's own blur).
+    pub min_sigma_m: f32,
+    /// Half-size of the square of cells around the nearest occupied cell that the local line is
+    /// fitted to, metres: wider than a wall's band of noisy returns, so the fit finds its middle.
+    pub fit_radius_m: f32,
+}
+
+impl Default for MatchConfig {
+    fn default() -> Self {
+        Self {
+            search_radius_m: 0.08,
+            min_range_m: 0.1,
+            max_range_m: 4.0,
+            stride: 2,
+            iterations: 5,
+            huber_m: 0.02,
+            min_points: 40,
+            min_inlier_share: 0.4,
+            max_step_m: 0.15,
+            max_step_rad: 0.1,
+            min_sigma_m: 0.01,
+            fit_radius_m: 0.03,
+        }
+    }
+}
+
+/// Why a match was refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MatchError {
+    /// Fewer returns found a mapped obstacle than [`MatchConfig::min_points`] (an empty or
+    /// unfamiliar map).
+    TooFewPoints,
+    /// Too small a share of the returns found a mapped obstacle.
+    TooFewInliers,
+    /// The normal equations were singular (nothing constrains the pose).
+    Degenerate,
+    /// The correction exceeded [`MatchConfig::max_step_m`] or [`MatchConfig::max_step_rad`].
+    StepTooLarge,
+}
+
+impl core::fmt::Display for MatchError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(match self {
+            Self::TooFewPoints => "too few returns near mapped obstacles",
+            Self::TooFewInliers => "too small a share of returns near mapped obstacles",
+            Self::Degenerate => "the scan does not constrain the pose",
+            Self::StepTooLarge => "the correction is larger than the search allows",
+        })
+    }
+}
+
+impl core::error::Error for MatchError {}
+
+/// A successful match.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MatchResult {
+    /// The robot pose that puts the scan on the map, world frame (metres, radians).
+    pub pose: Pose2,
+    /// Its covariance over (x, y, θ): m², m·rad, rad².
+    pub covariance: Matrix3<f32>,
+    /// Returns associated with a mapped obstacle in the last iteration.
+    pub points: u16,
+    /// Root-mean-square residual of the associated returns, metres.
+    pub rms_m: f32,
+}
+
+/// Matches scans against an occupancy grid (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScanMatcher {
+    config: MatchConfig,
+}
+
+impl ScanMatcher {
+    /// A matcher with `config`.
+    pub const fn new(config: MatchConfig) -> Self {
+        Self { config }
+    }
+
+    /// The parameters.
+    pub fn config(&self) -> &MatchConfig {
+        &self.config
+    }
+
+    /// Finds the robot pose near `guess` at which `rays` (scanner frame; the scanner sits at
+    /// `mount` in the robot frame) best fit `grid`.
+    pub fn match_scan<const W: usize, const H: usize>(
+        &self,
+        grid: &OccupancyGrid<W, H>,
+        guess: &Pose2,
+        mount: &Pose2,
+        rays: impl Iterator<Item = ScanRay>,
+    ) -> Result<MatchResult, MatchError> {
+        let c = &self.config;
+        // Scan points in the robot frame.
+        let mut points: heapless::Vec<(Point2, f32), MAX_POINTS> = heapless::Vec::new();
+        for (i, ray) in rays.enumerate() {
+            if i % c.stride.max(1) != 0 {
+                continue;
+            }
+            let Some(r) = ray.range_m else { continue };
+            if !(r >= c.min_range_m && r <= c.max_range_m) {
+                continue;
+            }
+            let local = Point2::new(
+                r * libm::cosf(ray.bearing_rad),
+                r * libm::sinf(ray.bearing_rad),
+            );
+            // The URG's range error grows with range (±3 % beyond 1 m): far returns say less.
+            let sigma = (0.01 * r).max(c.min_sigma_m);
+            if points.push((mount.transform(local), sigma)).is_err() {
+                break;
+            }
+        }
+        if points.len() < usize::from(c.min_points) {
+            return Err(MatchError::TooFewPoints);
+        }
+        let mut pose = *guess;
+        let mut last = None;
+        for _ in 0..c.iterations.max(1) {
+            let normal = self.normal_equations(grid, &pose, &points);
+            if normal.points < c.min_points {
+                return Err(MatchError::TooFewPoints);
+            }
+            let step = solve(&normal.h, &normal.g).ok_or(MatchError::Degenerate)?;
+            pose = Pose2 {
+                position: pose.position + Point2::new(step.x, step.y),
+                theta: crate::geometry::wrap_angle(pose.theta + step.z),
+            };
+            let done = step.x.abs() < 1e-4 && step.y.abs() < 1e-4 && step.z.abs() < 1e-4;
+            last = Some(normal);
+            if done {
+                break;
+            }
+        }
+        let normal = last.ok_or(MatchError::TooFewPoints)?;
+        if (normal.points as f32) < c.min_inlier_share * points.len() as f32 {
+            return Err(MatchError::TooFewInliers);
+        }
+        let moved = pose.position - guess.position;
+        let turned = crate::geometry::wrap_angle(pose.theta - guess.theta);
+        if !(moved.norm() <= c.max_step_m && turned.abs() <= c.max_step_rad) {
+            return Err(MatchError::StepTooLarge);
+        }
+        let dof = (normal.rows as f32 - 3.0).max(1.0) / normal.rows.max(1) as f32;
+        let rms = libm::sqrtf(normal.sq_sum / normal.rows.max(1) as f32);
+        // Residual variance per unit weight (the weights already carry each return's σ); a
+        // well-fitting scan is still no better than the map's cells allow.
+        let per_unit = normal.weighted_sq_sum / (normal.weight_sum.max(1e-12) * dof);
+        let sigma2 = per_unit.max(c.min_sigma_m * c.min_sigma_m);
+        let info = normal.h + Matrix3::identity() * 1e-6;
+        let covariance = info.try_inverse().ok_or(MatchError::Degenerate)? * sigma2;
+        if !covariance.iter().all(|v| v.is_finite()) {
+            return Err(MatchError::Degenerate);
+        }
+        Ok(MatchResult {
+            pose,
+            covariance,
+            points: normal.points,
+            rms_m: rms,
+        })
+    }
+
+    /// Associates every point with the map from `pose` and sums the weighted normal equations.
+    fn normal_equations<const W: usize, const H: usize>(
+        &self,
+        grid: &OccupancyGrid<W, H>,
+        pose: &Pose2,
+        points: &[(Point2, f32)],
+    ) -> Normal {
+        let c = &self.config;
+        let res = grid.resolution_m();
+        let radius_cells = libm::ceilf(c.search_radius_m / res) as i32;
+        let fit_cells = (libm::ceilf(c.fit_radius_m / res) as i32).clamp(1, 16);
+        let mut n = Normal::default();
+        for &(local, sigma) in points {
+            let p = pose.transform(local);
+            let Some(assoc) = associate(grid, p, radius_cells, c.search_radius_m, fit_cells) else {
+                continue;
+            };
+            n.points += 1;
+            // d p / d θ: the point swings about the robot centre.
+            let arm = p - pose.position;
+            let dtheta = Point2::new(-arm.y, arm.x);
+            // Residuals in units of the return's own σ, Huber beyond `huber_m` of it; the sums
+            // are scaled back to metres by the smallest σ so the covariance stays in m², rad².
+            let scale = c.min_sigma_m / sigma;
+            let mut add_row = |e: f32, jx: f32, jy: f32, jt: f32| {
+                let huber = c.huber_m.max(sigma);
+                let w = if e.abs() <= huber {
+                    1.0
+                } else {
+                    huber / e.abs()
+                } * scale
+                    * scale;
+                let j = Vector3::new(jx, jy, jt);
+                n.h += j * j.transpose() * w;
+                n.g += j * (w * e);
+                n.sq_sum += e * e;
+                n.weighted_sq_sum += w * e * e;
+                n.weight_sum += w;
+                n.rows += 1;
+            };
+            match assoc {
+                Association::Line { normal, offset } => {
+                    let e = normal.dot(p) - offset;
+                    add_row(e, normal.x, normal.y, normal.dot(dtheta));
+                }
+                Association::Point(q) => {
+                    let d = p - q;
+                    add_row(d.x, 1.0, 0.0, dtheta.x);
+                    add_row(d.y, 0.0, 1.0, dtheta.y);
+                }
+            }
+        }
+        n
+    }
+}
+
+impl Default for ScanMatcher {
+    fn default() -> Self {
+        Self::new(MatchConfig::default())
+    }
+}
+
+/// Sums of the Gauss–Newton normal equations `h · step = −g`.
+#[derive(Default)]
+struct Normal {
+    h: Matrix3<f32>,
+    g: Vector3<f32>,
+    sq_sum: f32,
+    weighted_sq_sum: f32,
+    weight_sum: f32,
+    rows: u32,
+    points: u16,
+}
+
+/// Solves `h · x = −g` with a little Levenberg damping (a direction the scan does not constrain
+/// gets no step rather than a huge one).
+fn solve(h: &Matrix3<f32>, g: &Vector3<f32>) -> Option<Vector3<f32>> {
+    let damping = 1e-4 * (h.trace() / 3.0).max(1e-6);
+    let a = h + Matrix3::identity() * damping;
+    let x = a.cholesky()?.solve(&(-g));
+    x.iter().all(|v| v.is_finite()).then_some(x)
+}
+
+/// What a point was associated with.
+enum Association {
+    /// The local line `normal · p = offset` (unit normal).
+    Line { normal: Point2, offset: f32 },
+    /// The nearest occupied cell's centre (no line there).
+    Point(Point2),
+}
+
+/// The map feature nearest world point `p`: the line through the occupied cells around the
+/// nearest occupied cell within `radius_cells` (and `radius_m`), or that cell alone.
+fn associate<const W: usize, const H: usize>(
+    grid: &OccupancyGrid<W, H>,
+    p: Point2,
+    radius_cells: i32,
+    radius_m: f32,
+    fit_cells: i32,
+) -> Option<Association> {
+    let (pc, pr) = grid.cell_coords(p);
+    let res = grid.resolution_m();
+    // Cell coordinates of a point off the grid may be huge: nothing to find there.
+    let span = (W.max(H) as i32).saturating_add(radius_cells);
+    if pc < -radius_cells || pr < -radius_cells || pc > span || pr > span {
+        return None;
+    }
+    let mut best: Option<(i32, i32, f32)> = None;
+    for r in pr - radius_cells..=pr + radius_cells {
+        for col in pc - radius_cells..=pc + radius_cells {
+            if !grid.is_occupied_at(col, r) {
+                continue;
+            }
+            let (dc, dr) = ((col - pc) as f32, (r - pr) as f32);
+            let d2 = dc * dc + dr * dr;
+            if best.is_none_or(|(_, _, b)| d2 < b) {
+                best = Some((col, r, d2));
+            }
+        }
+    }
+    let (bc, br, _) = best?;
+    let centre_of = |col: i32, r: i32| {
+        grid.cell_centre(crate::map::Cell::new(
+            col.clamp(0, u16::MAX as i32) as u16,
+            r.clamp(0, u16::MAX as i32) as u16,
+        ))
+    };
+    let q = centre_of(bc, br);
+    if q.distance(p) > radius_m + res {
+        return None;
+    }
+    // Local line fit: centroid and scatter of the occupied cells around q, in cell units
+    // relative to q (small numbers, no cancellation).
+    let (mut n, mut sx, mut sy, mut sxx, mut sxy, mut syy) = (0.0f32, 0.0, 0.0, 0.0, 0.0, 0.0);
+    // Cells are weighted by their hits: under range noise a surface's returns scatter over a band
+    // of cells, most of them in the cells on the surface, so the weighted centre line is the
+    // surface rather than the middle of the band.
+    let mut cells = 0;
+    for r in br - fit_cells..=br + fit_cells {
+        for col in bc - fit_cells..=bc + fit_cells {
+            let hits = grid.occupied_hits_at(col, r);
+            if hits == 0 {
+                continue;
+            }
+            let w = f32::from(hits);
+            // World axes: x east with the column, y north against the row.
+            let (x, y) = ((col - bc) as f32, (br - r) as f32);
+            cells += 1;
+            n += w;
+            sx += w * x;
+            sy += w * y;
+            sxx += w * x * x;
+            sxy += w * x * y;
+            syy += w * y * y;
+        }
+    }
+    if cells < 3 {
+        return Some(Association::Point(q));
+    }
+    let (mx, my) = (sx / n, sy / n);
+    let cov = Matrix2::new(
+        sxx / n - mx * mx,
+        sxy / n - mx * my,
+        sxy / n - mx * my,
+        syy / n - my * my,
+    );
+    let eig = cov.symmetric_eigen();
+    let (small, large) = if eig.eigenvalues[0] <= eig.eigenvalues[1] {
+        (0, 1)
+    } else {
+        (1, 0)
+    };
+    // A line is much longer than it is thick; a blob is not.
+    if eig.eigenvalues[large] <= 0.0 || eig.eigenvalues[small] > 0.25 * eig.eigenvalues[large] {
+        return Some(Association::Point(q));
+    }
+    let v = eig.eigenvectors.column(small);
+    let normal = Point2::new(v[0], v[1]);
+    let len = normal.norm();
+    if !(len > 0.5) {
+        return Some(Association::Point(q));
+    }
+    let normal = normal * (1.0 / len);
+    let centroid = q + Point2::new(mx * res, my * res);
+    Some(Association::Line {
+        normal,
+        offset: normal.dot(centroid),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::map::GridGeometry;
+
+    type Grid = OccupancyGrid<401, 401>;
+
+    /// A box room 3 x 2 m with one pillar, as the grid would map it: every cell on its walls hit.
+    fn room() -> Box<Grid> {
+        let mut g = Box::new(Grid::new(GridGeometry {
+            centre: Point2::new(0.0, 0.0),
+            resolution_m: 0.01,
+        }));
+        g.reset(GridGeometry {
+            centre: Point2::new(0.0, 0.0),
+            resolution_m: 0.01,
+        });
+        let sensor = Pose2::new(0.0, 0.0, 0.0);
+        // Mark the walls by shooting a return at each wall cell twice.
+        for _ in 0..2 {
+            let rays = wall_points().map(|p| ScanRay {
+                bearing_rad: p.angle(),
+                range_m: Some(p.norm()),
+            });
+            g.integrate_scan(&sensor, rays, 4.0);
+        }
+        g
+    }
+
+    fn wall_points() -> impl Iterator<Item = Point2> {
+        let xs = (-150..=150).map(|i| i as f32 * 0.01);
+        let ys = (-100..=100).map(|i| i as f32 * 0.01);
+        xs.clone()
+            .flat_map(|x| [Point2::new(x, 1.0), Point2::new(x, -1.0)])
+            .chain(ys.flat_map(|y| [Point2::new(1.5, y), Point2::new(-1.5, y)]))
+            .chain((0..40).map(|k| {
+                let a = k as f32 * core::f32::consts::TAU / 40.0;
+                Point2::new(0.6 + 0.08 * libm::cosf(a), 0.4 + 0.08 * libm::sinf(a))
+            }))
+    }
+
+    /// What the scanner at `sensor` would measure of the room, beam by beam (682 beams).
+    fn scan_from(sensor: Pose2) -> heapless::Vec<ScanRay, 682> {
+        let mut rays = heapless::Vec::new();
+        for i in 0..682 {
+            let bearing = crate::drivers::urg::Scan::bearing_rad(i);
+            let dir = Point2::new(1.0, 0.0).rotated(sensor.theta + bearing);
+            // March along the beam to the first wall cell the exact geometry holds.
+            let mut range = None;
+            for k in 1..500 {
+                let t = k as f32 * 0.005;
+                let q = sensor.position + dir * t;
+                let pillar = (q - Point2::new(0.6, 0.4)).norm() <= 0.08;
+                if q.x.abs() >= 1.5 || q.y.abs() >= 1.0 || pillar {
+                    range = Some(t);
+                    break;
+                }
+            }
+            let _ = rays.push(ScanRay {
+                bearing_rad: bearing,
+                range_m: range,
+            });
+        }
+        rays
+    }
+
+    #[test]
+    fn an_offset_guess_is_pulled_onto_the_map() {
+        let grid = room();
+        let truth = Pose2::new(-0.3, 0.1, 0.2);
+        let mount = crate::geometry::URG_MOUNT;
+        let rays = scan_from(truth.compose(&mount));
+        let guess = Pose2::new(-0.35, 0.14, 0.23);
+        let m = ScanMatcher::default()
+            .match_scan(&grid, &guess, &mount, rays.iter().copied())
+            .expect("matches");
+        assert!(
+            m.pose.position.distance(truth.position) < 0.01,
+            "{:?}",
+            m.pose
+        );
+        assert!((m.pose.theta - truth.theta).abs() < 0.005, "{:?}", m.pose);
+        // The covariance is small and positive.
+        assert!(m.covariance[(0, 0)] > 0.0 && m.covariance[(0, 0)] < 1e-3);
+    }
+
+    #[test]
+    fn an_empty_map_or_a_far_guess_refuses() {
+        let mut empty = Box::new(Grid::new(GridGeometry::default()));
+        empty.reset(GridGeometry::default());
+        let mount = crate::geometry::URG_MOUNT;
+        let rays = scan_from(Pose2::new(0.0, 0.0, 0.0).compose(&mount));
+        let m = ScanMatcher::default();
+        assert_eq!(
+            m.match_scan(&empty, &Pose2::default(), &mount, rays.iter().copied()),
+            Err(MatchError::TooFewPoints)
+        );
+        // A guess off the grid by 1e20 m finds nothing and costs a bounded walk.
+        let grid = room();
+        let far = Pose2::new(1e20, -1e20, 0.0);
+        assert!(m
+            .match_scan(&grid, &far, &mount, rays.iter().copied())
+            .is_err());
+    }
+
+    #[test]
+    fn a_corridor_is_uncertain_along_its_axis() {
+        // Only the two long walls: x is unconstrained, y and θ are.
+        let mut g = Box::new(Grid::new(GridGeometry::default()));
+        g.reset(GridGeometry {
+            centre: Point2::new(0.0, 0.0),
+            resolution_m: 0.01,
+        });
+        let walls = || {
+            (-150..=150)
+                .map(|i| i as f32 * 0.01)
+                .flat_map(|x| [Point2::new(x, 0.6), Point2::new(x, -0.6)])
+        };
+        for _ in 0..2 {
+            g.integrate_scan(
+                &Pose2::default(),
+                walls().map(|p| ScanRay {
+                    bearing_rad: p.angle(),
+                    range_m: Some(p.norm()),
+                }),
+                4.0,
+            );
+        }
+        let rays: heapless::Vec<ScanRay, 700> = walls()
+            .filter(|p| p.x > -1.2 && p.x < 1.2)
+            .map(|p| {
+                let q = p - Point2::new(0.0, 0.02);
+                ScanRay {
+                    bearing_rad: q.angle(),
+                    range_m: Some(q.norm()),
+                }
+            })
+            .collect();
+        let m = ScanMatcher::new(MatchConfig {
+            stride: 1,
+            ..Default::default()
+        })
+        .match_scan(
+            &g,
+            &Pose2::new(0.0, 0.0, 0.0),
+            &Pose2::default(),
+            rays.iter().copied(),
+        )
+        .expect("matches");
+        assert!((m.pose.position.y - 0.02).abs() < 0.005, "{:?}", m.pose);
+        assert!(m.covariance[(0, 0)] > 100.0 * m.covariance[(1, 1)]);
+    }
+}
