@@ -11,6 +11,7 @@
 //! - [`serve`]: the emulated devices in real time on ptys, TCP and a Unix socket (`rota-sim serve`).
 //! - [`capture`]: capture files (every byte on every link, `rota-sim run --capture`).
 //! - [`replay`]: replays a capture into the firmware and compares its bytes (`rota-sim replay`).
+//! - [`urglog`]: maps real URG-04LX logs through the firmware's driver and grid (`rota-sim map`).
 #![deny(missing_docs)]
 
 pub mod capture;
@@ -21,4 +22,5 @@ pub mod picture;
 pub mod replay;
 pub mod runner;
 pub mod serve;
+pub mod urglog;
 pub mod world;

@@ -21,6 +21,7 @@ USAGE:
                [--seed N] [--noise none|datasheet] [--max-sim-time S]
                [--goal-metres] [--capture PATH] [--picture PATH.png|.svg] [--json] [--quiet]
   rota-sim replay CAPTURE
+  rota-sim map LOG [--picture PATH.png] [--json]
 
   rota-sim serve --world PATH [--cell-size M] [--bounds X0,Y0,X1,Y1] [--start X,Y,THETA]
                  [--goal X,Y] [--seed N] [--noise none|datasheet]
@@ -37,6 +38,12 @@ USAGE:
                   parameters (format: docs/capture-format.md)
   replay          feed a capture's device bytes into the firmware and compare every byte it
                   sends; exit 0 `identical`, 1 the first difference, 2 a damaged capture
+  map             map a real URG-04LX log (data/urg-logs/*.dat format) the robot's way: each
+                  scan as SCIP 2.0 MD bytes from the emulated URG into the firmware's URG driver,
+                  mapped by the firmware's occupancy grid from differential-drive odometry;
+                  prints the map's sharpness figures (occupied cells, wall thickness,
+                  first-half/second-half consistency), with --json as one JSON line; --picture
+                  draws the odometry-only map beside the (pending) scan-matched one
 ";
 
 /// A one-line error for the user; exit status 2.
@@ -52,6 +59,7 @@ fn main() -> ExitCode {
         }
         Some("serve") => cmd_serve(&args[1..]),
         Some("replay") => cmd_replay(&args[1..]),
+        Some("map") => cmd_map(&args[1..]),
         Some("-h") | Some("--help") | Some("help") | None => {
             print!("{USAGE}");
             return ExitCode::SUCCESS;
@@ -527,4 +535,97 @@ fn print_sizes() {
         + size_of::<ClearwayPlanner>()
         + size_of::<Controller<'static, ClearwayPlanner>>();
     println!("{total:>10}  total with the default (clearway) planner");
+}
+
+fn cmd_map(args: &[String]) -> Result<ExitCode, CliError> {
+    use rota_host_sim::urglog::parse::UrgLog;
+    use rota_host_sim::urglog::picture::write_map_picture;
+    use rota_host_sim::urglog::pipeline::{map_log, PipelineConfig};
+    use rota_host_sim::urglog::sharpness::Sharpness;
+    use rota_host_sim::urglog::{LogEstimator, OdometryOnly};
+    if args.iter().any(|a| a == "-h" || a == "--help") {
+        print!("{USAGE}");
+        return Ok(ExitCode::SUCCESS);
+    }
+    let (log_path, rest) = match args.split_first() {
+        Some((p, rest)) if !p.starts_with("--") => (p.as_str(), rest),
+        _ => {
+            return Err(CliError(
+                "usage: rota-sim map LOG [--picture PATH.png] [--json]".into(),
+            ))
+        }
+    };
+    let a = Args::parse(rest, &["--json"], &["--picture"])?;
+    let log = UrgLog::read(Path::new(log_path)).map_err(CliError)?;
+    let estimators: Vec<Box<dyn LogEstimator + Send>> = vec![Box::new(OdometryOnly::new())];
+    let m = map_log(&log, &PipelineConfig::default(), estimators);
+    if let Some(p) = a.value("--picture") {
+        let path = PathBuf::from(p);
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)
+                .map_err(|e| CliError(format!("{}: {e}", dir.display())))?;
+        }
+        write_map_picture(&path, log_path, &m).map_err(|e| CliError(format!("{p}: {e}")))?;
+    }
+    let figures = |s: &Sharpness| {
+        serde_json::json!({
+            "occupied_cells": s.occupied_cells,
+            "wall_thickness_mean_m": round4(s.walls.mean_m),
+            "wall_thickness_median_m": round4(s.walls.median_m),
+            "wall_cells_measured": s.walls.cells_measured,
+            "consistency_3cm": s.consistency.fraction.map(round4),
+            "consistency_cells_compared": s.consistency.cells_compared,
+        })
+    };
+    let run_json = |name: &str| {
+        m.runs.iter().find(|r| r.name == name).map(|r| {
+            let last = r.trajectory.last().copied().unwrap_or_default();
+            let mut v = figures(&r.sharpness);
+            v["final_pose"] = serde_json::json!([
+                round3(f64::from(last.position.x)),
+                round3(f64::from(last.position.y)),
+                round3(f64::from(last.theta))
+            ]);
+            v
+        })
+    };
+    let f = &m.driver_faults;
+    let summary = serde_json::json!({
+        "log": log_path,
+        "scans_in_log": m.scans_in_log,
+        "scans_sent": m.scans_sent,
+        "scans_mapped": m.scans_mapped,
+        "dropped_lines": m.dropped_lines,
+        "driver_faults": f.checksum + f.wrong_echo + f.error_status + f.silence + f.framing
+            + f.bad_length + f.bad_parameters + f.serial + f.reconnects,
+        "sim_time_s": round3(m.sim_time_s),
+        "odometry_path_m": round3(m.odometry_path_m),
+        "cell_m": round4(f64::from(m.geometry.resolution_m)),
+        "grid_centre_m": [round3(f64::from(m.geometry.centre.x)), round3(f64::from(m.geometry.centre.y))],
+        "odometry": run_json("odometry"),
+        "matched": run_json("matched"),
+    });
+    if a.flag("--json") {
+        println!("{summary}");
+    } else {
+        println!(
+            "{log_path}: {} of {} scans mapped through the URG driver, {:.1} m of odometry, {:.1} cm cells",
+            m.scans_mapped,
+            m.scans_in_log,
+            m.odometry_path_m,
+            100.0 * m.geometry.resolution_m
+        );
+        for r in &m.runs {
+            println!(
+                "  {}: {}",
+                r.name,
+                rota_host_sim::urglog::picture::caption(&r.sharpness)
+            );
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn round4(v: f64) -> f64 {
+    (v * 1e4).round() / 1e4
 }

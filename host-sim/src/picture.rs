@@ -50,7 +50,8 @@ const MAX_SIDE_PX: f64 = 1600.0;
 /// Smallest picture side, pixels.
 const MIN_SIDE_PX: f64 = 400.0;
 
-type Rgb = [u8; 3];
+/// A colour: red, green, blue.
+pub(crate) type Rgb = [u8; 3];
 const FLOOR: Rgb = [255, 255, 255];
 const TILE: Rgb = [215, 215, 215];
 const OBSTACLE: Rgb = [190, 190, 190];
@@ -133,15 +134,7 @@ pub fn write_picture(path: &Path, input: &PictureInput) -> io::Result<()> {
         Some("png") => {
             let view = View::for_world(input.world);
             let canvas = rasterise(&view, input);
-            let file = BufWriter::new(std::fs::File::create(path)?);
-            let mut enc = png::Encoder::new(file, canvas.w, canvas.h);
-            enc.set_color(png::ColorType::Rgb);
-            enc.set_depth(png::BitDepth::Eight);
-            let mut writer = enc.write_header().map_err(io::Error::other)?;
-            writer
-                .write_image_data(&canvas.data)
-                .map_err(io::Error::other)?;
-            writer.finish().map_err(io::Error::other)
+            write_png(path, canvas.w, canvas.h, &canvas.data, &[])
         }
         Some("svg") => {
             let mut file = BufWriter::new(std::fs::File::create(path)?);
@@ -155,14 +148,46 @@ pub fn write_picture(path: &Path, input: &PictureInput) -> io::Result<()> {
     }
 }
 
-struct Canvas {
-    w: u32,
-    h: u32,
-    data: Vec<u8>,
+/// Writes an 8-bit RGB image of `width` x `height` pixels (`rgb`: 3 bytes per pixel, row-major,
+/// top row first) as a PNG, with `text` as PNG `tEXt` chunks (keyword, value).
+pub fn write_png(
+    path: &Path,
+    width: u32,
+    height: u32,
+    rgb: &[u8],
+    text: &[(&str, &str)],
+) -> io::Result<()> {
+    let file = BufWriter::new(std::fs::File::create(path)?);
+    let mut enc = png::Encoder::new(file, width, height);
+    enc.set_color(png::ColorType::Rgb);
+    enc.set_depth(png::BitDepth::Eight);
+    for (keyword, value) in text {
+        enc.add_text_chunk(keyword.to_string(), value.to_string())
+            .map_err(io::Error::other)?;
+    }
+    let mut writer = enc.write_header().map_err(io::Error::other)?;
+    writer.write_image_data(rgb).map_err(io::Error::other)?;
+    writer.finish().map_err(io::Error::other)
+}
+
+/// An RGB raster, row-major, top row first.
+pub(crate) struct Canvas {
+    pub(crate) w: u32,
+    pub(crate) h: u32,
+    pub(crate) data: Vec<u8>,
 }
 
 impl Canvas {
-    fn set(&mut self, i: i64, j: i64, c: Rgb) {
+    /// A `w` x `h` canvas filled with `c`.
+    pub(crate) fn filled(w: u32, h: u32, c: Rgb) -> Canvas {
+        let mut data = Vec::with_capacity(3 * w as usize * h as usize);
+        for _ in 0..w as usize * h as usize {
+            data.extend_from_slice(&c);
+        }
+        Canvas { w, h, data }
+    }
+
+    pub(crate) fn set(&mut self, i: i64, j: i64, c: Rgb) {
         if i >= 0 && j >= 0 && (i as u32) < self.w && (j as u32) < self.h {
             let k = 3 * (j as usize * self.w as usize + i as usize);
             self.data[k..k + 3].copy_from_slice(&c);
@@ -170,7 +195,7 @@ impl Canvas {
     }
 
     /// Fills pixels whose centres lie in [x0, x1) x [y0, y1) (pixel units); at least one pixel.
-    fn fill_rect(&mut self, x0: f64, y0: f64, x1: f64, y1: f64, c: Rgb) {
+    pub(crate) fn fill_rect(&mut self, x0: f64, y0: f64, x1: f64, y1: f64, c: Rgb) {
         let i0 = (x0 - 0.5).ceil() as i64;
         let j0 = (y0 - 0.5).ceil() as i64;
         let i1 = ((x1 - 0.5).ceil() as i64).max(i0 + 1);
@@ -182,7 +207,7 @@ impl Canvas {
         }
     }
 
-    fn disc(&mut self, cx: f64, cy: f64, r: f64, c: Rgb) {
+    pub(crate) fn disc(&mut self, cx: f64, cy: f64, r: f64, c: Rgb) {
         let r2 = r * r;
         for j in (cy - r).floor() as i64..=(cy + r).ceil() as i64 {
             for i in (cx - r).floor() as i64..=(cx + r).ceil() as i64 {
@@ -214,7 +239,7 @@ impl Canvas {
     }
 
     /// A line `width` px wide: discs stamped every half pixel along it.
-    fn line(&mut self, a: (f64, f64), b: (f64, f64), width: f64, c: Rgb) {
+    pub(crate) fn line(&mut self, a: (f64, f64), b: (f64, f64), width: f64, c: Rgb) {
         let len = ((b.0 - a.0).powi(2) + (b.1 - a.1).powi(2)).sqrt();
         if !len.is_finite() || len > 1e6 {
             return;
