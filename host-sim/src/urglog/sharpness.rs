@@ -7,8 +7,10 @@
 //! λ_max ≥ λ_min; λ_min is the variance across the wall's principal direction. A band of width
 //! `w` filled uniformly has variance w²/12 across it, so the thickness is
 //! `w = sqrt(12·λ_min + s²)` (the `s²` is each square's own spread: a wall one cell thick
-//! measures exactly `s`). Two copies of one wall a distance `d` apart (odometry drift) measure
-//! about `sqrt(d² + s²)` as long as `d` is inside the window. Cells with fewer than
+//! measures exactly `s`). This is exact for a wall smeared evenly across a band (many copies
+//! drifting apart, as odometry draws a wall seen over and over); two distinct thin copies a
+//! distance `d` apart measure `sqrt(3·d² + s²)` (17.4 cm for `d` = 10 cm at 2 cm cells). Bands
+//! wider than the window (30 cm across) are underestimated. Cells with fewer than
 //! [`MIN_PATCH_CELLS`] occupied cells in their window (specks, not walls) are not measured. The
 //! figure is the mean over measured cells (the median too); corners count like any other cell,
 //! so a perfect map of a room with corners still measures a little over `s`.
