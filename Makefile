@@ -3,7 +3,7 @@ CARGO ?= cargo
 NOSTD_RUSTFLAGS = -C link-arg=-nostartfiles -C link-arg=-static -C link-arg=-nostdlib
 FUZZ_SECONDS ?= 20
 
-.PHONY: all build test unit lint fmt check-nostd fuzz-build fuzz-smoke bench mission mission-thesis rota clients
+.PHONY: all build test unit lint fmt check-nostd fuzz-build fuzz-smoke bench mission mission-thesis urg-maps rota clients
 
 all: build
 
@@ -17,6 +17,11 @@ mission:
 ## The same mission with the thesis's planner.
 mission-thesis:
 	$(CARGO) run --release -p rota-host-sim --bin rota-sim -- run --world worlds/thesis-complex.toml --planner thesis --picture out/thesis-complex-thesis.png --json
+
+## The real URG-04LX logs of data/urg-logs mapped through the firmware (odometry only, for now).
+urg-maps:
+	$(CARGO) run --release -p rota-host-sim --bin rota-sim -- map data/urg-logs/exp1.dat --picture out/exp1-map.png --json
+	$(CARGO) run --release -p rota-host-sim --bin rota-sim -- map data/urg-logs/exp2.dat --picture out/exp2-map.png --json
 
 ## Everything CI checks: lint, the no_std link probe, every test, the fuzz targets' build, and
 ## the real third-party clients against the emulated devices.

@@ -13,6 +13,12 @@
 //! emulator stamps a scan with the start of its period), and mapped once per
 //! [`LogEstimator`] into three grids: the whole log, its first half and its second half (the last
 //! two only for [`sharpness::consistency`]).
+//!
+//! The grid drops "self hits" by the youBot's geometry (`geometry::is_self_hit`: the strip
+//! 0–68 mm behind the lens, within 0.2 m to either side). The logged robot is not a youBot, but
+//! the published logs hold no reading under 200 mm, so the rule drops none of their returns.
+//! Ranges beyond the 4 m free range are still mapped as hits, as the controller does (about 5 %
+//! of the logs' distances).
 
 use std::collections::BTreeMap;
 
