@@ -61,6 +61,11 @@ pub enum Phase {
     Returning,
     /// At the goal.
     Arrived,
+    /// The given goal is out of reach; at the reachable point nearest to it within its
+    /// uncertainty (see [`Decision::NearGoal`]).
+    NearGoal,
+    /// Wedged: [`MAX_ESCAPES`] ways out from the same spot failed; the wheels are stopped for good.
+    Stuck,
     /// Declared impossible, and back at the start.
     BackAtStart,
     /// Stopped because of `FaultReason`; resumes by itself when the data is back.
@@ -155,11 +160,19 @@ pub struct Controller<'a, P: Planner> {
     last_fix_at: Option<Instant>,
     scans: u32,
     blocked_since: Option<Instant>,
+    /// Where the robot was first blocked, and how many blocked reports came from near there.
+    stuck_at: Option<(Point2, u8)>,
 }
 
 /// How long the safety check may refuse every motion before the planner is told, so it can route
 /// around the spot.
 const BLOCKED_REPORT_AFTER: Duration = Duration::from_millis(1000);
+/// Blocked reports from within [`STUCK_RADIUS_M`] of one spot after which the mission ends as
+/// [`Phase::Stuck`] instead of trying for ever.
+pub const MAX_ESCAPES: u8 = 12;
+/// Distance the robot must get from where it was first blocked for the escapes to count afresh,
+/// metres.
+pub const STUCK_RADIUS_M: f32 = 0.5;
 
 impl<'a, P: Planner> Controller<'a, P> {
     /// A controller for a mission to `goal`, using `maps` (already reset to the mission's grid
@@ -189,6 +202,7 @@ impl<'a, P: Planner> Controller<'a, P> {
             last_fix_at: None,
             scans: 0,
             blocked_since: None,
+            stuck_at: None,
         }
     }
 
@@ -244,6 +258,12 @@ impl<'a, P: Planner> Controller<'a, P> {
         let command = match (fault, pose) {
             (Some(reason), _) => {
                 self.phase = Phase::Fault(reason);
+                self.nav.halt(now);
+                self.base.stop();
+                BodyVelocity::default()
+            }
+            (None, _) if self.stuck() => {
+                self.phase = Phase::Stuck;
                 self.nav.halt(now);
                 self.base.stop();
                 BodyVelocity::default()
@@ -347,12 +367,29 @@ impl<'a, P: Planner> Controller<'a, P> {
         if now.saturating_since(since) >= BLOCKED_REPORT_AFTER {
             self.planner.report_blocked(pose, target);
             self.blocked_since = None;
+            let here = pose.position;
+            let count = match self.stuck_at {
+                Some((spot, n)) if spot.distance(here) <= STUCK_RADIUS_M => n.saturating_add(1),
+                _ => {
+                    self.stuck_at = Some((here, 0));
+                    1
+                }
+            };
+            if let Some((_, n)) = self.stuck_at.as_mut() {
+                *n = count;
+            }
         }
+    }
+
+    /// True once the robot has been wedged at one spot through [`MAX_ESCAPES`] reports.
+    fn stuck(&self) -> bool {
+        self.stuck_at.is_some_and(|(_, n)| n >= MAX_ESCAPES)
     }
 
     fn phase_for(&self, decision: &Decision) -> Phase {
         match decision {
             Decision::Arrived => Phase::Arrived,
+            Decision::NearGoal { .. } => Phase::NearGoal,
             Decision::BackAtStart => Phase::BackAtStart,
             Decision::Drive {
                 returning: true, ..

@@ -135,6 +135,11 @@ pub enum Outcome {
     Timeout,
     /// The firmware stayed in a fault for too long.
     Fault,
+    /// The given goal is out of reach: the robot stands at the reachable point nearest to it
+    /// within the goal's uncertainty (`near_goal_distance_m` says how far from the given goal).
+    NearGoal,
+    /// The firmware gave up after failing to get out of one spot (`Phase::Stuck`).
+    Stuck,
 }
 
 impl Outcome {
@@ -146,6 +151,8 @@ impl Outcome {
             Self::Collision => "collision",
             Self::Timeout => "timeout",
             Self::Fault => "fault",
+            Self::NearGoal => "near_goal",
+            Self::Stuck => "stuck",
         }
     }
 }
@@ -516,6 +523,14 @@ fn simulate<P: Planner>(
             Phase::BackAtStart => {
                 result.outcome = Outcome::Impossible;
                 result.returned_to_start = true;
+                break;
+            }
+            Phase::NearGoal => {
+                result.outcome = Outcome::NearGoal;
+                break;
+            }
+            Phase::Stuck => {
+                result.outcome = Outcome::Stuck;
                 break;
             }
             Phase::Fault(_) => {

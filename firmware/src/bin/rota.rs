@@ -11,7 +11,9 @@
 //! real bus: that backend (ethercrab) is not built yet, and `rota` says so and exits 2.
 //!
 //! A monotonic clock feeds `Controller::poll` every cycle (5 ms by default). Exit status
-//! (interfaces.md): 0 reached; 3 impossible and back at the start; 4 stopped by a fault that
+//! (interfaces.md): 0 reached; 3 impossible and back at the start; 5 near the goal (the given goal is out
+//! of reach, the robot stands at the reachable point nearest it within its uncertainty); 6 stuck
+//! (wedged at one spot through every escape); 4 stopped by a fault that
 //! lasted longer than `fault_exit_s` (10 s); 130 on SIGINT/SIGTERM (wheels stopped first); 1 when
 //! a device is missing or silent at start-up; 2 for bad arguments. Errors are one line on stderr.
 //!
@@ -392,6 +394,8 @@ fn drive<P: Planner>(
         match report.phase {
             Phase::Arrived => break 0,
             Phase::BackAtStart => break 3,
+            Phase::NearGoal => break 5,
+            Phase::Stuck => break 6,
             Phase::Starting => {
                 if let BaseState::Fault(f) = controller.base().state() {
                     if !f.is_transient() {

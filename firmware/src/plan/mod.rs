@@ -30,6 +30,12 @@ pub enum Decision {
     Hold,
     /// The goal is reached.
     Arrived,
+    /// The given goal is out of reach, and the robot stands at the reachable point nearest to it
+    /// within the goal's uncertainty (the GPS error of a goal given as latitude/longitude).
+    NearGoal {
+        /// Distance from the robot to the given goal, metres.
+        distance_m: f32,
+    },
     /// The goal was declared impossible and the robot is back at its start.
     BackAtStart,
 }

@@ -21,7 +21,7 @@ pub mod picture;
 pub mod pipeline;
 pub mod sharpness;
 
-use rota_firmware::estimate::{Estimator, EstimatorConfig};
+use rota_firmware::estimate::{Estimator, EstimatorConfig, ScanMatcher};
 use rota_firmware::geometry::{Point2, Pose2};
 use rota_firmware::map::{OccupancyGrid, ScanRay};
 
@@ -57,22 +57,36 @@ pub trait LogEstimator {
     fn on_scan(&mut self, grid: &OccupancyGrid, rays: &[ScanRay]) -> Pose2;
 }
 
-/// The firmware's [`Estimator`] on odometry alone: one fix at the origin, heading 0, at the start
-/// (`init_fixes: 1`), then only `predict` with each odometry pose.
+/// Time between the logs' scans as the firmware's estimator is told it, microseconds (the
+/// URG-04LX's 10 Hz).
+const SCAN_PERIOD_US: u64 = 100_000;
+
+/// The firmware's [`Estimator`] started at the origin with heading 0 (one start-up fix,
+/// `init_fixes: 1`), its clock advanced one scan period per odometry reading.
+fn log_estimator() -> Estimator {
+    let mut estimator = Estimator::new(EstimatorConfig {
+        init_fixes: 1,
+        ..EstimatorConfig::default()
+    });
+    estimator.correct_heading(0.0);
+    estimator.correct_position(rota_firmware::time::Instant::ZERO, Point2::new(0.0, 0.0));
+    estimator
+}
+
+/// The firmware's [`Estimator`] on odometry alone: then only `predict` with each odometry pose.
 #[derive(Debug, Clone)]
 pub struct OdometryOnly {
     estimator: Estimator,
+    readings: u64,
 }
 
 impl OdometryOnly {
     /// An estimator whose world frame is the odometry frame.
     pub fn new() -> Self {
-        let mut estimator = Estimator::new(EstimatorConfig {
-            init_fixes: 1,
-            ..EstimatorConfig::default()
-        });
-        estimator.correct(Point2::new(0.0, 0.0), 0.0);
-        Self { estimator }
+        Self {
+            estimator: log_estimator(),
+            readings: 0,
+        }
     }
 }
 
@@ -88,10 +102,79 @@ impl LogEstimator for OdometryOnly {
     }
 
     fn on_odometry(&mut self, odometry: Pose2) {
-        self.estimator.predict(odometry);
+        self.readings += 1;
+        let now = rota_firmware::time::Instant::from_micros(self.readings * SCAN_PERIOD_US);
+        self.estimator.predict(now, odometry);
     }
 
     fn on_scan(&mut self, _grid: &OccupancyGrid, _rays: &[ScanRay]) -> Pose2 {
         self.estimator.pose().unwrap_or_default()
+    }
+}
+
+/// The firmware's [`Estimator`] with its scan-to-map matcher ([`ScanMatcher`]), as on the robot
+/// but with no GP9: odometry predicts, every scan is matched against the map built so far and the
+/// match corrects the pose before the scan is mapped.
+#[derive(Debug, Clone)]
+pub struct Matched {
+    estimator: Estimator,
+    matcher: ScanMatcher,
+    readings: u64,
+}
+
+impl Matched {
+    /// An estimator whose world frame is the odometry frame at the start.
+    pub fn new() -> Self {
+        Self {
+            estimator: log_estimator(),
+            matcher: ScanMatcher::new(rota_firmware::estimate::MatchConfig {
+                search_radius_m: std::env::var("ROTA_XS").ok().and_then(|v| v.parse().ok()).unwrap_or(0.08),
+                fit_radius_m: std::env::var("ROTA_XF").ok().and_then(|v| v.parse().ok()).unwrap_or(0.03),
+                ..Default::default()
+            }),
+            readings: 0,
+        }
+    }
+
+    /// Scan matches the filter took and refused.
+    pub fn stats(&self) -> &rota_firmware::estimate::EstimatorStats {
+        self.estimator.stats()
+    }
+}
+
+impl Default for Matched {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl LogEstimator for Matched {
+    fn name(&self) -> &str {
+        "matched"
+    }
+
+    fn on_odometry(&mut self, odometry: Pose2) {
+        self.readings += 1;
+        let now = rota_firmware::time::Instant::from_micros(self.readings * SCAN_PERIOD_US);
+        self.estimator.predict(now, odometry);
+    }
+
+    fn on_scan(&mut self, grid: &OccupancyGrid, rays: &[ScanRay]) -> Pose2 {
+        let guess = self.estimator.pose().unwrap_or_default();
+        if grid.occupied_count() > 0 {
+            match self
+                .matcher
+                .match_scan(grid, &guess, &LASER_MOUNT, rays.iter().copied())
+            {
+                Ok(m) => {
+                    self.estimator.correct_match(&m);
+                }
+                Err(_) => self.estimator.reject_match(),
+            }
+        }
+        if std::env::var_os("ROTA_TRACE").is_some() && self.readings % 50 == 0 {
+            eprintln!("{:?}", self.estimator.stats());
+        }
+        self.estimator.pose().unwrap_or(guess)
     }
 }

@@ -278,17 +278,15 @@ impl Planner for ClearwayPlanner {
         }
         let grid = maps.clearance;
         let here = pose.position;
-        if self.done {
-            return if self.returning {
-                Decision::BackAtStart
-            } else {
-                Decision::Arrived
-            };
-        }
-        if here.distance(self.destination()) <= self.config.goal_tolerance_m {
+        if self.done || here.distance(self.destination()) <= self.config.goal_tolerance_m {
             self.done = true;
             return if self.returning {
                 Decision::BackAtStart
+            } else if self.substitute.is_some() {
+                // A stand-in for a goal no route reaches: not the goal, and not to be called so.
+                Decision::NearGoal {
+                    distance_m: here.distance(self.goal),
+                }
             } else {
                 Decision::Arrived
             };

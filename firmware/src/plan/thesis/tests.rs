@@ -151,7 +151,7 @@ fn run_from(
                     .min_clearance
                     .min(world.distance_to_boxes(pose.position));
             }
-            Decision::Arrived | Decision::BackAtStart => break,
+            Decision::Arrived | Decision::BackAtStart | Decision::NearGoal { .. } => break,
             Decision::Hold => panic!("held at {:?}", pose.position),
         }
     }
