@@ -7,6 +7,7 @@
 //! - [`link`]: in-memory byte links between the firmware and the emulated devices.
 //! - [`picture`]: PNG/SVG pictures of a mission (world, map, trajectory, waypoints).
 //! - [`noise`]: seeded sensor noise models (`--noise none|datasheet`).
+//! - [`metrics`]: the estimator's pose error and the map's quality against the simulated truth.
 //! - [`runner`]: the lockstep mission runner behind `rota-sim run`.
 //! - [`serve`]: the emulated devices in real time on ptys, TCP and a Unix socket (`rota-sim serve`).
 //! - [`capture`]: capture files (every byte on every link, `rota-sim run --capture`).
@@ -16,6 +17,7 @@
 pub mod capture;
 pub mod devices;
 pub mod link;
+pub mod metrics;
 pub mod noise;
 pub mod picture;
 pub mod replay;

@@ -35,6 +35,10 @@ USAGE:
                   (by default it gets latitude/longitude through the GP9 home, as on the robot)
   --capture PATH  record every byte on every link, with its simulated time, and the run's
                   parameters (format: docs/capture-format.md)
+  --json          print one JSON summary line last (fields in README.md, rota-sim), among them
+                  pose_error_m_max/_p95 (m) and heading_error_deg_max/_p95 (deg): the estimate's
+                  error with the start offset left out; map_quality (0-1): share of occupied map
+                  cells within 0.03 m of a true surface; map_occupied_cells
   replay          feed a capture's device bytes into the firmware and compare every byte it
                   sends; exit 0 `identical`, 1 the first difference, 2 a damaged capture
 ";
@@ -258,6 +262,12 @@ fn cmd_run(args: &[String]) -> Result<ExitCode, CliError> {
         "declared_impossible": r.declared_impossible,
         "safety_interventions": r.safety_interventions,
         "fault_cycles": r.fault_cycles,
+        "pose_error_m_max": r.pose_error_m_max.map(round3),
+        "pose_error_m_p95": r.pose_error_m_p95.map(round3),
+        "heading_error_deg_max": r.heading_error_deg_max.map(round3),
+        "heading_error_deg_p95": r.heading_error_deg_p95.map(round3),
+        "map_quality": r.map_quality.map(round3),
+        "map_occupied_cells": r.map_occupied_cells,
         "world": world_path.display().to_string(),
     });
     if a.flag("--json") {

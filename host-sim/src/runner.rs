@@ -20,6 +20,7 @@ use crate::devices::base::{SimBase, SimBaseConfig};
 use crate::devices::gp9::{Gp9Emulator, Gp9EmulatorConfig, Gp9Reading};
 use crate::devices::urg::{UrgEmulator, UrgEmulatorConfig, DEVICE_STEPS};
 use crate::link::{ByteLink, DevicePort, HostPort, Tap};
+use crate::metrics::{map_quality, PoseErrorTracker};
 use crate::noise::{Noise, NoiseModel};
 use crate::world::{Pose, World};
 use rota_firmware::controller::{Controller, ControllerConfig, Goal, Maps, Phase};
@@ -190,6 +191,21 @@ pub struct MissionResult {
     pub max_speed_in_outage_m_s: f64,
     /// Control cycles the firmware spent in a fault phase.
     pub fault_cycles: u64,
+    /// Largest position error of the firmware's estimate over the mission, start offset left
+    /// out ([`crate::metrics`]), metres; `None` if there never was an estimate.
+    pub pose_error_m_max: Option<f64>,
+    /// 95th percentile over control cycles of that position error, metres.
+    pub pose_error_m_p95: Option<f64>,
+    /// Largest heading error of the estimate, start offset left out, degrees.
+    pub heading_error_deg_max: Option<f64>,
+    /// 95th percentile over control cycles of that heading error, degrees.
+    pub heading_error_deg_p95: Option<f64>,
+    /// Share (0..=1) of the occupied map cells at the end whose centre, in the true frame, lies
+    /// within 3 cm of a true obstacle surface ([`crate::metrics::map_quality`]); `None` for an
+    /// empty map or without an estimate.
+    pub map_quality: Option<f64>,
+    /// Occupied cells of the firmware's map at the end.
+    pub map_occupied_cells: usize,
 }
 
 /// The fine grid geometry for a world: the thesis's 1 cm cells where the world fits in 10 m,
@@ -416,7 +432,14 @@ fn simulate<P: Planner>(
         safety_interventions: 0,
         max_speed_in_outage_m_s: 0.0,
         fault_cycles: 0,
+        pose_error_m_max: None,
+        pose_error_m_p95: None,
+        heading_error_deg_max: None,
+        heading_error_deg_p95: None,
+        map_quality: None,
+        map_occupied_cells: 0,
     };
+    let mut pose_errors = PoseErrorTracker::new();
     let max_us = (spec.max_sim_time_s * 1e6) as u64;
     let mut now_us = 0u64;
     let mut fault_since: Option<u64> = None;
@@ -441,6 +464,7 @@ fn simulate<P: Planner>(
             result.cycle_us.push(t0.elapsed().as_micros() as u64);
             result.cycles += 1;
         }
+        pose_errors.observe(report.pose, pose);
         if matches!(report.phase, Phase::Fault(_)) {
             result.fault_cycles += 1;
         }
@@ -561,6 +585,14 @@ fn simulate<P: Planner>(
             (p.x as f64, p.y as f64)
         })
         .collect();
+    result.map_occupied_cells = result.map_occupied.len();
+    result.pose_error_m_max = pose_errors.position_max_m();
+    result.pose_error_m_p95 = pose_errors.position_p95_m();
+    result.heading_error_deg_max = pose_errors.heading_max_deg();
+    result.heading_error_deg_p95 = pose_errors.heading_p95_deg();
+    result.map_quality = pose_errors
+        .offset()
+        .and_then(|f| map_quality(world, f, &result.map_occupied));
     let mut markers = Vec::new();
     controller.planner().markers(&mut |m| {
         markers.push(((m.position.x as f64, m.position.y as f64), m.kind));

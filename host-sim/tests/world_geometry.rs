@@ -302,3 +302,49 @@ fn swept_collision_in_a_grid_world() {
     assert!(w.swept_collision(a, b, hl, hw));
     assert!(!w.swept_collision(a, pose(-0.3, 0.1, 1.0), hl, hw));
 }
+
+#[test]
+fn surface_distance_of_boxes_cylinders_walls_and_bounds() {
+    let w = World::parse(
+        "bounds = [-5.0, -5.0, 5.0, 5.0]\n\
+         [[box]]\ncentre = [0.0, 0.0]\nsize = [2.0, 1.0]\nrotation_deg = 90.0\n\
+         [[cylinder]]\ncentre = [3.0, 3.0]\nradius = 0.5\n\
+         [[wall]]\npoints = [[-4.0, 3.0], [-2.0, 3.0]]\nthickness = 0.2\n",
+        rota_host_sim::world::WorldFormat::Scene,
+        &WorldOptions::default(),
+    )
+    .unwrap();
+    let d = |x: f64, y: f64| w.surface_distance(x, y, 10.0);
+    // The box is 1 m wide along x and 2 m tall along y once turned.
+    assert!((d(1.0, 0.0) - 0.5).abs() < 1e-9, "{}", d(1.0, 0.0));
+    assert!((d(0.0, 1.5) - 0.5).abs() < 1e-9);
+    assert!(
+        (d(0.3, 0.0) - 0.2).abs() < 1e-9,
+        "inside: to the nearest side"
+    );
+    assert!((d(3.0, 4.0) - 0.5).abs() < 1e-9, "cylinder from outside");
+    assert!((d(3.1, 3.0) - 0.4).abs() < 1e-9, "cylinder from inside");
+    assert!((d(-3.0, 3.5) - 0.4).abs() < 1e-9, "wall side");
+    assert!((d(-4.5, -4.8) - 0.2).abs() < 1e-9, "bounds face");
+    assert!((d(-5.3, 0.0) - 0.3).abs() < 1e-9, "beyond the bounds");
+    assert_eq!(w.surface_distance(1.5, -2.0, 0.25), 0.25, "capped");
+    // A grid world: one blocked cell at the centre of a 5 x 5 map of 1 m cells.
+    let g = World::parse(
+        "type octile\nheight 5\nwidth 5\nmap\n.....\n.....\n..@..\n.....\n.....\n",
+        rota_host_sim::world::WorldFormat::MovingAi,
+        &WorldOptions {
+            cell_size_m: Some(1.0),
+            bounds: None,
+        },
+    )
+    .unwrap();
+    assert!((g.surface_distance(1.0, 0.0, 5.0) - 0.5).abs() < 1e-9);
+    assert!(
+        (g.surface_distance(0.2, 0.0, 5.0) - 0.3).abs() < 1e-9,
+        "inside the cell"
+    );
+    assert!(
+        (g.surface_distance(2.3, 0.0, 5.0) - 0.2).abs() < 1e-9,
+        "the map's edge"
+    );
+}

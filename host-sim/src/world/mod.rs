@@ -307,6 +307,35 @@ impl World {
         }
     }
 
+    /// Distance (m) from the point to the nearest obstacle surface — a box side, a cylinder's
+    /// circle, a wall segment's side, a blocked cell's edge or a face of the bounds walls —
+    /// whether the point lies in free space or inside solid; at most `cap` (m), beyond which the
+    /// answer is `cap`. Non-finite input gives `cap`.
+    pub fn surface_distance(&self, x: f64, y: f64, cap: f64) -> f64 {
+        if !(x.is_finite() && y.is_finite()) || cap.is_nan() {
+            return cap;
+        }
+        let cap = cap.max(0.0);
+        match &self.geometry {
+            Geometry::Vector(v) => v.surface_distance_capped(x, y, cap),
+            Geometry::Grid(g) => g.surface_distance_capped(x, y, cap),
+        }
+    }
+
+    /// Distance (m) from the point to the nearest solid (0 inside solid or outside the bounds),
+    /// at most `cap` (m). Cheaper than [`World::footprint_clearance`] for a point when `cap` is
+    /// small.
+    pub fn point_clearance(&self, x: f64, y: f64, cap: f64) -> f64 {
+        if !(x.is_finite() && y.is_finite()) {
+            return 0.0;
+        }
+        let p = shapes::Rect::new(x, y, 0.0, 0.0, 0.0);
+        match &self.geometry {
+            Geometry::Vector(v) => v.clearance_capped(&p, cap),
+            Geometry::Grid(g) => g.clearance_capped(&p, cap),
+        }
+    }
+
     /// The geometry, for pictures.
     pub(crate) fn geometry(&self) -> &Geometry {
         &self.geometry

@@ -183,6 +183,31 @@ impl GridMap {
         self.cells[g as usize * self.w + c as usize] != 0
     }
 
+    /// min(distance from the point to the nearest edge between a blocked and a free cell, or to
+    /// a face of the free region, `cap`), metres.
+    pub fn surface_distance_capped(&self, x: f64, y: f64, cap: f64) -> f64 {
+        let mut best = super::shapes::box_surface_distance(&self.bounds, x, y).min(cap);
+        let here = self.is_blocked(x, y);
+        let u = (x - self.extent[0]) / self.m;
+        let g = (y - self.extent[1]) / self.m;
+        let reach = (best / self.m).ceil() as i64 + 1;
+        let (c0, g0) = (u.floor() as i64, g.floor() as i64);
+        for gg in g0 - reach..=g0 + reach {
+            for cc in c0 - reach..=c0 + reach {
+                if self.blocked_g(cc, gg) == here {
+                    continue;
+                }
+                // Distance from the point to this cell's square.
+                let x0 = self.extent[0] + cc as f64 * self.m;
+                let y0 = self.extent[1] + gg as f64 * self.m;
+                let dx = (x0 - x).max(x - (x0 + self.m)).max(0.0);
+                let dy = (y0 - y).max(y - (y0 + self.m)).max(0.0);
+                best = best.min((dx * dx + dy * dy).sqrt());
+            }
+        }
+        best
+    }
+
     /// True if the point is in a blocked cell or outside the free region.
     pub fn is_blocked(&self, x: f64, y: f64) -> bool {
         let b = self.bounds;

@@ -100,6 +100,21 @@ impl Rect {
         (dx * dx + dy * dy).sqrt()
     }
 
+    /// Distance from a point to the rectangle's boundary (its surface), inside or outside, metres.
+    pub fn surface_distance(&self, x: f64, y: f64) -> f64 {
+        let (lx, ly) = self.local(x, y);
+        let ex = lx.abs() - self.hx;
+        let ey = ly.abs() - self.hy;
+        if ex <= 0.0 && ey <= 0.0 {
+            // Inside: the nearest side.
+            (-ex).min(-ey)
+        } else {
+            let dx = ex.max(0.0);
+            let dy = ey.max(0.0);
+            (dx * dx + dy * dy).sqrt()
+        }
+    }
+
     /// Ray parameter of the first boundary crossing from outside, for a unit direction (dx, dy);
     /// Some(0) when the origin is inside.
     pub fn raycast(&self, ox: f64, oy: f64, dx: f64, dy: f64) -> Option<f64> {
@@ -186,6 +201,11 @@ impl Disc {
         dx * dx + dy * dy <= self.r * self.r
     }
 
+    /// Distance from a point to the disc's circle (its surface), inside or outside, metres.
+    pub fn surface_distance(&self, x: f64, y: f64) -> f64 {
+        ((x - self.cx).hypot(y - self.cy) - self.r).abs()
+    }
+
     /// Ray parameter of the first crossing for a unit direction; Some(0) when inside.
     pub fn raycast(&self, ox: f64, oy: f64, dx: f64, dy: f64) -> Option<f64> {
         let fx = ox - self.cx;
@@ -232,6 +252,14 @@ impl Shape {
         }
     }
 
+    /// Distance from a point to the shape's surface, inside or outside, metres.
+    pub fn surface_distance(&self, x: f64, y: f64) -> f64 {
+        match self {
+            Shape::Rect(r) => r.surface_distance(x, y),
+            Shape::Disc(d) => d.surface_distance(x, y),
+        }
+    }
+
     /// Distance to a rectangle (a robot footprint), 0 on overlap.
     pub fn rect_distance(&self, fp: &Rect) -> f64 {
         match self {
@@ -250,6 +278,19 @@ pub(crate) fn inside_distance(fp: &Rect, b: &Aabb) -> f64 {
         best = best.min(d);
     }
     best.max(0.0)
+}
+
+/// Distance from a point to the boundary of box `b` (the inner faces of a world's bounds walls),
+/// from inside or outside, metres.
+pub(crate) fn box_surface_distance(b: &Aabb, x: f64, y: f64) -> f64 {
+    let inside = x >= b[0] && x <= b[2] && y >= b[1] && y <= b[3];
+    if inside {
+        (x - b[0]).min(b[2] - x).min(y - b[1]).min(b[3] - y)
+    } else {
+        let dx = (b[0] - x).max(x - b[2]).max(0.0);
+        let dy = (b[1] - y).max(y - b[3]).max(0.0);
+        (dx * dx + dy * dy).sqrt()
+    }
 }
 
 /// Parameter at which a ray from inside box `b` leaves it (unit direction); 0 when outside.

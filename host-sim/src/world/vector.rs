@@ -1,7 +1,9 @@
 //! Vector worlds (`.toml` scenes and `.csv` cylinders): obstacle shapes bucketed in a uniform
 //! grid so a ray or a footprint query only looks at the shapes near it.
 
-use super::shapes::{clip_ray, exit_distance, inside_distance, Aabb, Rect, Shape};
+use super::shapes::{
+    box_surface_distance, clip_ray, exit_distance, inside_distance, Aabb, Rect, Shape,
+};
 
 /// Smallest bucket edge, metres: about a youBot's half length, so a footprint query touches
 /// a handful of buckets and a 4 m ray crosses at most ~32.
@@ -202,6 +204,24 @@ impl VectorScene {
                         if best <= 0.0 {
                             return 0.0;
                         }
+                    }
+                }
+            }
+        }
+        best
+    }
+
+    /// min(distance from the point to the nearest obstacle surface or bounds face, `cap`), metres.
+    pub fn surface_distance_capped(&self, x: f64, y: f64, cap: f64) -> f64 {
+        let mut best = box_surface_distance(&self.bounds, x, y).min(cap);
+        let win = [x - best, y - best, x + best, y + best];
+        if let Some((i0, j0, i1, j1)) =
+            Self::span_of(self.bounds, self.cell, self.nx, self.ny, &win)
+        {
+            for j in j0..=j1 {
+                for i in i0..=i1 {
+                    for &k in self.bucket(i, j) {
+                        best = best.min(self.shapes[k as usize].surface_distance(x, y));
                     }
                 }
             }
