@@ -18,12 +18,12 @@ USAGE:
   rota-sim sizes                 print the firmware's fixed memory (bytes)
   rota-sim run --world PATH [--cell-size M] [--bounds X0,Y0,X1,Y1]
                [--start X,Y,THETA] [--goal X,Y] [--planner clearway|thesis]
-               [--seed N] [--noise none|datasheet] [--max-sim-time S]
+               [--seed N] [--noise none|datasheet|harsh] [--max-sim-time S]
                [--goal-metres] [--capture PATH] [--picture PATH.png|.svg] [--json] [--quiet]
   rota-sim replay CAPTURE
 
   rota-sim serve --world PATH [--cell-size M] [--bounds X0,Y0,X1,Y1] [--start X,Y,THETA]
-                 [--goal X,Y] [--seed N] [--noise none|datasheet]
+                 [--goal X,Y] [--seed N] [--noise none|datasheet|harsh]
                  [--urg-pty LINK] [--urg-tcp ADDR] [--gp9-pty LINK] [--base-socket PATH]
                  [--duration S] [--quiet]
 
@@ -291,7 +291,7 @@ fn cmd_run(args: &[String]) -> Result<ExitCode, CliError> {
 fn noise_args(a: &Args) -> Result<(NoiseModel, u64), CliError> {
     let noise = match a.value("--noise") {
         Some(name) => NoiseModel::from_name(name)
-            .ok_or_else(|| CliError(format!("unknown noise `{name}` (none, datasheet)")))?,
+            .ok_or_else(|| CliError(format!("unknown noise `{name}` (none, datasheet, harsh)")))?,
         None => NoiseModel::None,
     };
     let seed = match a.value("--seed") {

@@ -21,7 +21,7 @@ use crate::devices::gp9::{Gp9Emulator, Gp9EmulatorConfig, Gp9Reading};
 use crate::devices::urg::{UrgEmulator, UrgEmulatorConfig, DEVICE_STEPS};
 use crate::link::{ByteLink, DevicePort, HostPort, Tap};
 use crate::metrics::{map_quality, PoseErrorTracker};
-use crate::noise::{Noise, NoiseModel};
+use crate::noise::{Noise, NoiseModel, UrgStep};
 use crate::world::{Pose, World};
 use rota_firmware::controller::{Controller, ControllerConfig, Goal, Maps, Phase};
 use rota_firmware::drivers::gp9::{north_east_to_latlon, GeoPoint};
@@ -211,12 +211,10 @@ pub struct MissionResult {
 /// The fine grid geometry for a world: the thesis's 1 cm cells where the world fits in 10 m,
 /// otherwise the smallest cell that covers the world's bounds. With GPS noise the firmware's frame
 /// is off the true one by the GPS error, so the grid covers a margin of three standard deviations
-/// (6.4 m) around the world too, or a biased start would fall off the map.
+/// around the world too (6.4 m under datasheet noise, 12.7 m under harsh noise), or a biased start
+/// would fall off the map.
 pub fn grid_geometry_for(world: &World, noise: NoiseModel) -> GridGeometry {
-    let margin = match noise {
-        NoiseModel::None => 0.0,
-        NoiseModel::Datasheet => 3.0 * crate::noise::GPS_SIGMA_M,
-    };
+    let margin = 3.0 * noise.gps_sigma_m();
     let [x0, y0, x1, y1] = world.bounds();
     let (x0, y0, x1, y1) = (x0 - margin, y0 - margin, x1 + margin, y1 + margin);
     let cells = OccupancyGrid::<1001, 1001>::WIDTH as f64 - 1.0;
@@ -290,12 +288,10 @@ pub fn with_planner<R: PlannerRun>(kind: PlannerKind, noise: NoiseModel, r: R) -
 }
 
 /// How far the true goal may lie from the one the firmware is given, metres: twice the GP9's
-/// 2.5 m CEP under datasheet noise (about 94 % of fixes), nothing with a perfect GPS.
+/// CEP (about 94 % of fixes): 5 m under datasheet noise, 10 m under harsh noise, nothing with a
+/// perfect GPS.
 pub fn goal_uncertainty_m(noise: NoiseModel) -> f32 {
-    match noise {
-        NoiseModel::None => 0.0,
-        NoiseModel::Datasheet => 5.0,
-    }
+    (2.0 * noise.gps_cep_m()) as f32
 }
 
 /// The controller configuration of a simulated mission.
@@ -386,10 +382,6 @@ fn simulate<P: Planner>(
     let (mut urg_host, urg_port): (HostPort, DevicePort) = urg_link.split();
     let (mut gp9_host, gp9_port) = gp9_link.split();
     let noise = Noise::new(spec.noise, spec.seed);
-    let slip = match spec.noise {
-        NoiseModel::None => 0.0,
-        NoiseModel::Datasheet => 0.02,
-    };
     let mut dev = Devices {
         urg: UrgEmulator::new(UrgEmulatorConfig::default()),
         urg_port,
@@ -400,7 +392,8 @@ fn simulate<P: Planner>(
         gp9_port,
         base: TappedBase::new(
             SimBase::new(SimBaseConfig {
-                slip,
+                slip: spec.noise.wheel_slip(),
+                grip_bias: spec.noise.wheel_grip_bias(),
                 seed: spec.seed,
                 ..Default::default()
             }),
@@ -542,7 +535,7 @@ fn simulate<P: Planner>(
             };
             break;
         }
-        if std::env::var_os("ROTA_TRACE").is_some() && now_us % 1_000_000 == 0 {
+        if std::env::var_os("ROTA_TRACE").is_some() && now_us < 1_200_000 {
             eprintln!(
                 "t={:.0} pose=({:.2},{:.2},{:.2}) {:?} {:?} cmd={:?}",
                 now_us as f64 * 1e-6,
@@ -682,13 +675,14 @@ pub(crate) fn measure_scan(
 ) {
     for (step, v) in out.iter_mut().enumerate() {
         let bearing = (step as f64 - 384.0) * 2.0 * PI / 1024.0;
-        *v = match world.raycast(
+        let hit = world.raycast(
             (sensor.x, sensor.y),
             sensor.theta + bearing,
             URG_MAX_RANGE_M,
-        ) {
-            Some(d) => {
-                let mm = (noise.range(d) * 1000.0).round();
+        );
+        *v = match noise.urg_step(hit) {
+            UrgStep::Range(r) => {
+                let mm = (r * 1000.0).round();
                 if mm > 5600.0 {
                     0
                 } else if mm < 20.0 {
@@ -698,7 +692,8 @@ pub(crate) fn measure_scan(
                     mm as u16
                 }
             }
-            None => 0,
+            UrgStep::NoReturn => 0,
+            UrgStep::Code(c) => c,
         };
     }
 }

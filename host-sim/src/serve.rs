@@ -473,12 +473,9 @@ pub fn serve(
         .gp9_home()
         .map(|(lat_deg, lon_deg)| GeoPoint { lat_deg, lon_deg })
         .unwrap_or(DEFAULT_HOME);
-    let slip = match spec.noise {
-        NoiseModel::None => 0.0,
-        NoiseModel::Datasheet => 0.02,
-    };
     let base = Arc::new(Mutex::new(SimBase::new(SimBaseConfig {
-        slip,
+        slip: spec.noise.wheel_slip(),
+        grip_bias: spec.noise.wheel_grip_bias(),
         seed: spec.seed,
         ..Default::default()
     })));

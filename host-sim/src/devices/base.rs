@@ -20,8 +20,9 @@
 //!   over-current stop the motor. I²t is cleared by SAP 29, bit 16 by SAP 158, the others by
 //!   [`SimBase::clear_fault`].
 //! - Wheel slip: each wheel's ground speed is its rim speed times (1 − slip·u), u uniform in
-//!   [0, 1) drawn per wheel per [`SimBase::advance`] from a seeded splitmix64. Encoders see the
-//!   motor, so slip makes odometry overestimate motion.
+//!   [0, 1) drawn per wheel per [`SimBase::advance`] from a seeded splitmix64, minus the wheel's
+//!   constant [`SimBaseConfig::grip_bias`]. Encoders see the motor, so slip makes odometry
+//!   overestimate motion.
 //!
 //! The true body velocity comes from this module's own mecanum forward kinematics in f64
 //! (youbot.md §2), written independently of the firmware's f32 code.
@@ -55,6 +56,9 @@ const REPLY_MODULE: u8 = 1;
 pub struct SimBaseConfig {
     /// Wheel slip: 0 = none; the largest fraction of rim speed lost to the ground.
     pub slip: f64,
+    /// Constant grip loss per wheel (FL, FR, BL, BR), fractions of rim speed, subtracted on top
+    /// of the random slip (a worn or under-inflated wheel); 0 = none.
+    pub grip_bias: [f64; 4],
     /// Seed of the slip generator.
     pub seed: u64,
     /// Motor acceleration limit, rpm per second.
@@ -75,6 +79,7 @@ impl Default for SimBaseConfig {
     fn default() -> Self {
         Self {
             slip: 0.0,
+            grip_bias: [0.0; 4],
             seed: 1,
             accel_rpm_per_s: 10_000.0,
             max_rpm: 6000.0,
@@ -306,7 +311,7 @@ impl SimBase {
                 1.0 - slip * self.rng.next_f64()
             } else {
                 1.0
-            };
+            } - self.config.grip_bias[i];
             self.mean_ground_rad_s[i] = rpm_to_wheel_rad_s(mean_rpm) * w.grip;
         }
         self.last_dt = dt;
