@@ -6,7 +6,9 @@ use rota_host_sim::capture::{read_capture_file, CaptureParams, CaptureWriter};
 use rota_host_sim::noise::NoiseModel;
 use rota_host_sim::picture::{write_picture, PictureInput};
 use rota_host_sim::replay::{replay, world_matches, ReplayOutcome};
-use rota_host_sim::runner::{percentile, run_mission, MissionSpec, Outage};
+use rota_host_sim::runner::{percentile, run_mission, MissionSpec, Outage, Outcome};
+use rota_host_sim::world::generate::{generate, Kind};
+use rota_host_sim::world::shortest::shortest_path_m;
 use rota_host_sim::world::{Pose, World, WorldOptions};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -21,6 +23,7 @@ USAGE:
                [--seed N] [--noise none|datasheet|harsh] [--max-sim-time S]
                [--goal-metres] [--capture PATH] [--picture PATH.png|.svg] [--json] [--quiet]
   rota-sim replay CAPTURE
+  rota-sim generate --kind KIND --seed N [--walled-in] [--out PATH]
 
   rota-sim serve --world PATH [--cell-size M] [--bounds X0,Y0,X1,Y1] [--start X,Y,THETA]
                  [--goal X,Y] [--seed N] [--noise none|datasheet|harsh]
@@ -39,6 +42,13 @@ USAGE:
                   pose_error_m_max/_p95 (m) and heading_error_deg_max/_p95 (deg): the estimate's
                   error with the start offset left out; map_quality (0-1): share of occupied map
                   cells within 0.03 m of a true surface; map_occupied_cells
+  shortest_path_m the known-map shortest path (m) for the robot's inscribed circle (0.19 m +
+                  2 cm), a lower bound on what the footprint can drive; null if none.
+                  path_ratio = path_length_m / shortest_path_m for reached missions, else null
+  generate        write a seeded 10 x 10 m .toml world (stdout or --out PATH); KIND is scatter,
+                  forest, maze, longwall, corridor, office, trap or empty; --walled-in encloses
+                  the goal in a closed wall ring (no route). Solvable worlds are checked for the
+                  0.58 x 0.38 m footprint + 2 cm and re-drawn until they pass
   replay          feed a capture's device bytes into the firmware and compare every byte it
                   sends; exit 0 `identical`, 1 the first difference, 2 a damaged capture
 ";
@@ -56,6 +66,7 @@ fn main() -> ExitCode {
         }
         Some("serve") => cmd_serve(&args[1..]),
         Some("replay") => cmd_replay(&args[1..]),
+        Some("generate") => cmd_generate(&args[1..]),
         Some("-h") | Some("--help") | Some("help") | None => {
             print!("{USAGE}");
             return ExitCode::SUCCESS;
@@ -243,6 +254,11 @@ fn cmd_run(args: &[String]) -> Result<ExitCode, CliError> {
         write_picture(&path, &input).map_err(|e| CliError(format!("{p}: {e}")))?;
     }
 
+    let shortest = shortest_path_m(&world, (start.x, start.y), goal);
+    let path_ratio = match (r.outcome, shortest) {
+        (Outcome::Reached, Some(d)) if d > 0.0 => Some(round3(r.path_length_m / d)),
+        _ => None,
+    };
     let summary = serde_json::json!({
         "outcome": r.outcome.name(),
         "returned_to_start": r.returned_to_start,
@@ -268,6 +284,8 @@ fn cmd_run(args: &[String]) -> Result<ExitCode, CliError> {
         "heading_error_deg_p95": r.heading_error_deg_p95.map(round3),
         "map_quality": r.map_quality.map(round3),
         "map_occupied_cells": r.map_occupied_cells,
+        "shortest_path_m": shortest.map(round3),
+        "path_ratio": path_ratio,
         "world": world_path.display().to_string(),
     });
     if a.flag("--json") {
@@ -461,6 +479,40 @@ fn cmd_serve(args: &[String]) -> Result<ExitCode, CliError> {
         "world": world_path.display().to_string(),
     });
     println!("{summary}");
+    Ok(ExitCode::SUCCESS)
+}
+
+fn cmd_generate(args: &[String]) -> Result<ExitCode, CliError> {
+    let a = Args::parse(args, &["--walled-in"], &["--kind", "--seed", "--out"])?;
+    let names: Vec<&str> = Kind::ALL.iter().map(|k| k.name()).collect();
+    let kind = match a.value("--kind") {
+        Some(k) => Kind::from_name(k)
+            .ok_or_else(|| CliError(format!("unknown kind `{k}` ({})", names.join(", "))))?,
+        None => {
+            return Err(CliError(format!(
+                "--kind is required ({})",
+                names.join(", ")
+            )))
+        }
+    };
+    let seed = match a.value("--seed") {
+        Some(s) => s
+            .parse::<u64>()
+            .map_err(|_| CliError(format!("--seed takes a whole number, got `{s}`")))?,
+        None => return Err(CliError("--seed N is required".into())),
+    };
+    let g = generate(kind, seed, a.flag("--walled-in")).map_err(|e| CliError(e.to_string()))?;
+    match a.value("--out") {
+        Some(p) => {
+            let path = PathBuf::from(p);
+            if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+                std::fs::create_dir_all(dir)
+                    .map_err(|e| CliError(format!("{}: {e}", dir.display())))?;
+            }
+            std::fs::write(&path, &g.text).map_err(|e| CliError(format!("{p}: {e}")))?;
+        }
+        None => print!("{}", g.text),
+    }
     Ok(ExitCode::SUCCESS)
 }
 

@@ -13,9 +13,11 @@
 
 mod barn;
 mod collision;
+pub mod generate;
 mod movingai;
 mod scene;
 pub(crate) mod shapes;
+pub mod shortest;
 mod vector;
 
 use std::fmt;
