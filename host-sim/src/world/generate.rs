@@ -489,9 +489,8 @@ fn office(d: &mut Draft, r: &mut Rng) {
         }
     }
     // Horizontal walls between rows: one door per room below, sometimes two.
-    for row in 0..rows - 1 {
+    for (row, xs) in splits.iter().enumerate().take(rows - 1) {
         let y = -HALF + (row + 1) as f64 * h;
-        let xs = &splits[row];
         let mut doors: Vec<(f64, f64)> = Vec::new();
         for k in 0..xs.len() - 1 {
             if k == 0 || r.uniform() < 0.6 {
