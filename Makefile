@@ -3,7 +3,7 @@ CARGO ?= cargo
 NOSTD_RUSTFLAGS = -C link-arg=-nostartfiles -C link-arg=-static -C link-arg=-nostdlib
 FUZZ_SECONDS ?= 20
 
-.PHONY: all build test unit lint fmt check-nostd fuzz-build fuzz-smoke bench mission mission-thesis rota clients
+.PHONY: all build test unit lint fmt check-nostd fuzz-build fuzz-smoke bench noise-bench mission mission-thesis rota clients
 
 all: build
 
@@ -61,3 +61,11 @@ bench:
 ## The std program for the youBot's onboard PC.
 rota:
 	$(CARGO) build --release -p rota-firmware --features rota-bin --bin rota
+
+## Every world (worlds/*.toml, worlds/generated/*.toml) over seeds 1..SEEDS with NOISE and PLANNER,
+## two at a time; JSON lines in out/noise-bench-NOISE.jsonl, a markdown table per world kind.
+SEEDS ?= 20
+NOISE ?= datasheet
+PLANNER ?= clearway
+noise-bench:
+	scripts/noise-bench.sh $(SEEDS) $(NOISE) $(PLANNER)
