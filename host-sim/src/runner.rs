@@ -20,7 +20,8 @@ use crate::devices::base::{SimBase, SimBaseConfig};
 use crate::devices::gp9::{Gp9Emulator, Gp9EmulatorConfig, Gp9Reading};
 use crate::devices::urg::{UrgEmulator, UrgEmulatorConfig, DEVICE_STEPS};
 use crate::link::{ByteLink, DevicePort, HostPort, Tap};
-use crate::noise::{Noise, NoiseModel};
+use crate::metrics::{map_quality, PoseErrorTracker};
+use crate::noise::{Noise, NoiseModel, UrgStep};
 use crate::world::{Pose, World};
 use rota_firmware::controller::{Controller, ControllerConfig, Goal, Maps, Phase};
 use rota_firmware::drivers::gp9::{north_east_to_latlon, GeoPoint};
@@ -192,22 +193,37 @@ pub struct MissionResult {
     pub declared_impossible: bool,
     /// Safety-check interventions by the navigator.
     pub safety_interventions: u32,
+    /// What the firmware's pose filter took and refused (scan matches, fixes, odometry steps).
+    pub estimator: rota_firmware::estimate::EstimatorStats,
     /// Fastest wheel command (m/s of body translation) the firmware gave while a link outage had
     /// lasted longer than the 250 ms the firmware tolerates (plus one cycle); 0 if it stopped.
     pub max_speed_in_outage_m_s: f64,
     /// Control cycles the firmware spent in a fault phase.
     pub fault_cycles: u64,
+    /// Largest position error of the firmware's estimate over the mission, start offset left
+    /// out ([`crate::metrics`]), metres; `None` if there never was an estimate.
+    pub pose_error_m_max: Option<f64>,
+    /// 95th percentile over control cycles of that position error, metres.
+    pub pose_error_m_p95: Option<f64>,
+    /// Largest heading error of the estimate, start offset left out, degrees.
+    pub heading_error_deg_max: Option<f64>,
+    /// 95th percentile over control cycles of that heading error, degrees.
+    pub heading_error_deg_p95: Option<f64>,
+    /// Share (0..=1) of the occupied map cells at the end whose centre, in the true frame, lies
+    /// within 3 cm of a true obstacle surface ([`crate::metrics::map_quality`]); `None` for an
+    /// empty map or without an estimate.
+    pub map_quality: Option<f64>,
+    /// Occupied cells of the firmware's map at the end.
+    pub map_occupied_cells: usize,
 }
 
 /// The fine grid geometry for a world: the thesis's 1 cm cells where the world fits in 10 m,
 /// otherwise the smallest cell that covers the world's bounds. With GPS noise the firmware's frame
 /// is off the true one by the GPS error, so the grid covers a margin of three standard deviations
-/// (6.4 m) around the world too, or a biased start would fall off the map.
+/// around the world too (6.4 m under datasheet noise, 12.7 m under harsh noise), or a biased start
+/// would fall off the map.
 pub fn grid_geometry_for(world: &World, noise: NoiseModel) -> GridGeometry {
-    let margin = match noise {
-        NoiseModel::None => 0.0,
-        NoiseModel::Datasheet => 3.0 * crate::noise::GPS_SIGMA_M,
-    };
+    let margin = 3.0 * noise.gps_sigma_m();
     let [x0, y0, x1, y1] = world.bounds();
     let (x0, y0, x1, y1) = (x0 - margin, y0 - margin, x1 + margin, y1 + margin);
     let cells = OccupancyGrid::<1001, 1001>::WIDTH as f64 - 1.0;
@@ -281,36 +297,18 @@ pub fn with_planner<R: PlannerRun>(kind: PlannerKind, noise: NoiseModel, r: R) -
 }
 
 /// How far the true goal may lie from the one the firmware is given, metres: twice the GP9's
-/// 2.5 m CEP under datasheet noise (about 94 % of fixes), nothing with a perfect GPS.
+/// CEP (about 94 % of fixes): 5 m under datasheet noise, 10 m under harsh noise, nothing with a
+/// perfect GPS.
 pub fn goal_uncertainty_m(noise: NoiseModel) -> f32 {
-    match noise {
-        NoiseModel::None => 0.0,
-        NoiseModel::Datasheet => 5.0,
-    }
+    (2.0 * noise.gps_cep_m()) as f32
 }
 
 /// The controller configuration of a simulated mission.
 pub fn controller_config(nav_mode: NavMode) -> ControllerConfig {
-    let mut c = ControllerConfig {
+    ControllerConfig {
         nav_mode,
         ..Default::default()
-    };
-    if let Ok(v) = std::env::var("ROTA_XH") {
-        c.estimator.heading_sigma_rad = v.parse().unwrap();
     }
-    if let Ok(v) = std::env::var("ROTA_XF") {
-        c.matcher.fit_radius_m = v.parse().unwrap();
-    }
-    if let Ok(v) = std::env::var("ROTA_XR") {
-        c.matcher.max_range_m = v.parse().unwrap();
-    }
-    if let Ok(v) = std::env::var("ROTA_XS") {
-        c.matcher.search_radius_m = v.parse().unwrap();
-    }
-    if let Ok(v) = std::env::var("ROTA_XM") {
-        c.matcher.min_points = v.parse().unwrap();
-    }
-    c
 }
 
 /// The goal as the firmware gets it: world metres, or latitude/longitude through `home`.
@@ -393,10 +391,6 @@ fn simulate<P: Planner>(
     let (mut urg_host, urg_port): (HostPort, DevicePort) = urg_link.split();
     let (mut gp9_host, gp9_port) = gp9_link.split();
     let noise = Noise::new(spec.noise, spec.seed);
-    let slip = match spec.noise {
-        NoiseModel::None => 0.0,
-        NoiseModel::Datasheet => std::env::var("ROTA_XSLIP").ok().and_then(|v| v.parse().ok()).unwrap_or(0.02),
-    };
     let mut dev = Devices {
         urg: UrgEmulator::new(UrgEmulatorConfig::default()),
         urg_port,
@@ -407,7 +401,8 @@ fn simulate<P: Planner>(
         gp9_port,
         base: TappedBase::new(
             SimBase::new(SimBaseConfig {
-                slip,
+                slip: spec.noise.wheel_slip(),
+                grip_bias: spec.noise.wheel_grip_bias(),
                 seed: spec.seed,
                 ..Default::default()
             }),
@@ -437,9 +432,17 @@ fn simulate<P: Planner>(
         markers: Vec::new(),
         declared_impossible: false,
         safety_interventions: 0,
+        estimator: Default::default(),
         max_speed_in_outage_m_s: 0.0,
         fault_cycles: 0,
+        pose_error_m_max: None,
+        pose_error_m_p95: None,
+        heading_error_deg_max: None,
+        heading_error_deg_p95: None,
+        map_quality: None,
+        map_occupied_cells: 0,
     };
+    let mut pose_errors = PoseErrorTracker::new();
     let max_us = (spec.max_sim_time_s * 1e6) as u64;
     let mut now_us = 0u64;
     let mut fault_since: Option<u64> = None;
@@ -465,6 +468,7 @@ fn simulate<P: Planner>(
             result.cycle_us.push(t0.elapsed().as_micros() as u64);
             result.cycles += 1;
         }
+        pose_errors.observe(report.pose, pose);
         if matches!(report.phase, Phase::Fault(_)) {
             result.fault_cycles += 1;
         }
@@ -552,7 +556,6 @@ fn simulate<P: Planner>(
         }
         if let (Some(est), None) = (report.pose, trace_origin) {
             trace_origin = Some((est, pose));
-            if std::env::var_os("ROTA_TRACE").is_some() { eprintln!("origin est={est:?} true={pose:?} t={now_us}"); }
         }
         if std::env::var_os("ROTA_TRACE").is_some() && now_us % 1_000_000 == 0 {
             let err = match (report.pose, trace_origin) {
@@ -602,6 +605,7 @@ fn simulate<P: Planner>(
     result.final_error_m = ((pose.x - spec.goal.0).powi(2) + (pose.y - spec.goal.1).powi(2)).sqrt();
     result.declared_impossible = controller.planner().impossible_declared();
     result.safety_interventions = controller.nav().safety_interventions;
+    result.estimator = *controller.estimator().stats();
     if result.min_clearance_m.is_infinite() {
         result.min_clearance_m =
             world.footprint_clearance(pose, BODY_HALF_LENGTH_M as f64, BODY_HALF_WIDTH_M as f64);
@@ -614,6 +618,14 @@ fn simulate<P: Planner>(
             (p.x as f64, p.y as f64)
         })
         .collect();
+    result.map_occupied_cells = result.map_occupied.len();
+    result.pose_error_m_max = pose_errors.position_max_m();
+    result.pose_error_m_p95 = pose_errors.position_p95_m();
+    result.heading_error_deg_max = pose_errors.heading_max_deg();
+    result.heading_error_deg_p95 = pose_errors.heading_p95_deg();
+    result.map_quality = pose_errors
+        .offset()
+        .and_then(|f| map_quality(world, f, &result.map_occupied));
     let mut markers = Vec::new();
     controller.planner().markers(&mut |m| {
         markers.push(((m.position.x as f64, m.position.y as f64), m.kind));
@@ -703,13 +715,14 @@ pub(crate) fn measure_scan(
 ) {
     for (step, v) in out.iter_mut().enumerate() {
         let bearing = (step as f64 - 384.0) * 2.0 * PI / 1024.0;
-        *v = match world.raycast(
+        let hit = world.raycast(
             (sensor.x, sensor.y),
             sensor.theta + bearing,
             URG_MAX_RANGE_M,
-        ) {
-            Some(d) => {
-                let mm = (noise.range(d) * 1000.0).round();
+        );
+        *v = match noise.urg_step(hit) {
+            UrgStep::Range(r) => {
+                let mm = (r * 1000.0).round();
                 if mm > 5600.0 {
                     0
                 } else if mm < 20.0 {
@@ -719,7 +732,8 @@ pub(crate) fn measure_scan(
                     mm as u16
                 }
             }
-            None => 0,
+            UrgStep::NoReturn => 0,
+            UrgStep::Code(c) => c,
         };
     }
 }

@@ -127,11 +127,7 @@ impl Matched {
     pub fn new() -> Self {
         Self {
             estimator: log_estimator(),
-            matcher: ScanMatcher::new(rota_firmware::estimate::MatchConfig {
-                search_radius_m: std::env::var("ROTA_XS").ok().and_then(|v| v.parse().ok()).unwrap_or(0.08),
-                fit_radius_m: std::env::var("ROTA_XF").ok().and_then(|v| v.parse().ok()).unwrap_or(0.03),
-                ..Default::default()
-            }),
+            matcher: ScanMatcher::default(),
             readings: 0,
         }
     }
@@ -171,9 +167,6 @@ impl LogEstimator for Matched {
                 }
                 Err(_) => self.estimator.reject_match(),
             }
-        }
-        if std::env::var_os("ROTA_TRACE").is_some() && self.readings % 50 == 0 {
-            eprintln!("{:?}", self.estimator.stats());
         }
         self.estimator.pose().unwrap_or(guess)
     }
