@@ -48,6 +48,9 @@ pub enum FaultReason {
     StalePose,
     /// The base reported a fault it could not clear.
     Base,
+    /// No wheel status has been taken for [`ODOMETRY_TIMEOUT`] (silent, or refused as
+    /// physically impossible): the robot does not know how it moves.
+    Odometry,
 }
 
 /// The mission's phase.
@@ -164,6 +167,9 @@ pub struct Controller<'a, P: Planner> {
     stuck_at: Option<(Point2, u8)>,
 }
 
+/// Longest gap between taken wheel statuses before the robot stops.
+pub const ODOMETRY_TIMEOUT: Duration = Duration::from_millis(100);
+
 /// How long the safety check may refuse every motion before the planner is told, so it can route
 /// around the spot.
 const BLOCKED_REPORT_AFTER: Duration = Duration::from_millis(1000);
@@ -251,6 +257,10 @@ impl<'a, P: Planner> Controller<'a, P> {
             Some(FaultReason::NoScan)
         } else if self.mission.is_some() && fix.is_none() {
             Some(FaultReason::StalePose)
+        } else if self.mission.is_some()
+            && now.saturating_since(self.base.odometry().updated_at) > ODOMETRY_TIMEOUT
+        {
+            Some(FaultReason::Odometry)
         } else {
             None
         };

@@ -71,40 +71,65 @@ pub struct MissionSpec {
     pub faults: Vec<Outage>,
 }
 
-/// A device link that falls silent for a while: the device keeps running, but nothing it sends
-/// reaches the firmware (a cable pulled, a USB hub that resets).
+/// A fault injected for a while: a device link that falls silent (the device keeps running, but
+/// nothing it sends reaches the firmware: a cable pulled, a USB hub that resets), or a device
+/// that sends well-formed but wrong data (valid checksums).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Outage {
-    /// Which link.
+    /// Which link, and what goes wrong on it.
     pub link: FaultLink,
     /// Start, simulated seconds.
     pub from_s: f64,
     /// End, simulated seconds.
     pub to_s: f64,
+    /// For [`FaultLink::GpsFix`]: the position the GP9 reports, metres north and east of home.
+    pub value: f64,
 }
 
-/// Links an [`Outage`] can cut.
+/// The faults an [`Outage`] can inject.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FaultLink {
-    /// The URG's bytes to the firmware.
+    /// The URG's bytes to the firmware are cut.
     Urg,
-    /// The GP9's bytes to the firmware.
+    /// The GP9's bytes to the firmware are cut.
     Gp9,
+    /// The GP9 reports its position as [`Outage::value`] metres north and east of home
+    /// (`gpsfix:FROM-TO=METRES`).
+    GpsFix,
+    /// Every wheel status reports random encoder ticks on one wheel (`ticks:FROM-TO`).
+    WheelTicks,
 }
 
 impl Outage {
-    /// Parses `--faults`: comma-separated `urg:FROM-TO` or `gp9:FROM-TO`, simulated seconds.
+    /// Parses `--faults`: comma-separated `urg:FROM-TO`, `gp9:FROM-TO` (link silent),
+    /// `gpsfix:FROM-TO=METRES` (a wrong but well-formed GP9 position) or `ticks:FROM-TO` (random
+    /// encoder ticks in the wheel statuses), simulated seconds.
     pub fn parse_list(s: &str) -> Result<Vec<Outage>, String> {
         s.split(',')
             .filter(|p| !p.trim().is_empty())
             .map(|part| {
-                let bad =
-                    || format!("fault `{part}` is not LINK:FROM-TO (LINK urg or gp9, seconds)");
+                let bad = || {
+                    format!(
+                        "fault `{part}` is not LINK:FROM-TO (LINK urg, gp9 or ticks, seconds) \
+                         or gpsfix:FROM-TO=METRES"
+                    )
+                };
                 let (link, span) = part.trim().split_once(':').ok_or_else(bad)?;
                 let link = match link {
                     "urg" => FaultLink::Urg,
                     "gp9" => FaultLink::Gp9,
+                    "gpsfix" => FaultLink::GpsFix,
+                    "ticks" => FaultLink::WheelTicks,
                     _ => return Err(bad()),
+                };
+                let (span, value) = match (link, span.split_once('=')) {
+                    (FaultLink::GpsFix, Some((span, v))) => {
+                        let v: f64 = v.trim().parse().map_err(|_| bad())?;
+                        (span, v)
+                    }
+                    (FaultLink::GpsFix, None) => return Err(bad()),
+                    (_, Some(_)) => return Err(bad()),
+                    (_, None) => (span, 0.0),
                 };
                 let (a, b) = span.split_once('-').ok_or_else(bad)?;
                 let from_s: f64 = a.trim().parse().map_err(|_| bad())?;
@@ -112,7 +137,12 @@ impl Outage {
                 if !(from_s.is_finite() && to_s.is_finite() && 0.0 <= from_s && from_s < to_s) {
                     return Err(bad());
                 }
-                Ok(Outage { link, from_s, to_s })
+                Ok(Outage {
+                    link,
+                    from_s,
+                    to_s,
+                    value,
+                })
             })
             .collect()
     }
@@ -446,6 +476,7 @@ fn simulate<P: Planner>(
     let max_us = (spec.max_sim_time_s * 1e6) as u64;
     let mut now_us = 0u64;
     let mut fault_since: Option<u64> = None;
+    let mut wrong_ticks = crate::noise::Rng::new(spec.seed ^ 0x7469_636b);
     let mut trace_origin = None;
     let wall_start = std::time::Instant::now();
     let mut last_progress = wall_start;
@@ -456,7 +487,23 @@ fn simulate<P: Planner>(
         }
         let urg_cut = spec.faults.iter().any(|f| f.active(FaultLink::Urg, now_us));
         let gp9_cut = spec.faults.iter().any(|f| f.active(FaultLink::Gp9, now_us));
-        serve_devices(&mut dev, world, pose, now_us, dt, urg_cut, gp9_cut);
+        let wrong_fix = spec
+            .faults
+            .iter()
+            .find(|f| f.active(FaultLink::GpsFix, now_us))
+            .map(|f| f.value);
+        if spec
+            .faults
+            .iter()
+            .any(|f| f.active(FaultLink::WheelTicks, now_us))
+        {
+            let r = wrong_ticks.next_u64();
+            dev.base
+                .corrupt_next_status((r % 4) as usize, (r >> 32) as i32);
+        }
+        serve_devices(
+            &mut dev, world, pose, now_us, dt, urg_cut, gp9_cut, wrong_fix,
+        );
         let t0 = std::time::Instant::now();
         let report = controller.poll(
             Instant::from_micros(now_us),
@@ -474,7 +521,7 @@ fn simulate<P: Planner>(
         }
         let long_outage = spec.faults.iter().any(|f| {
             let t = now_us as f64 * 1e-6;
-            t >= f.from_s + 0.26 && t < f.to_s
+            matches!(f.link, FaultLink::Urg | FaultLink::Gp9) && t >= f.from_s + 0.26 && t < f.to_s
         });
         if long_outage {
             let c = report.command;
@@ -639,6 +686,8 @@ fn geometry_cell<P: Planner>(c: &Controller<'_, P>) -> f64 {
 }
 
 /// Lets the emulated devices read the firmware's bytes, advance to `now_us`, and answer.
+/// `wrong_fix`: a position the GP9 reports instead of the true one, metres north and east.
+#[allow(clippy::too_many_arguments)]
 fn serve_devices(
     dev: &mut Devices,
     world: &World,
@@ -647,6 +696,7 @@ fn serve_devices(
     dt: f64,
     urg_cut: bool,
     gp9_cut: bool,
+    wrong_fix: Option<f64>,
 ) {
     dev.scratch.clear();
     dev.urg_port.read_all(&mut dev.scratch);
@@ -674,8 +724,8 @@ fn serve_devices(
     let (vx, vy, _) = dev.base.body_velocity();
     let (s, c) = pose.theta.sin_cos();
     let reading = Gp9Reading {
-        north_m: pose.y + en,
-        east_m: pose.x + ee,
+        north_m: wrong_fix.unwrap_or(pose.y + en),
+        east_m: wrong_fix.unwrap_or(pose.x + ee),
         up_m: 0.0,
         roll_rad: 0.0,
         pitch_rad: 0.0,

@@ -18,7 +18,8 @@ const TO_DEVICE: u8 = 0;
 const TO_HOST: u8 = 1;
 const SUB_EXCHANGE: u8 = 1;
 // gp9.md register map: POSITION_N, a big-endian float32, metres north of home.
-const GP9_POSITION_N: u8 = 0x7b;
+/// DREG_EULER_PHI_THETA: the Euler batch (roll/pitch word, then yaw in the next word's top half).
+const GP9_EULER: u8 = 0x78;
 
 fn sim() -> Command {
     Command::new(env!("CARGO_BIN_EXE_rota-sim"))
@@ -168,7 +169,7 @@ fn gp9_packets(p: &[u8]) -> Vec<(usize, usize)> {
 #[test]
 fn an_edited_device_answer_makes_a_difference() {
     let mut bytes = base_capture().to_vec();
-    // A GP9 position packet in the middle of the mission, while the robot drives.
+    // A GP9 Euler packet in the middle of the mission, while the robot drives.
     let (off, len, pkt) = records(&bytes)
         .into_iter()
         .filter(|r| r.2 == [KIND_DATA, LINK_GP9, TO_HOST, 0] && r.3 >= 5_000_000)
@@ -176,14 +177,16 @@ fn an_edited_device_answer_makes_a_difference() {
             let payload = &bytes[off + RECORD_HEADER..off + len - 4];
             gp9_packets(payload)
                 .into_iter()
-                .find(|&(start, l)| l >= 11 && payload[start + 4] == GP9_POSITION_N)
+                .find(|&(start, l)| l >= 19 && payload[start + 4] == GP9_EULER)
                 .map(|pkt| (off, len, pkt))
         })
-        .expect("a GP9 position packet after 5 s");
+        .expect("a GP9 Euler packet after 5 s");
     let p0 = off + RECORD_HEADER + pkt.0;
-    // POSITION_N's first byte holds the float's sign and exponent: this moves the fix by
-    // metres.
-    bytes[p0 + 5] ^= 0x40;
+    // The yaw (int16 at the second word's top half, 5215.19 per radian) turned by 2°: plausible
+    // for the AHRS's ±1°, so the firmware takes it (a wildly wrong one would be refused, and a
+    // wrong GPS position barely moves the estimate by design).
+    let yaw = i16::from_be_bytes([bytes[p0 + 9], bytes[p0 + 10]]);
+    bytes[p0 + 9..p0 + 11].copy_from_slice(&yaw.wrapping_add(182).to_be_bytes());
     // Keep the GP9 packet valid, so the firmware uses the edited value.
     let sum: u16 = bytes[p0..p0 + pkt.1 - 2]
         .iter()

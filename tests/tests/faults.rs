@@ -50,7 +50,7 @@ proptest! {
     ) {
         let world = simple_world();
         let link = if urg { FaultLink::Urg } else { FaultLink::Gp9 };
-        let outage = Outage { link, from_s, to_s: from_s + length_s };
+        let outage = Outage { link, from_s, to_s: from_s + length_s, value: 0.0 };
         let r = run_mission(&world, &spec(&world, vec![outage]), None);
         prop_assert_eq!(r.max_speed_in_outage_m_s, 0.0, "moved during {:?}", outage);
         prop_assert!(r.fault_cycles > 0);
@@ -66,8 +66,60 @@ fn a_blip_shorter_than_the_timeout_is_ridden_through() {
         link: FaultLink::Gp9,
         from_s: 5.0,
         to_s: 5.15,
+        value: 0.0,
     };
     let r = run_mission(&world, &spec(&world, vec![outage]), None);
     assert_eq!(r.outcome, Outcome::Reached);
     assert_eq!(r.fault_cycles, 0);
+}
+
+/// Runs the simple world with `faults` and checks the mission still ends at the goal, untouched.
+fn reaches_despite(faults: &str) -> rota_host_sim::runner::MissionResult {
+    let world = simple_world();
+    let r = run_mission(
+        &world,
+        &spec(&world, Outage::parse_list(faults).expect("fault spec")),
+        None,
+    );
+    assert_eq!(r.outcome, Outcome::Reached, "{faults}: {:?}", r.outcome);
+    assert_eq!(r.collisions, 0, "{faults}");
+    // Not "arrived" metres away on a corrupted estimate: at the goal.
+    assert!(r.final_error_m < 0.1, "{faults}: {} m off", r.final_error_m);
+    r
+}
+
+#[test]
+fn a_gps_fix_at_1e20_m_is_refused_and_costs_nothing() {
+    // One fix, and then two seconds of them. Before, one such fix made the planner walk a
+    // 1e20 m segment in 2 cm steps for ever.
+    for faults in ["gpsfix:5-5.05=1e20", "gpsfix:5-7=1e20"] {
+        let r = reaches_despite(faults);
+        assert!(r.estimator.fix_rejects > 0, "{faults}");
+    }
+}
+
+#[test]
+fn a_gps_fix_at_1e4_m_is_refused() {
+    for faults in ["gpsfix:5-5.05=1e4", "gpsfix:5-7=1e4"] {
+        let r = reaches_despite(faults);
+        assert!(r.estimator.fix_rejects > 0, "{faults}");
+    }
+}
+
+#[test]
+fn wheel_statuses_with_random_encoder_ticks_do_not_move_the_estimate() {
+    for faults in ["ticks:5-5.01", "ticks:4-6"] {
+        reaches_despite(faults);
+    }
+}
+
+#[test]
+fn wrong_data_faults_parse() {
+    let f = Outage::parse_list("gpsfix:1-2=1e20,ticks:3-4").unwrap();
+    assert_eq!(f[0].link, FaultLink::GpsFix);
+    assert_eq!(f[0].value, 1e20);
+    assert_eq!(f[1].link, FaultLink::WheelTicks);
+    for bad in ["gpsfix:1-2", "ticks:1-2=3", "gpsfix:1-2=x"] {
+        assert!(Outage::parse_list(bad).is_err(), "{bad}");
+    }
 }

@@ -186,7 +186,8 @@ impl Estimator {
         let (dist, turn) = (rel.position.norm(), rel.theta.abs());
         // Generous: a little slack for a reading that arrives late.
         let slack = dt + 0.02;
-        if dist > self.config.max_speed_m_s * slack || turn > self.config.max_turn_rate_rad_s * slack
+        if dist > self.config.max_speed_m_s * slack
+            || turn > self.config.max_turn_rate_rad_s * slack
         {
             self.stats.odometry_rejects = self.stats.odometry_rejects.saturating_add(1);
             return;
@@ -261,9 +262,9 @@ impl Estimator {
         // The gate uses the un-inflated σ: a fix beyond what the GPS can err by is refused even
         // though the filter will only take a sliver of a good one.
         let gate_s = h * self.p * h.transpose() + Matrix2::identity() * sigma2;
-        let d2 = gate_s
-            .try_inverse()
-            .map_or(f32::INFINITY, |g| (innovation.transpose() * g * innovation)[0]);
+        let d2 = gate_s.try_inverse().map_or(f32::INFINITY, |g| {
+            (innovation.transpose() * g * innovation)[0]
+        });
         if !(d2 <= GATE_2DOF) {
             self.stats.fix_rejects = self.stats.fix_rejects.saturating_add(1);
             return false;

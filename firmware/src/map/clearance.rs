@@ -143,7 +143,12 @@ impl<const W: usize, const H: usize> ClearanceGrid<W, H> {
     }
 
     /// Smallest clearance along the segment `a`→`b` (sampled every half planning cell), metres.
+    /// Off the grid the clearance is 0, so a segment leaving it answers 0 at once: the work is
+    /// bounded by the grid's size, never by the segment's length.
     pub fn segment_clearance(&self, a: Point2, b: Point2) -> f32 {
+        if self.cell_at(a).is_none() || self.cell_at(b).is_none() {
+            return 0.0;
+        }
         let len = a.distance(b);
         let step = self.cell_size_m() * 0.5;
         let n = (len / step) as usize + 1;

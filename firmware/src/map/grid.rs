@@ -158,6 +158,58 @@ impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
         (c, r)
     }
 
+    /// The part of the segment `a`→`b` (world frame, metres) that lies on the grid, or `None` if
+    /// none does (or an end is not finite). Walks along a segment are bounded by the grid's size
+    /// this way, never by the magnitude of an input.
+    pub fn clip_segment(&self, a: Point2, b: Point2) -> Option<(Point2, Point2)> {
+        let finite = |p: Point2| p.x.is_finite() && p.y.is_finite();
+        if !(finite(a) && finite(b)) {
+            return None;
+        }
+        let g = &self.geometry;
+        let half_w = (W / 2) as f32 * g.resolution_m + 0.5 * g.resolution_m;
+        let half_h = (H / 2) as f32 * g.resolution_m + 0.5 * g.resolution_m;
+        // Just inside the outer cells' edges, so clipped ends still fall on the grid.
+        let shrink = 1e-3 * g.resolution_m;
+        let (x0, x1) = (g.centre.x - half_w + shrink, g.centre.x + half_w - shrink);
+        let (y0, y1) = (g.centre.y - half_h + shrink, g.centre.y + half_h - shrink);
+        // Liang–Barsky, in f64 so an input of 1e30 m does not lose the grid to rounding.
+        let (ax, ay) = (f64::from(a.x), f64::from(a.y));
+        let (dx, dy) = (f64::from(b.x) - ax, f64::from(b.y) - ay);
+        let (mut t0, mut t1) = (0.0f64, 1.0f64);
+        for (p, q) in [
+            (-dx, ax - f64::from(x0)),
+            (dx, f64::from(x1) - ax),
+            (-dy, ay - f64::from(y0)),
+            (dy, f64::from(y1) - ay),
+        ] {
+            if p == 0.0 {
+                if q < 0.0 {
+                    return None;
+                }
+            } else {
+                let r = q / p;
+                if p < 0.0 {
+                    t0 = t0.max(r);
+                } else {
+                    t1 = t1.min(r);
+                }
+            }
+        }
+        if t0 > t1 {
+            return None;
+        }
+        // For absurd inputs (1e20 m) the interpolation loses metres to rounding: clamp, so the
+        // ends are on the grid whatever happened.
+        let at = |t: f64| {
+            Point2::new(
+                ((ax + dx * t) as f32).clamp(x0, x1),
+                ((ay + dy * t) as f32).clamp(y0, y1),
+            )
+        };
+        Some((at(t0), at(t1)))
+    }
+
     /// World position of the centre of `cell`, metres.
     pub fn cell_centre(&self, cell: Cell) -> Point2 {
         let g = &self.geometry;
@@ -486,6 +538,44 @@ mod tests {
         }
         assert!(!g.is_occupied(target));
         assert!(g.changes().iter().any(|c| c.cell == target && !c.occupied));
+    }
+
+    #[test]
+    fn segments_are_clipped_to_the_grid_whatever_their_length() {
+        let g = grid();
+        // The 101-cell grid of 5 cm spans ±2.525 m.
+        let (a, b) = g
+            .clip_segment(Point2::new(-1e4, 0.5), Point2::new(1e4, 0.5))
+            .unwrap();
+        assert!(
+            (a.x + 2.525).abs() < 1e-3 && (b.x - 2.525).abs() < 1e-3,
+            "{a:?} {b:?}"
+        );
+        assert!((a.y - 0.5).abs() < 1e-3 && (b.y - 0.5).abs() < 1e-3);
+        // At 1e20 m no float locates the line to the metre: whatever is found lies on the grid.
+        for (a, b) in [
+            (Point2::new(-1e20, 1e20), Point2::new(1e20, -1e20)),
+            (Point2::new(-1e20, 0.0), Point2::new(1e20, 0.0)),
+            (Point2::new(0.0, 0.0), Point2::new(f32::MAX, f32::MAX)),
+        ] {
+            if let Some((a, b)) = g.clip_segment(a, b) {
+                assert!(
+                    g.cell_at(a).is_some() && g.cell_at(b).is_some(),
+                    "{a:?} {b:?}"
+                );
+            }
+        }
+        // Inside stays as it is; wholly outside or not finite is nothing.
+        let inside = (Point2::new(-1.0, 0.5), Point2::new(1.0, -0.5));
+        assert_eq!(g.clip_segment(inside.0, inside.1), Some(inside));
+        assert_eq!(
+            g.clip_segment(Point2::new(3.0, 3.0), Point2::new(1e20, 3.0)),
+            None
+        );
+        assert_eq!(
+            g.clip_segment(Point2::new(f32::NAN, 0.0), Point2::new(0.0, 0.0)),
+            None
+        );
     }
 
     #[test]

@@ -178,7 +178,8 @@ impl Navigator {
             // turning (typically backing out of a tight spot), if that sweep is clear.
             if let Some(t) = target {
                 let sideways = self.translate_only(t, pose);
-                let alt = safety::make_safe(grid, pose, self.limit(sideways, dt), &self.config, scan);
+                let alt =
+                    safety::make_safe(grid, pose, self.limit(sideways, dt), &self.config, scan);
                 if alt.vx_m_s != 0.0 || alt.vy_m_s != 0.0 {
                     self.motion = Motion::Driving;
                     safe = alt;

@@ -16,11 +16,11 @@
 //! than the buffer holds, the rest are checked by walking the map again for each candidate, never
 //! skipped.
 
+use super::scan_guard::GuardPoint;
 use super::NavConfig;
 use crate::drivers::base::BodyVelocity;
 use crate::geometry::{body_circumradius_m, Point2, Pose2, BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M};
 use crate::map::ClearanceGrid;
-use super::scan_guard::GuardPoint;
 
 /// Time the robot keeps moving on a command before the next scan can stop it, seconds.
 const REACTION_S: f32 = 0.1;
@@ -195,11 +195,17 @@ fn body_distance(q: Point2) -> f32 {
 }
 
 /// Most samples of one stopping motion.
-const MAX_SAMPLES: usize = 192;
+const MAX_SAMPLES: usize = 256;
+/// Farthest any footprint point moves between two samples, metres: a point can come at most
+/// about half this closer between samples than at them, well inside the margins.
+const SAMPLE_SPACING_M: f32 = 0.004;
+/// Integration steps between two samples.
+const SUBSTEPS: usize = 4;
 
-/// A candidate command's stopping motion (decelerating at the limits after the reaction time),
-/// sampled so no footprint point moves more than ~5 mm between samples: each sample is the
-/// translation so far and the sine and cosine of minus the rotation so far.
+/// A candidate command's stopping motion: the command held for the reaction time, then braked at
+/// the limits (translation and rotation each at their own), integrated as the base really moves,
+/// a body-frame velocity turning with the body, so a turning slide curves. Each sample is the
+/// robot's position so far in its starting frame and the sine and cosine of minus its rotation.
 struct Sweep {
     samples: heapless::Vec<(Point2, f32, f32), MAX_SAMPLES>,
     /// Farthest any footprint point travels, metres.
@@ -218,19 +224,45 @@ impl Sweep {
             };
         }
         let d = stopping_distance(speed, config);
-        let angle = (w * w / (2.0 * config.max_alpha_rad_s2) + w.abs() * REACTION_S).copysign(w);
+        let angle = w * w / (2.0 * config.max_alpha_rad_s2) + w.abs() * REACTION_S;
+        let duration =
+            REACTION_S + (speed / config.max_accel_m_s2).max(w.abs() / config.max_alpha_rad_s2);
+        // The corners are a circumradius from the centre.
+        let reach_m = d + angle * body_circumradius_m();
+        let steps = ((reach_m / SAMPLE_SPACING_M) as usize).clamp(2, MAX_SAMPLES);
+        let dt = duration / (steps * SUBSTEPS) as f32;
         let dir = if speed > 0.0 {
             Point2::new(v.vx_m_s / speed, v.vy_m_s / speed)
         } else {
             Point2::default()
         };
-        // The corners are a circumradius from the centre.
-        let reach_m = d + angle.abs() * body_circumradius_m();
-        let steps = ((reach_m / 0.005) as usize).clamp(2, MAX_SAMPLES);
-        for k in 1..=steps {
-            let t = k as f32 / steps as f32;
-            let phi = -angle * t;
-            let _ = samples.push((dir * (d * t), libm::sinf(phi), libm::cosf(phi)));
+        // Speeds at time t: held, then braked linearly to rest.
+        let speed_at = |t: f32| {
+            if t <= REACTION_S {
+                speed
+            } else {
+                (speed - config.max_accel_m_s2 * (t - REACTION_S)).max(0.0)
+            }
+        };
+        let omega_at = |t: f32| {
+            let m = if t <= REACTION_S {
+                w.abs()
+            } else {
+                (w.abs() - config.max_alpha_rad_s2 * (t - REACTION_S)).max(0.0)
+            };
+            m.copysign(w)
+        };
+        let (mut pos, mut theta, mut t) = (Point2::default(), 0.0f32, 0.0f32);
+        for _ in 0..steps {
+            for _ in 0..SUBSTEPS {
+                // Midpoint rule: the body-frame velocity turned by the heading half-way.
+                let tm = t + 0.5 * dt;
+                let mid_theta = theta + omega_at(tm) * 0.5 * dt;
+                pos = pos + (dir * speed_at(tm)).rotated(mid_theta) * dt;
+                theta += omega_at(tm) * dt;
+                t += dt;
+            }
+            let _ = samples.push((pos, libm::sinf(-theta), libm::cosf(-theta)));
         }
         Self { samples, reach_m }
     }

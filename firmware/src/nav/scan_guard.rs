@@ -146,7 +146,11 @@ impl ScanGuard {
 
     /// The kept returns in the robot frame at odometry pose `odometry_now` (moved by the motion
     /// since the scan), written to `out`; none if there is no scan.
-    pub fn current_into(&self, odometry_now: &Pose2, out: &mut heapless::Vec<GuardPoint, MAX_RETURNS>) {
+    pub fn current_into(
+        &self,
+        odometry_now: &Pose2,
+        out: &mut heapless::Vec<GuardPoint, MAX_RETURNS>,
+    ) {
         out.clear();
         let Some(at) = self.odometry_at_scan else {
             return;
@@ -176,7 +180,8 @@ impl ScanGuard {
 /// The transform taking robot-frame points at odometry pose `then` into the robot frame at
 /// odometry pose `now`, or `None` if either is not finite.
 fn relative(now: &Pose2, then: &Pose2) -> Option<Pose2> {
-    let ok = |p: &Pose2| p.position.x.is_finite() && p.position.y.is_finite() && p.theta.is_finite();
+    let ok =
+        |p: &Pose2| p.position.x.is_finite() && p.position.y.is_finite() && p.theta.is_finite();
     if !(ok(now) && ok(then)) {
         return None;
     }
@@ -224,7 +229,10 @@ mod tests {
         let mid = out[2].position;
         assert!((mid.x - 0.7).abs() < 1e-4 && mid.y.abs() < 1e-4, "{mid:?}");
         // Turned 90° left in place: the wall is now on the right.
-        g.current_into(&Pose2::new(0.0, 0.0, core::f32::consts::FRAC_PI_2), &mut out);
+        g.current_into(
+            &Pose2::new(0.0, 0.0, core::f32::consts::FRAC_PI_2),
+            &mut out,
+        );
         let mid = out[2].position;
         assert!(mid.x.abs() < 1e-4 && (mid.y + 1.0).abs() < 1e-4, "{mid:?}");
         assert!((out[2].want_m - 0.035).abs() < 1e-6);

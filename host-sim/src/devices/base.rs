@@ -246,6 +246,8 @@ pub struct SimBase {
     /// Mean ground speed per wheel over the last step, rad/s.
     mean_ground_rad_s: [f64; 4],
     last_dt: f64,
+    /// A wrong encoder count to report once for one wheel (fault injection).
+    corrupt: Option<(usize, i32)>,
 }
 
 /// Mecanum forward kinematics, f64: wheel rad/s (FL, FR, BL, BR) → (vx, vy, ω).
@@ -276,12 +278,19 @@ impl SimBase {
             timeout_ms: config.timeout_ms,
             mean_ground_rad_s: [0.0; 4],
             last_dt: 0.0,
+            corrupt: None,
         }
     }
 
     /// Simulated time, seconds since [`new`](Self::new).
     pub fn time_s(&self) -> f64 {
         self.time_s
+    }
+
+    /// Makes the next wheel status report `ticks` as `wheel`'s encoder count (a well-formed but
+    /// wrong reading, for fault injection).
+    pub fn corrupt_next_status(&mut self, wheel: usize, ticks: i32) {
+        self.corrupt = Some((wheel, ticks));
     }
 
     /// Lets `dt_s` seconds of simulated time pass: timeout latch, ramps, ticks, commutation.
@@ -466,6 +475,11 @@ impl BaseLink for SimBase {
                 w.take_command(cmd);
             }
             *s = w.status().to_bytes();
+        }
+        if let Some((wheel, ticks)) = self.corrupt.take() {
+            if let Some(s) = statuses.get_mut(wheel) {
+                s[..4].copy_from_slice(&ticks.to_le_bytes());
+            }
         }
         Ok(())
     }

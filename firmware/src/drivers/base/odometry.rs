@@ -23,7 +23,8 @@ pub struct Odometry {
     pub pose: Pose2,
     /// Velocity in the robot frame, from the sensed motor rpm.
     pub velocity: BodyVelocity,
-    /// When the last wheel status arrived.
+    /// When the last wheel status that was taken arrived (refused readings leave it, so a
+    /// stream of corrupt statuses shows as stale odometry).
     pub updated_at: Instant,
 }
 
@@ -117,7 +118,11 @@ mod tests {
         let x1 = o.odometry().pose.position.x;
         assert!(x1 > 0.004 && x1 < 0.006, "{x1}");
         // One status with random counts on one wheel.
-        o.update(at(20), [123_456_789, ticks(0.2), -ticks(0.2), ticks(0.2)], [0; 4]);
+        o.update(
+            at(20),
+            [123_456_789, ticks(0.2), -ticks(0.2), ticks(0.2)],
+            [0; 4],
+        );
         assert_eq!(o.refused(), 1);
         assert_eq!(o.odometry().pose.position.x, x1);
         // The next good reading carries both steps.

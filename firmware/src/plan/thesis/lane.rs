@@ -17,30 +17,34 @@ use crate::geometry::Point2;
 use crate::map::OccupancyGrid;
 
 /// Walks the cells from `a` to `b` (metres, world frame); the first dilated cell (col, row), or
-/// `None` if the whole segment is free (`testobject` returning 0).
+/// `None` if the whole segment is free (`testobject` returning 0). Off the grid nothing is
+/// dilated, so only the part of the segment on the grid is walked: the work is bounded by the
+/// grid's size whatever the segment's length.
 pub fn test_object(
     grid: &OccupancyGrid,
     dil: &Dilation,
     a: Point2,
     b: Point2,
 ) -> Option<(i32, i32)> {
+    let (a, b) = grid.clip_segment(a, b)?;
     let (c0, r0) = grid.cell_coords(a);
     let (c1, r1) = grid.cell_coords(b);
-    let (dc, dr) = (c1 - c0, r1 - r0);
+    let (dc, dr) = (i64::from(c1) - i64::from(c0), i64::from(r1) - i64::from(r0));
     let n = dc.abs().max(dr.abs());
     if n == 0 {
         return dil.is_dilated(c0, r0).then_some((c0, r0));
     }
     for i in 0..=n {
-        // Integer rounding of i·d/n, symmetric for negative d.
-        let step = |d: i32| -> i32 {
+        // Integer rounding of i·d/n, symmetric for negative d (i64: no overflow on the grid).
+        let step = |d: i64| -> i32 {
             let num = 2 * i * d;
             let den = 2 * n;
-            if num >= 0 {
+            let s = if num >= 0 {
                 (num + n) / den
             } else {
                 -((-num + n) / den)
-            }
+            };
+            s as i32
         };
         let (c, r) = (c0 + step(dc), r0 + step(dr));
         if dil.is_dilated(c, r) {

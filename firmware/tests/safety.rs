@@ -1,0 +1,158 @@
+//! The safety layer that trusts the laser: whatever the map says, the footprint's stopping motion
+//! never reaches a return of the newest scan.
+
+mod common;
+
+use common::{big_stack, maps, observe, scan, Aabb};
+use proptest::prelude::*;
+use rota_firmware::drivers::base::BodyVelocity;
+use rota_firmware::geometry::{Point2, Pose2, BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M, URG_MOUNT};
+use rota_firmware::map::ScanRay;
+use rota_firmware::nav::safety::{make_safe, AllSeen};
+use rota_firmware::nav::scan_guard::{GuardPoint, ScanGuard, MAX_RETURNS};
+use rota_firmware::nav::{NavConfig, NavMode, Navigator};
+use rota_firmware::plan::Decision;
+use rota_firmware::time::{Duration, Instant};
+
+/// Signed distance from robot-frame point `q` to the bare body, metres (negative inside);
+/// written here again so the check does not lean on the code under test.
+fn outside_body(q: Point2) -> f32 {
+    let dx = q.x.abs() - BODY_HALF_LENGTH_M;
+    let dy = q.y.abs() - BODY_HALF_WIDTH_M;
+    if dx > 0.0 || dy > 0.0 {
+        (dx.max(0.0).powi(2) + dy.max(0.0).powi(2)).sqrt()
+    } else {
+        dx.max(dy)
+    }
+}
+
+/// The robot-frame positions of `p` over the stopping motion of `v`: held for 0.1 s, then braked
+/// at the limits, integrated in 1 ms steps.
+fn stopping_path(v: BodyVelocity, c: &NavConfig, p: Point2) -> Vec<Point2> {
+    let (mut x, mut y, mut th) = (0.0f32, 0.0f32, 0.0f32);
+    let (mut vx, mut vy, mut w) = (v.vx_m_s, v.vy_m_s, v.omega_rad_s);
+    let dt = 0.001;
+    let mut out = Vec::new();
+    for k in 0..5000 {
+        if k >= 100 {
+            let s = (vx * vx + vy * vy).sqrt();
+            if s > 0.0 {
+                let k = ((s - c.max_accel_m_s2 * dt) / s).max(0.0);
+                vx *= k;
+                vy *= k;
+            }
+            w = w.signum() * (w.abs() - c.max_alpha_rad_s2 * dt).max(0.0);
+        }
+        let (s, co) = th.sin_cos();
+        x += (co * vx - s * vy) * dt;
+        y += (s * vx + co * vy) * dt;
+        th += w * dt;
+        // The fixed point p seen from the moved robot.
+        let d = Point2::new(p.x - x, p.y - y);
+        out.push(Point2::new(co * d.x + s * d.y, -s * d.x + co * d.y));
+        if vx == 0.0 && vy == 0.0 && w == 0.0 {
+            break;
+        }
+    }
+    out
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+    /// Random obstacles seen by the scan (clusters of returns), random commands, an empty map:
+    /// the command that comes out never brings the body onto a return during its stopping
+    /// motion, unless the return was already inside the body (an artefact it may not freeze on).
+    #[test]
+    fn the_stopping_sweep_never_contains_a_scan_return(
+        obstacles in prop::collection::vec((-0.9f32..1.8, -1.2f32..1.2, 0.02f32..0.3), 1..6),
+        vx in -0.8f32..0.8,
+        vy in -0.8f32..0.8,
+        w in -1.2f32..1.2,
+    ) {
+        let boxes: Vec<Aabb> = obstacles
+            .iter()
+            .map(|&(x, y, s)| Aabb::new(x, y, x + s, y + s))
+            .filter(|b| {
+                // Only obstacles wholly outside the body: the robot does not start in contact.
+                let c = Point2::new((b.min.x + b.max.x) / 2.0, (b.min.y + b.max.y) / 2.0);
+                outside_body(c) > 0.2
+            })
+            .collect();
+        let pose = Pose2::new(0.0, 0.0, 0.0);
+        let rays = scan(&boxes, &pose);
+        let mut guard = ScanGuard::new();
+        guard.update(rays.iter().copied(), &URG_MOUNT, pose);
+        let mut returns: heapless::Vec<GuardPoint, MAX_RETURNS> = heapless::Vec::new();
+        guard.current_into(&pose, &mut returns);
+        let (_grid, clearance) = maps();
+        let c = NavConfig::default();
+        let v = BodyVelocity { vx_m_s: vx, vy_m_s: vy, omega_rad_s: w };
+        let safe = make_safe(&clearance, &pose, v, &c, &returns);
+        for g in returns.iter() {
+            let before = outside_body(g.position);
+            if before < 0.0 {
+                continue;
+            }
+            for q in stopping_path(safe, &c, g.position) {
+                let d = outside_body(q);
+                prop_assert!(
+                    d >= before.min(g.want_m) - 2.5e-3,
+                    "return {:?} reached {d} from {before} under {safe:?}", g.position
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn a_map_shifted_by_30_cm_does_not_let_the_robot_touch() {
+    big_stack(|| {
+        // The true wall is 1.0 m ahead of the robot's centre; the map holds it 0.3 m farther
+        // (built from a pose that was wrong by 0.3 m).
+        let wall = [Aabb::new(1.0, -2.0, 1.1, 2.0)];
+        let mapped = [Aabb::new(1.3, -2.0, 1.4, 2.0)];
+        let (mut grid, mut clearance) = maps();
+        for _ in 0..3 {
+            observe(
+                &mut grid,
+                &mut clearance,
+                &mapped,
+                &Pose2::new(0.0, 0.0, 0.0),
+            );
+        }
+        let mut nav = Navigator::new(NavMode::Omni, NavConfig::default());
+        let mut guard = ScanGuard::new();
+        let drive = Decision::Drive {
+            target: Point2::new(3.0, 0.0),
+            returning: false,
+        };
+        let mut pose = Pose2::new(0.0, 0.0, 0.0);
+        let mut t = Instant::ZERO;
+        let mut nearest = f32::MAX;
+        for cycle in 0..600 {
+            if cycle % 10 == 0 {
+                let rays: Vec<ScanRay> = scan(&wall, &pose);
+                guard.update(rays.into_iter(), &URG_MOUNT, pose);
+            }
+            let mut returns: heapless::Vec<GuardPoint, MAX_RETURNS> = heapless::Vec::new();
+            guard.current_into(&pose, &mut returns);
+            let v = nav.update(t, &drive, &pose, &clearance, &AllSeen, &returns);
+            // The true robot follows the command exactly for one 10 ms cycle.
+            let dt = 0.01;
+            let (s, c) = pose.theta.sin_cos();
+            pose.position.x += (c * v.vx_m_s - s * v.vy_m_s) * dt;
+            pose.position.y += (s * v.vx_m_s + c * v.vy_m_s) * dt;
+            pose.theta += v.omega_rad_s * dt;
+            let front = pose.position.x + BODY_HALF_LENGTH_M;
+            nearest = nearest.min(1.0 - front);
+            assert!(
+                front < 1.0,
+                "touched the true wall at cycle {cycle}: {pose:?}"
+            );
+            t += Duration::from_millis(10);
+        }
+        // It did drive up to the wall, and stopped short of it.
+        assert!(nearest < 0.2, "never came near: {nearest}");
+    });
+}
