@@ -24,7 +24,7 @@ use crate::drivers::urg::{UrgConfig, UrgDriver};
 use crate::estimate::{Estimator, EstimatorConfig, MatchConfig, ScanMatcher};
 use crate::geometry::{Point2, Pose2, URG_MOUNT};
 use crate::map::{ClearanceGrid, GridGeometry, OccupancyGrid};
-use crate::nav::scan_guard::{GuardPoint, ScanGuard, MAX_RETURNS};
+use crate::nav::scan_guard::{GuardPoint, ScanGuard, MAX_GUARD_POINTS};
 use crate::nav::{NavConfig, NavMode, Navigator};
 use crate::plan::{Decision, MapView, Planner};
 use crate::time::{Duration, Instant};
@@ -153,6 +153,8 @@ pub struct Controller<'a, P: Planner> {
     estimator: Estimator,
     matcher: ScanMatcher,
     guard: ScanGuard,
+    /// The guard's returns in the robot frame this cycle (kept here, not on the stack: 20 kB).
+    returns: heapless::Vec<GuardPoint, MAX_GUARD_POINTS>,
     nav: Navigator,
     config: ControllerConfig,
     goal: Goal,
@@ -198,6 +200,7 @@ impl<'a, P: Planner> Controller<'a, P> {
             estimator: Estimator::new(config.estimator),
             matcher: ScanMatcher::new(config.matcher),
             guard: ScanGuard::new(),
+            returns: heapless::Vec::new(),
             nav: Navigator::new(config.nav_mode, config.nav),
             config,
             goal,
@@ -280,15 +283,14 @@ impl<'a, P: Planner> Controller<'a, P> {
             }
             (None, Some(pose)) if self.mission.is_some() => {
                 self.phase = self.phase_for(&self.decision);
-                let mut returns: heapless::Vec<GuardPoint, MAX_RETURNS> = heapless::Vec::new();
-                self.guard.current_into(&odometry, &mut returns);
+                self.guard.current_into(&odometry, &mut self.returns);
                 let v = self.nav.update(
                     now,
                     &self.decision,
                     &pose,
                     &self.maps.clearance,
                     &self.maps.grid,
-                    &returns,
+                    &self.returns,
                 );
                 self.watch_blocked(now, &pose);
                 self.base.command(now, v);

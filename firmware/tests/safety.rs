@@ -9,7 +9,7 @@ use rota_firmware::drivers::base::BodyVelocity;
 use rota_firmware::geometry::{Point2, Pose2, BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M, URG_MOUNT};
 use rota_firmware::map::ScanRay;
 use rota_firmware::nav::safety::{make_safe, AllSeen};
-use rota_firmware::nav::scan_guard::{GuardPoint, ScanGuard, MAX_RETURNS};
+use rota_firmware::nav::scan_guard::{GuardPoint, ScanGuard, MAX_GUARD_POINTS};
 use rota_firmware::nav::{NavConfig, NavMode, Navigator};
 use rota_firmware::plan::Decision;
 use rota_firmware::time::{Duration, Instant};
@@ -83,7 +83,7 @@ proptest! {
         let rays = scan(&boxes, &pose);
         let mut guard = ScanGuard::new();
         guard.update(rays.iter().copied(), &URG_MOUNT, pose);
-        let mut returns: heapless::Vec<GuardPoint, MAX_RETURNS> = heapless::Vec::new();
+        let mut returns: heapless::Vec<GuardPoint, MAX_GUARD_POINTS> = heapless::Vec::new();
         guard.current_into(&pose, &mut returns);
         let (_grid, clearance) = maps();
         let c = NavConfig::default();
@@ -135,7 +135,7 @@ fn a_map_shifted_by_30_cm_does_not_let_the_robot_touch() {
                 let rays: Vec<ScanRay> = scan(&wall, &pose);
                 guard.update(rays.into_iter(), &URG_MOUNT, pose);
             }
-            let mut returns: heapless::Vec<GuardPoint, MAX_RETURNS> = heapless::Vec::new();
+            let mut returns: heapless::Vec<GuardPoint, MAX_GUARD_POINTS> = heapless::Vec::new();
             guard.current_into(&pose, &mut returns);
             let v = nav.update(t, &drive, &pose, &clearance, &AllSeen, &returns);
             // The true robot follows the command exactly for one 10 ms cycle.

@@ -10,16 +10,18 @@
 //!    line there, so the residual is the point's distance to that line along its normal, with
 //!    sub-cell precision. Where the cells form no line (a post, a corner) the residual is the
 //!    vector to the nearest cell;
-//! 3. the 3 x 3 normal equations over all points (Huber-weighted) give a pose step; association
-//!    is redone from the new pose, up to [`MatchConfig::iterations`] times.
+//! 3. the 3 x 3 normal equations over all points (Huber-weighted, each return by its own range
+//!    σ) give a pose step, only in the directions the scan constrains; after
+//!    [`MatchConfig::iterations`] steps association is redone from the new pose, up to
+//!    [`MatchConfig::association_rounds`] times.
 //!
 //! The result carries a covariance (residual variance times the inverse information), so a
 //! corridor that only fixes the robot across its axis says so and the estimator keeps odometry
 //! along it. A match with too few associated points, too few inliers or a step larger than the
 //! search could justify is refused: a bad match must never move the pose.
 //!
-//! Work is bounded by the scan's size, the iteration count and the window: at most
-//! `STEPS / stride · iterations · (2R+1)²` cell reads, independent of the pose's magnitude (a pose
+//! Work is bounded by the scan's size, the round count and the windows: at most
+//! `STEPS / stride · rounds · ((2R+1)² + (2F+1)²)` cell reads, independent of the pose's magnitude (a pose
 //! off the grid simply finds nothing).
 
 use crate::geometry::{Point2, Pose2};
@@ -28,6 +30,8 @@ use nalgebra::{Matrix2, Matrix3, Vector3};
 
 /// Most points matched per scan.
 const MAX_POINTS: usize = 400;
+/// Largest half-size of the line-fit window, cells.
+const MAX_FIT_CELLS: i32 = 16;
 
 /// Matching parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -41,8 +45,10 @@ pub struct MatchConfig {
     pub max_range_m: f32,
     /// Every `stride`-th beam is matched.
     pub stride: usize,
-    /// Gauss–Newton iterations (each re-associates).
+    /// Gauss–Newton iterations per association round.
     pub iterations: u8,
+    /// Times the returns are associated with the map (from the pose found so far).
+    pub association_rounds: u8,
     /// Residual beyond which a point's weight falls off (Huber), metres.
     pub huber_m: f32,
     /// Fewest associated points for a match.
@@ -67,7 +73,8 @@ impl Default for MatchConfig {
             min_range_m: 0.1,
             max_range_m: 4.0,
             stride: 2,
-            iterations: 5,
+            iterations: 1,
+            association_rounds: 5,
             huber_m: 0.02,
             min_points: 40,
             min_inlier_share: 0.4,
@@ -171,20 +178,26 @@ impl ScanMatcher {
         }
         let mut pose = *guess;
         let mut last = None;
-        for _ in 0..c.iterations.max(1) {
-            let normal = self.normal_equations(grid, &pose, &points);
-            if normal.points < c.min_points {
-                return Err(MatchError::TooFewPoints);
-            }
-            let step = solve(&normal.h, &normal.g).ok_or(MatchError::Degenerate)?;
-            pose = Pose2 {
-                position: pose.position + Point2::new(step.x, step.y),
-                theta: crate::geometry::wrap_angle(pose.theta + step.z),
-            };
-            let done = step.x.abs() < 1e-4 && step.y.abs() < 1e-4 && step.z.abs() < 1e-4;
-            last = Some(normal);
-            if done {
-                break;
+        // Association (the expensive part: a window walk per return) is redone only a few times;
+        // between, Gauss–Newton iterates on fixed lines, as the lines do not move with the pose.
+        let mut assoc: heapless::Vec<Option<Association>, MAX_POINTS> = heapless::Vec::new();
+        'rounds: for _ in 0..c.association_rounds.max(1) {
+            self.associate_all(grid, &pose, &points, &mut assoc);
+            for _ in 0..c.iterations.max(1) {
+                let normal = normal_equations(c, &pose, &points, &assoc);
+                if normal.points < c.min_points {
+                    return Err(MatchError::TooFewPoints);
+                }
+                let step = solve(&normal.h, &normal.g).ok_or(MatchError::Degenerate)?;
+                pose = Pose2 {
+                    position: pose.position + Point2::new(step.x, step.y),
+                    theta: crate::geometry::wrap_angle(pose.theta + step.z),
+                };
+                let done = step.x.abs() < 1e-4 && step.y.abs() < 1e-4 && step.z.abs() < 1e-5;
+                last = Some(normal);
+                if done {
+                    continue 'rounds;
+                }
             }
         }
         let normal = last.ok_or(MatchError::TooFewPoints)?;
@@ -202,8 +215,7 @@ impl ScanMatcher {
         // well-fitting scan is still no better than the map's cells allow.
         let per_unit = normal.weighted_sq_sum / (normal.weight_sum.max(1e-12) * dof);
         let sigma2 = per_unit.max(c.min_sigma_m * c.min_sigma_m);
-        let info = normal.h + Matrix3::identity() * 1e-6;
-        let covariance = info.try_inverse().ok_or(MatchError::Degenerate)? * sigma2;
+        let covariance = covariance(&normal.h, sigma2).ok_or(MatchError::Degenerate)?;
         if !covariance.iter().all(|v| v.is_finite()) {
             return Err(MatchError::Degenerate);
         }
@@ -215,60 +227,79 @@ impl ScanMatcher {
         })
     }
 
-    /// Associates every point with the map from `pose` and sums the weighted normal equations.
-    fn normal_equations<const W: usize, const H: usize>(
+    /// Associates every point with the map from `pose` (`None` where no obstacle is near).
+    fn associate_all<const W: usize, const H: usize>(
         &self,
         grid: &OccupancyGrid<W, H>,
         pose: &Pose2,
         points: &[(Point2, f32)],
-    ) -> Normal {
+        out: &mut heapless::Vec<Option<Association>, MAX_POINTS>,
+    ) {
         let c = &self.config;
         let res = grid.resolution_m();
         let radius_cells = libm::ceilf(c.search_radius_m / res) as i32;
-        let fit_cells = (libm::ceilf(c.fit_radius_m / res) as i32).clamp(1, 16);
-        let mut n = Normal::default();
-        for &(local, sigma) in points {
+        let fit_cells = (libm::ceilf(c.fit_radius_m / res) as i32).clamp(1, MAX_FIT_CELLS);
+        out.clear();
+        for &(local, _) in points {
             let p = pose.transform(local);
-            let Some(assoc) = associate(grid, p, radius_cells, c.search_radius_m, fit_cells) else {
-                continue;
-            };
-            n.points += 1;
-            // d p / d θ: the point swings about the robot centre.
-            let arm = p - pose.position;
-            let dtheta = Point2::new(-arm.y, arm.x);
-            // Residuals in units of the return's own σ, Huber beyond `huber_m` of it; the sums
-            // are scaled back to metres by the smallest σ so the covariance stays in m², rad².
-            let scale = c.min_sigma_m / sigma;
-            let mut add_row = |e: f32, jx: f32, jy: f32, jt: f32| {
-                let huber = c.huber_m.max(sigma);
-                let w = if e.abs() <= huber {
-                    1.0
-                } else {
-                    huber / e.abs()
-                } * scale
-                    * scale;
-                let j = Vector3::new(jx, jy, jt);
-                n.h += j * j.transpose() * w;
-                n.g += j * (w * e);
-                n.sq_sum += e * e;
-                n.weighted_sq_sum += w * e * e;
-                n.weight_sum += w;
-                n.rows += 1;
-            };
-            match assoc {
-                Association::Line { normal, offset } => {
-                    let e = normal.dot(p) - offset;
-                    add_row(e, normal.x, normal.y, normal.dot(dtheta));
-                }
-                Association::Point(q) => {
-                    let d = p - q;
-                    add_row(d.x, 1.0, 0.0, dtheta.x);
-                    add_row(d.y, 0.0, 1.0, dtheta.y);
-                }
+            let _ = out.push(associate(
+                grid,
+                p,
+                radius_cells,
+                c.search_radius_m,
+                fit_cells,
+            ));
+        }
+    }
+}
+
+/// Sums the weighted normal equations of `points` against their associations from `pose`.
+fn normal_equations(
+    c: &MatchConfig,
+    pose: &Pose2,
+    points: &[(Point2, f32)],
+    assoc: &[Option<Association>],
+) -> Normal {
+    let mut n = Normal::default();
+    for (&(local, sigma), a) in points.iter().zip(assoc) {
+        let Some(a) = a else { continue };
+        let p = pose.transform(local);
+        // d p / d θ: the point swings about the robot centre.
+        let arm = p - pose.position;
+        let dtheta = Point2::new(-arm.y, arm.x);
+        // Residuals in units of the return's own σ, Huber beyond `huber_m` of it; the sums
+        // are scaled back to metres by the smallest σ so the covariance stays in m², rad².
+        let scale = c.min_sigma_m / sigma;
+        let mut add_row = |e: f32, jx: f32, jy: f32, jt: f32| {
+            let huber = c.huber_m.max(sigma);
+            let w = if e.abs() <= huber {
+                1.0
+            } else {
+                huber / e.abs()
+            } * scale
+                * scale;
+            let j = Vector3::new(jx, jy, jt);
+            n.h += j * j.transpose() * w;
+            n.g += j * (w * e);
+            n.sq_sum += e * e;
+            n.weighted_sq_sum += w * e * e;
+            n.weight_sum += w;
+            n.rows += 1;
+        };
+        match *a {
+            Association::Line { normal, offset } => {
+                let e = normal.dot(p) - offset;
+                add_row(e, normal.x, normal.y, normal.dot(dtheta));
+            }
+            Association::Point(q) => {
+                let d = p - q;
+                add_row(d.x, 1.0, 0.0, dtheta.x);
+                add_row(d.y, 0.0, 1.0, dtheta.y);
             }
         }
-        n
+        n.points += 1;
     }
+    n
 }
 
 impl Default for ScanMatcher {
@@ -289,16 +320,58 @@ struct Normal {
     points: u16,
 }
 
-/// Solves `h · x = −g` with a little Levenberg damping (a direction the scan does not constrain
-/// gets no step rather than a huge one).
+/// Information below which a direction of the pose counts as unconstrained: about as much as a
+/// handful of returns on a surface facing that way give (each contributes up to 1).
+const MIN_INFORMATION: f32 = 1.0;
+/// ... or below this share of the best-constrained direction's.
+const MIN_INFORMATION_SHARE: f32 = 0.02;
+/// Variance given to an unconstrained direction (m² or rad²): the filter keeps odometry there.
+const UNCONSTRAINED_VARIANCE: f32 = 1.0;
+
+/// Solves `h · x = −g` in the directions the scan constrains only (degeneracy-aware
+/// Gauss–Newton): in a corridor the walls fix the robot across it and say nothing along it, and
+/// a step along the axis from the residuals' noise would be a made-up correction.
 fn solve(h: &Matrix3<f32>, g: &Vector3<f32>) -> Option<Vector3<f32>> {
-    let damping = 1e-4 * (h.trace() / 3.0).max(1e-6);
-    let a = h + Matrix3::identity() * damping;
-    let x = a.cholesky()?.solve(&(-g));
+    let eig = h.symmetric_eigen();
+    let top = eig.eigenvalues.max();
+    if !(top > 0.0) || !top.is_finite() {
+        return None;
+    }
+    let mut x = Vector3::zeros();
+    for i in 0..3 {
+        let l = eig.eigenvalues[i];
+        if l >= MIN_INFORMATION && l >= MIN_INFORMATION_SHARE * top {
+            let v = eig.eigenvectors.column(i);
+            x -= v * (v.dot(g) / l);
+        }
+    }
     x.iter().all(|v| v.is_finite()).then_some(x)
 }
 
+/// The covariance of the solution `sigma2 · h⁻¹` in the constrained directions, and
+/// [`UNCONSTRAINED_VARIANCE`] in the others.
+fn covariance(h: &Matrix3<f32>, sigma2: f32) -> Option<Matrix3<f32>> {
+    let eig = h.symmetric_eigen();
+    let top = eig.eigenvalues.max();
+    if !(top > 0.0) || !top.is_finite() {
+        return None;
+    }
+    let mut c = Matrix3::zeros();
+    for i in 0..3 {
+        let l = eig.eigenvalues[i];
+        let v = eig.eigenvectors.column(i);
+        let var = if l >= MIN_INFORMATION && l >= MIN_INFORMATION_SHARE * top {
+            sigma2 / l
+        } else {
+            UNCONSTRAINED_VARIANCE
+        };
+        c += v * v.transpose() * var;
+    }
+    Some(c)
+}
+
 /// What a point was associated with.
+#[derive(Clone, Copy)]
 enum Association {
     /// The local line `normal · p = offset` (unit normal).
     Line { normal: Point2, offset: f32 },

@@ -81,6 +81,12 @@ const SATURATED_FREE: u8 = MISS_MAX;
 const STEP_RAD: f32 = 2.0 * core::f32::consts::PI / 1024.0;
 /// Cells closest to a return that a beam does not mark as seen-free (quantisation guard).
 const FREE_GUARD_CELLS: i32 = 2;
+/// URG-04LX range σ beyond 1 m as a share of the range (its ±3 % taken as 3σ; docs/devices.md).
+const RANGE_SIGMA_SHARE: f32 = 0.01;
+/// URG-04LX range σ below 1 m, metres (±30 mm as 3σ).
+const RANGE_SIGMA_MIN_M: f32 = 0.01;
+/// Range σs short of a return within which cells are not marked free.
+const GUARD_SIGMAS: f32 = 2.0;
 
 /// Longest change log kept between two [`OccupancyGrid::clear_changes`] calls; past it
 /// [`OccupancyGrid::changes_overflowed`] is set and consumers rebuild from the whole grid.
@@ -332,7 +338,17 @@ impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
             }
             let end = sensor_pose.transform(local);
             let (ec, er) = self.cell_coords(end);
-            let guard = if hit { FREE_GUARD_CELLS } else { 0 };
+            // A return's true surface may lie anywhere within its range error: the cells that
+            // close to the end are not marked free, so noisy returns on both sides of a surface
+            // keep their evidence alike (a one-sided clearing would bias the surface away from
+            // the sensor) and a long return cannot erase the surface it went past.
+            let guard = if hit {
+                let sigma_m = (RANGE_SIGMA_SHARE * range).max(RANGE_SIGMA_MIN_M);
+                FREE_GUARD_CELLS
+                    .max(libm::ceilf(GUARD_SIGMAS * sigma_m / self.geometry.resolution_m) as i32)
+            } else {
+                0
+            };
             self.trace_free(sc, sr, ec, er, skip_cells(i >> 1), reach, guard);
             if hit && ec >= 0 && er >= 0 && (ec as usize) < W && (er as usize) < H {
                 self.update(ec as usize, er as usize, true);

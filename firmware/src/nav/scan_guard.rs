@@ -12,6 +12,13 @@
 //! ±3 % of the range beyond: `docs/devices.md`) plus [`EXTRA_MARGIN_M`], so a return measured
 //! farther than it is cannot let the body reach the obstacle.
 //!
+//! The URG sees 240°: the sector behind the robot is blind, and a door post the robot drives past
+//! leaves the field of view while the rear half of the body is still beside it. So returns within
+//! [`MEMORY_RANGE_M`] of the robot that leave the field of view are remembered in the odometry
+//! frame (not the map's: they stay right when the pose estimate is wrong) until they come back
+//! into view or fall out of range. Odometry drifts with slip, so a remembered return wants
+//! [`DRIFT_PER_M`] more clearance per metre driven since it was seen.
+//!
 //! A lone return that neither a neighbouring beam of the same scan nor any return of the previous
 //! scan confirms (within [`CONFIRM_RADIUS_M`]) is a spurious short return (dust, a mixed pixel)
 //! and is not held against the robot. A real obstacle is confirmed at once by its neighbouring
@@ -31,6 +38,34 @@ const CONFIRM_BEAMS: usize = 2;
 /// Returns farther than this from the sensor are not kept (no stopping sweep reaches them),
 /// metres.
 const KEEP_RANGE_M: f32 = 2.5;
+/// Returns within this distance of the robot centre are remembered once out of view, metres
+/// (farther than any stopping sweep at full speed reaches).
+pub const MEMORY_RANGE_M: f32 = 1.1;
+/// Most returns remembered out of view; when full, the farthest give way to nearer ones.
+pub const MAX_MEMORY: usize = 1024;
+/// Capacity of the output of [`ScanGuard::current_into`].
+pub const MAX_GUARD_POINTS: usize = MAX_RETURNS + MAX_MEMORY;
+/// Extra clearance a remembered return wants per metre driven since it was seen, metres per
+/// metre (odometry error from wheel slip).
+pub const DRIFT_PER_M: f32 = 0.03;
+/// The URG's half field of view less a little, radians (±120°: URG-04LX steps 44..=725).
+const FOV_HALF_RAD: f32 = 2.04;
+/// Nearest and farthest a return inside the field of view is surely measured, metres.
+const FOV_RANGE_M: (f32, f32) = (0.03, 4.0);
+/// Lever turning odometry rotation into travel for the drift allowance, metres (the body's
+/// circumradius).
+const TURN_LEVER_M: f32 = 0.35;
+
+/// A remembered return, in the odometry frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct MemoryPoint {
+    /// Position in the odometry frame, metres.
+    odometry: Point2,
+    /// Clearance it wanted when seen, metres.
+    want_m: f32,
+    /// Odometry travel when it was seen, metres.
+    travel_m: f32,
+}
 
 /// The URG-04LX's range error bound at `range_m`, metres: ±30 mm below 1 m, ±3 % beyond.
 pub fn range_error_bound_m(range_m: f32) -> f32 {
@@ -59,6 +94,10 @@ pub struct ScanGuard {
     previous: heapless::Vec<Point2, MAX_RETURNS>,
     /// Odometry pose when the newest scan was taken.
     odometry_at_scan: Option<Pose2>,
+    /// Returns out of view, remembered (see the module docs).
+    memory: heapless::Vec<MemoryPoint, MAX_MEMORY>,
+    /// Odometry travel up to the newest scan, metres.
+    travel_m: f32,
 }
 
 impl Default for ScanGuard {
@@ -75,6 +114,8 @@ impl ScanGuard {
             points: heapless::Vec::new(),
             previous: heapless::Vec::new(),
             odometry_at_scan: None,
+            memory: heapless::Vec::new(),
+            travel_m: 0.0,
         }
     }
 
@@ -83,6 +124,7 @@ impl ScanGuard {
         self.points.clear();
         self.previous.clear();
         self.odometry_at_scan = None;
+        self.memory.clear();
     }
 
     /// Takes a new scan: `rays` in the scanner frame (the scanner sits at `mount` in the robot
@@ -110,6 +152,12 @@ impl ScanGuard {
             Some(prev) => relative(&odometry, &prev),
             None => None,
         };
+        if let (Some(prev), Some(s)) = (self.odometry_at_scan, shift) {
+            self.travel_m += s.position.norm() + TURN_LEVER_M * s.theta.abs();
+            self.remember(&odometry, &prev, &s, mount);
+        } else {
+            self.memory.clear();
+        }
         self.points.clear();
         let r2 = CONFIRM_RADIUS_M * CONFIRM_RADIUS_M;
         for (i, entry) in now.iter().enumerate() {
@@ -144,12 +192,58 @@ impl ScanGuard {
         self.odometry_at_scan = Some(odometry);
     }
 
-    /// The kept returns in the robot frame at odometry pose `odometry_now` (moved by the motion
-    /// since the scan), written to `out`; none if there is no scan.
+    /// Keeps the remembered returns still out of view and near, and adds those of the previous
+    /// scan (taken at odometry pose `prev`; `shift` takes its robot frame into the new one at
+    /// `odometry`) that have left the view.
+    fn remember(&mut self, odometry: &Pose2, prev: &Pose2, shift: &Pose2, mount: &Pose2) {
+        let out_of_view = |p: Point2| {
+            if p.norm() > MEMORY_RANGE_M {
+                return false;
+            }
+            let q = mount.inverse_transform(p);
+            let r = q.norm();
+            !(q.angle().abs() <= FOV_HALF_RAD && r >= FOV_RANGE_M.0 && r <= FOV_RANGE_M.1)
+        };
+        self.memory
+            .retain(|m| out_of_view(odometry.inverse_transform(m.odometry)));
+        let travel = self.travel_m;
+        for g in self.points.iter() {
+            let p = shift.transform(g.position);
+            if !out_of_view(p) {
+                continue;
+            }
+            let m = MemoryPoint {
+                odometry: prev.transform(g.position),
+                want_m: g.want_m,
+                travel_m: travel,
+            };
+            if let Err(m) = self.memory.push(m) {
+                // Full: the farthest remembered return gives way, if it is farther than this one
+                // (the nearest are the ones a sweep can reach).
+                let here = |x: &MemoryPoint| odometry.inverse_transform(x.odometry).norm();
+                let d = p.norm();
+                if let Some((i, far)) = self
+                    .memory
+                    .iter()
+                    .enumerate()
+                    .map(|(i, x)| (i, here(x)))
+                    .max_by(|a, b| a.1.total_cmp(&b.1))
+                {
+                    if far > d {
+                        self.memory[i] = m;
+                    }
+                }
+            }
+        }
+    }
+
+    /// The kept returns in the robot frame at odometry pose `odometry_now`, written to `out`: the
+    /// newest scan's (moved by the motion since the scan) and the remembered ones out of view
+    /// (with their drift allowance); none if there is no scan.
     pub fn current_into(
         &self,
         odometry_now: &Pose2,
-        out: &mut heapless::Vec<GuardPoint, MAX_RETURNS>,
+        out: &mut heapless::Vec<GuardPoint, MAX_GUARD_POINTS>,
     ) {
         out.clear();
         let Some(at) = self.odometry_at_scan else {
@@ -164,6 +258,18 @@ impl ScanGuard {
                 want_m: g.want_m,
             });
         }
+        let travel_now = self.travel_m + shift.position.norm() + TURN_LEVER_M * shift.theta.abs();
+        for m in &self.memory {
+            let _ = out.push(GuardPoint {
+                position: odometry_now.inverse_transform(m.odometry),
+                want_m: m.want_m + DRIFT_PER_M * (travel_now - m.travel_m).max(0.0),
+            });
+        }
+    }
+
+    /// Returns remembered out of view.
+    pub fn remembered(&self) -> usize {
+        self.memory.len()
     }
 
     /// Returns kept from the newest scan.
@@ -222,7 +328,7 @@ mod tests {
         let mut g = ScanGuard::new();
         let rays = (-2..=2).map(|i| ray(i as f32 * 0.006, 1.0));
         g.update(rays, &Pose2::default(), Pose2::new(0.0, 0.0, 0.0));
-        let mut out = heapless::Vec::new();
+        let mut out: heapless::Vec<GuardPoint, MAX_GUARD_POINTS> = heapless::Vec::new();
         // The robot drove 0.3 m forward since: the wall is 0.7 m ahead now.
         g.current_into(&Pose2::new(0.3, 0.0, 0.0), &mut out);
         assert_eq!(out.len(), 5);
@@ -236,5 +342,49 @@ mod tests {
         let mid = out[2].position;
         assert!(mid.x.abs() < 1e-4 && (mid.y + 1.0).abs() < 1e-4, "{mid:?}");
         assert!((out[2].want_m - 0.035).abs() < 1e-6);
+    }
+}
+
+#[cfg(test)]
+mod memory_tests {
+    use super::*;
+
+    #[test]
+    fn a_post_passed_by_is_remembered_behind_in_the_odometry_frame() {
+        let mut g = ScanGuard::new();
+        let mount = crate::geometry::URG_MOUNT;
+        // A post 0.5 m ahead and 0.3 m to the left of the robot centre, seen by three beams.
+        let post = Point2::new(0.5, 0.3);
+        let rays = |robot: Pose2| {
+            let q = mount.inverse_transform(robot.inverse_transform(post));
+            (-1..=1).map(move |k| ScanRay {
+                bearing_rad: q.angle() + k as f32 * 0.004,
+                range_m: Some(q.norm()),
+            })
+        };
+        let mut robot = Pose2::new(0.0, 0.0, 0.0);
+        g.update(rays(robot), &mount, robot);
+        // Drive 0.8 m forward in 10 cm steps: the post goes behind the scanner's view.
+        for _ in 0..8 {
+            robot.position.x += 0.1;
+            let q = mount.inverse_transform(robot.inverse_transform(post));
+            let visible = q.angle().abs() <= FOV_HALF_RAD;
+            if visible {
+                g.update(rays(robot), &mount, robot);
+            } else {
+                g.update(core::iter::empty(), &mount, robot);
+            }
+        }
+        assert!(g.remembered() > 0);
+        let mut out: heapless::Vec<GuardPoint, MAX_GUARD_POINTS> = heapless::Vec::new();
+        g.current_into(&robot, &mut out);
+        // The post is now 0.3 m behind the centre, on the left: remembered there.
+        let near = out
+            .iter()
+            .map(|p| p.position.distance(Point2::new(-0.3, 0.3)))
+            .fold(f32::MAX, f32::min);
+        assert!(near < 0.01, "{out:?}");
+        // Its allowance grew with the driving.
+        assert!(out.iter().all(|p| p.want_m > 0.035));
     }
 }
