@@ -67,7 +67,8 @@ pub enum Phase {
     /// The given goal is out of reach; at the reachable point nearest to it within its
     /// uncertainty (see [`Decision::NearGoal`]).
     NearGoal,
-    /// Wedged: [`MAX_ESCAPES`] ways out from the same spot failed; the wheels are stopped for good.
+    /// Wedged: [`MAX_ESCAPES`] ways out from the same spot failed (and it is not near the goal);
+    /// the wheels are stopped for good.
     Stuck,
     /// Declared impossible, and back at the start.
     BackAtStart,
@@ -167,6 +168,8 @@ pub struct Controller<'a, P: Planner> {
     blocked_since: Option<Instant>,
     /// Where the robot was first blocked, and how many blocked reports came from near there.
     stuck_at: Option<(Point2, u8)>,
+    /// Where and when the current no-progress window started.
+    progress_from: Option<(Point2, Instant)>,
 }
 
 /// Longest gap between taken wheel statuses before the robot stops.
@@ -181,6 +184,13 @@ pub const MAX_ESCAPES: u8 = 12;
 /// Distance the robot must get from where it was first blocked for the escapes to count afresh,
 /// metres.
 pub const STUCK_RADIUS_M: f32 = 0.5;
+/// Time within which the robot must get [`PROGRESS_MIN_M`] from where it was while driving, or
+/// the planner is told it is blocked there.
+pub const PROGRESS_WINDOW: Duration = Duration::from_millis(10_000);
+/// Distance that counts as progress, metres.
+pub const PROGRESS_MIN_M: f32 = 0.25;
+/// Failed ways out one window without progress counts as.
+const NO_PROGRESS_WEIGHT: u8 = 4;
 
 impl<'a, P: Planner> Controller<'a, P> {
     /// A controller for a mission to `goal`, using `maps` (already reset to the mission's grid
@@ -212,6 +222,7 @@ impl<'a, P: Planner> Controller<'a, P> {
             scans: 0,
             blocked_since: None,
             stuck_at: None,
+            progress_from: None,
         }
     }
 
@@ -275,8 +286,8 @@ impl<'a, P: Planner> Controller<'a, P> {
                 self.base.stop();
                 BodyVelocity::default()
             }
-            (None, _) if self.stuck() => {
-                self.phase = Phase::Stuck;
+            (None, _) if self.given_up().is_some() => {
+                self.phase = self.given_up().unwrap_or(Phase::Stuck);
                 self.nav.halt(now);
                 self.base.stop();
                 BodyVelocity::default()
@@ -359,15 +370,27 @@ impl<'a, P: Planner> Controller<'a, P> {
         true
     }
 
-    /// Tells the planner when the robot has been stuck behind the safety check for a while.
+    /// Tells the planner when the robot has been stuck behind the safety check for a while, or
+    /// has made no progress (creeping back and forth) for [`PROGRESS_WINDOW`]; counts both
+    /// towards giving up at one spot.
     fn watch_blocked(&mut self, now: Instant, pose: &Pose2) {
         let target = match self.decision {
             Decision::Drive { target, .. } => target,
             _ => {
                 self.blocked_since = None;
+                self.progress_from = None;
                 return;
             }
         };
+        let here = pose.position;
+        let (from, since) = *self.progress_from.get_or_insert((here, now));
+        if from.distance(here) > PROGRESS_MIN_M {
+            self.progress_from = Some((here, now));
+        } else if now.saturating_since(since) >= PROGRESS_WINDOW {
+            self.progress_from = Some((here, now));
+            self.planner.report_blocked(pose, target);
+            self.count_at_spot(here, NO_PROGRESS_WEIGHT);
+        }
         if !matches!(
             self.nav.motion(),
             crate::nav::Motion::Blocked | crate::nav::Motion::Escaping
@@ -379,23 +402,32 @@ impl<'a, P: Planner> Controller<'a, P> {
         if now.saturating_since(since) >= BLOCKED_REPORT_AFTER {
             self.planner.report_blocked(pose, target);
             self.blocked_since = None;
-            let here = pose.position;
-            let count = match self.stuck_at {
-                Some((spot, n)) if spot.distance(here) <= STUCK_RADIUS_M => n.saturating_add(1),
-                _ => {
-                    self.stuck_at = Some((here, 0));
-                    1
-                }
-            };
-            if let Some((_, n)) = self.stuck_at.as_mut() {
-                *n = count;
-            }
+            self.count_at_spot(here, 1);
         }
     }
 
-    /// True once the robot has been wedged at one spot through [`MAX_ESCAPES`] reports.
-    fn stuck(&self) -> bool {
-        self.stuck_at.is_some_and(|(_, n)| n >= MAX_ESCAPES)
+    /// Adds `weight` failed ways out at `here` (a new spot starts the count again).
+    fn count_at_spot(&mut self, here: Point2, weight: u8) {
+        match self.stuck_at.as_mut() {
+            Some((spot, n)) if spot.distance(here) <= STUCK_RADIUS_M => {
+                *n = n.saturating_add(weight);
+            }
+            _ => self.stuck_at = Some((here, weight)),
+        }
+    }
+
+    /// What the mission ends as once the robot has failed to get away from one spot
+    /// [`MAX_ESCAPES`] times: near the goal if it is within the goal's uncertainty of it (the
+    /// goal, as the GPS gives it, lies where the robot cannot go), otherwise stuck.
+    fn given_up(&self) -> Option<Phase> {
+        let (spot, n) = self.stuck_at?;
+        if n < MAX_ESCAPES || self.planner.impossible_declared() {
+            return None;
+        }
+        let near = self.mission.is_some_and(|(_, goal)| {
+            spot.distance(goal) <= self.planner.goal_uncertainty_m()
+        });
+        Some(if near { Phase::NearGoal } else { Phase::Stuck })
     }
 
     fn phase_for(&self, decision: &Decision) -> Phase {

@@ -85,6 +85,12 @@ pub trait Planner {
     /// Reports the points worth drawing (route waypoints, tree nodes) to `f`.
     fn markers(&self, f: &mut dyn FnMut(Marker));
 
+    /// How far the true goal may lie from the one given, metres (the GPS's error for a goal given
+    /// as latitude/longitude); 0 for a planner that takes the goal as exact.
+    fn goal_uncertainty_m(&self) -> f32 {
+        0.0
+    }
+
     /// Told by the loop that the robot has been unable to move towards `target` from `pose` for
     /// a while (the safety check refuses every motion the footprint would need). A planner may
     /// avoid that spot from now on; the default ignores it (the thesis's planner has no such

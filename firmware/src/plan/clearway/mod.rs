@@ -339,6 +339,10 @@ impl Planner for ClearwayPlanner {
         self.impossible
     }
 
+    fn goal_uncertainty_m(&self) -> f32 {
+        self.config.goal_uncertainty_m
+    }
+
     fn markers(&self, f: &mut dyn FnMut(Marker)) {
         for &position in self.route.vertices() {
             f(Marker {
