@@ -170,6 +170,10 @@ pub struct Controller<'a, P: Planner> {
     stuck_at: Option<(Point2, u8)>,
     /// Where and when the current no-progress window started.
     progress_from: Option<(Point2, Instant)>,
+    /// The driven path, oldest first, every [`TRAIL_SPACING_M`] (world frame, metres).
+    trail: heapless::Deque<Point2, TRAIL_LEN>,
+    /// Backing out along the driven path: the point to reach, and until when to try.
+    retreat: Option<(Point2, Instant)>,
 }
 
 /// Longest gap between taken wheel statuses before the robot stops.
@@ -191,6 +195,16 @@ pub const PROGRESS_WINDOW: Duration = Duration::from_millis(10_000);
 pub const PROGRESS_MIN_M: f32 = 0.25;
 /// Failed ways out one window without progress counts as.
 const NO_PROGRESS_WEIGHT: u8 = 4;
+/// Spacing of the recorded driven path, metres.
+const TRAIL_SPACING_M: f32 = 0.05;
+/// Points of driven path kept (3.2 m at 5 cm).
+const TRAIL_LEN: usize = 64;
+/// How far a retreat backs out along the driven path, metres.
+pub const RETREAT_M: f32 = 0.5;
+/// Distance at which the retreat's end counts as reached, metres.
+const RETREAT_TOLERANCE_M: f32 = 0.05;
+/// Longest a retreat lasts.
+const RETREAT_TIMEOUT: Duration = Duration::from_millis(6000);
 
 impl<'a, P: Planner> Controller<'a, P> {
     /// A controller for a mission to `goal`, using `maps` (already reset to the mission's grid
@@ -223,6 +237,8 @@ impl<'a, P: Planner> Controller<'a, P> {
             blocked_since: None,
             stuck_at: None,
             progress_from: None,
+            trail: heapless::Deque::new(),
+            retreat: None,
         }
     }
 
@@ -295,9 +311,10 @@ impl<'a, P: Planner> Controller<'a, P> {
             (None, Some(pose)) if self.mission.is_some() => {
                 self.phase = self.phase_for(&self.decision);
                 self.guard.current_into(&odometry, &mut self.returns);
+                let decision = self.motion_decision(now, &pose);
                 let v = self.nav.update(
                     now,
-                    &self.decision,
+                    &decision,
                     &pose,
                     &self.maps.clearance,
                     &self.maps.grid,
@@ -390,6 +407,7 @@ impl<'a, P: Planner> Controller<'a, P> {
             self.progress_from = Some((here, now));
             self.planner.report_blocked(pose, target);
             self.count_at_spot(here, NO_PROGRESS_WEIGHT);
+            self.start_retreat(now, pose);
         }
         if !matches!(
             self.nav.motion(),
@@ -403,6 +421,54 @@ impl<'a, P: Planner> Controller<'a, P> {
             self.planner.report_blocked(pose, target);
             self.blocked_since = None;
             self.count_at_spot(here, 1);
+            self.start_retreat(now, pose);
+        }
+    }
+
+    /// What the navigator is to do: the planner's decision, or while retreating, the way back
+    /// along the driven path. Records the driven path.
+    fn motion_decision(&mut self, now: Instant, pose: &Pose2) -> Decision {
+        if let Some((target, until)) = self.retreat {
+            if now >= until || pose.position.distance(target) <= RETREAT_TOLERANCE_M {
+                self.retreat = None;
+            } else if let Decision::Drive { returning, .. } = self.decision {
+                return Decision::Drive { target, returning };
+            } else {
+                self.retreat = None;
+            }
+        }
+        let here = pose.position;
+        if self
+            .trail
+            .back()
+            .is_none_or(|&p| p.distance(here) >= TRAIL_SPACING_M)
+        {
+            if self.trail.is_full() {
+                self.trail.pop_front();
+            }
+            let _ = self.trail.push_back(here);
+        }
+        self.decision
+    }
+
+    /// Starts backing out along the driven path (known free: the body was there) for
+    /// [`RETREAT_M`], so the planner's next route starts from somewhere it can turn.
+    fn start_retreat(&mut self, now: Instant, pose: &Pose2) {
+        let mut walked = 0.0;
+        let mut prev = pose.position;
+        let mut target = None;
+        while let Some(p) = self.trail.pop_back() {
+            walked += prev.distance(p);
+            prev = p;
+            target = Some(p);
+            if walked >= RETREAT_M {
+                break;
+            }
+        }
+        if let Some(t) = target {
+            // The way back is also the way forward again: keep it.
+            let _ = self.trail.push_back(t);
+            self.retreat = Some((t, now + RETREAT_TIMEOUT));
         }
     }
 

@@ -616,6 +616,13 @@ fn simulate<P: Planner>(
                 _ => String::new(),
             };
             let st = controller.estimator().stats();
+            let mut wps = Vec::new();
+            controller.planner().markers(&mut |m| {
+                if wps.len() < 3 {
+                    wps.push((m.position.x, m.position.y));
+                }
+            });
+            eprintln!("  route {wps:.2?} est {:?}", report.pose.map(|p| (p.position.x, p.position.y, p.theta)));
             eprintln!(
                 "t={:.0} pose=({:.4},{:.4},{:.4}) {:?} {:?} cmd={:?}{err} match={}/{} rej h{} f{} o{} est={:?}",
                 now_us as f64 * 1e-6,
