@@ -490,9 +490,9 @@ impl<'a, P: Planner> Controller<'a, P> {
         if n < MAX_ESCAPES || self.planner.impossible_declared() {
             return None;
         }
-        let near = self.mission.is_some_and(|(_, goal)| {
-            spot.distance(goal) <= self.planner.goal_uncertainty_m()
-        });
+        let near = self
+            .mission
+            .is_some_and(|(_, goal)| spot.distance(goal) <= self.planner.goal_uncertainty_m());
         Some(if near { Phase::NearGoal } else { Phase::Stuck })
     }
 

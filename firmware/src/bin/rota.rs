@@ -414,6 +414,9 @@ fn drive<P: Planner>(
                     let what = match reason {
                         FaultReason::NoScan => format!("no laser scan from {}", o.urg),
                         FaultReason::StalePose => format!("no usable GP9 fix from {}", o.gp9),
+                        FaultReason::Odometry => {
+                            "no usable wheel odometry from the base".to_string()
+                        }
                         FaultReason::Base => {
                             format!("base fault {:?}", controller.base().state())
                         }

@@ -265,7 +265,7 @@ impl Estimator {
         let d2 = gate_s.try_inverse().map_or(f32::INFINITY, |g| {
             (innovation.transpose() * g * innovation)[0]
         });
-        if !(d2 <= GATE_2DOF) {
+        if d2.is_nan() || d2 > GATE_2DOF {
             self.stats.fix_rejects = self.stats.fix_rejects.saturating_add(1);
             return false;
         }
@@ -288,7 +288,8 @@ impl Estimator {
         let r = self.config.heading_sigma_rad * self.config.heading_sigma_rad;
         let innovation = wrap_angle(heading - self.x.z);
         let s = self.p[(2, 2)] + r;
-        if !(innovation * innovation / s <= GATE_1DOF) {
+        let d2 = innovation * innovation / s;
+        if d2.is_nan() || d2 > GATE_1DOF {
             self.stats.heading_rejects = self.stats.heading_rejects.saturating_add(1);
             return false;
         }
@@ -315,7 +316,7 @@ impl Estimator {
             return false;
         };
         let d2 = (innovation.transpose() * s_inv * innovation)[0];
-        if !(d2 <= GATE_3DOF) {
+        if d2.is_nan() || d2 > GATE_3DOF {
             self.match_rejects_in_a_row = self.match_rejects_in_a_row.saturating_add(1);
             self.reject_match();
             if self.match_rejects_in_a_row >= MATCH_REJECTS_BEFORE_INFLATE {

@@ -334,7 +334,7 @@ const UNCONSTRAINED_VARIANCE: f32 = 1.0;
 fn solve(h: &Matrix3<f32>, g: &Vector3<f32>) -> Option<Vector3<f32>> {
     let eig = h.symmetric_eigen();
     let top = eig.eigenvalues.max();
-    if !(top > 0.0) || !top.is_finite() {
+    if !top.is_finite() || top <= 0.0 {
         return None;
     }
     let mut x = Vector3::zeros();
@@ -353,7 +353,7 @@ fn solve(h: &Matrix3<f32>, g: &Vector3<f32>) -> Option<Vector3<f32>> {
 fn covariance(h: &Matrix3<f32>, sigma2: f32) -> Option<Matrix3<f32>> {
     let eig = h.symmetric_eigen();
     let top = eig.eigenvalues.max();
-    if !(top > 0.0) || !top.is_finite() {
+    if !top.is_finite() || top <= 0.0 {
         return None;
     }
     let mut c = Matrix3::zeros();
@@ -467,7 +467,7 @@ fn associate<const W: usize, const H: usize>(
     let v = eig.eigenvectors.column(small);
     let normal = Point2::new(v[0], v[1]);
     let len = normal.norm();
-    if !(len > 0.5) {
+    if len.is_nan() || len <= 0.5 {
         return Some(Association::Point(q));
     }
     let normal = normal * (1.0 / len);

@@ -68,7 +68,7 @@ impl OdometryTracker {
             }
             let dt = now.saturating_since(at).as_secs_f32();
             let limit = MAX_WHEEL_RAD_S * (dt + 0.02);
-            if dphi.iter().any(|d| !(d.abs() <= limit)) {
+            if dphi.iter().any(|d| d.is_nan() || d.abs() > limit) {
                 self.refused = self.refused.saturating_add(1);
                 self.refused_in_a_row = self.refused_in_a_row.saturating_add(1);
                 if self.refused_in_a_row >= REBASE_AFTER {
