@@ -197,3 +197,34 @@ fn barn_cylinder_world_is_reached() {
     };
     assert_reached(&run_mission(&w, &spec, None), "barn world_0");
 }
+
+#[test]
+fn a_thin_wall_end_and_a_narrow_gap_are_passed_without_contact() {
+    for w in ["thin-wall.toml", "wedge.toml"] {
+        assert_reached(&mission(w, PlannerKind::Clearway, NoiseModel::None, 0), w);
+        for seed in 1..=3 {
+            let r = mission(w, PlannerKind::Clearway, NoiseModel::Datasheet, seed);
+            assert_eq!(r.collisions, 0, "{w} seed {seed}");
+            // A verdict, never a timeout: at the goal, or at the nearest reachable point to where
+            // the GPS puts it.
+            assert!(
+                matches!(r.outcome, Outcome::Reached | Outcome::NearGoal),
+                "{w} seed {seed}: {:?}",
+                r.outcome
+            );
+        }
+    }
+}
+
+#[test]
+fn harsh_noise_never_leads_to_contact() {
+    for (w, seed) in [
+        ("thesis-complex.toml", 1),
+        ("cylinder-forest.toml", 2),
+        ("thin-wall.toml", 3),
+    ] {
+        let r = mission(w, PlannerKind::Clearway, NoiseModel::Harsh, seed);
+        assert_eq!(r.collisions, 0, "{w} seed {seed}: {:?}", r.outcome);
+        assert_ne!(r.outcome, Outcome::Timeout, "{w} seed {seed}");
+    }
+}

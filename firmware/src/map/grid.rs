@@ -7,6 +7,10 @@
 //! - a cell becomes occupied when `4·hits > misses`;
 //! - an occupied cell becomes free only when `misses > 8·hits`.
 //!
+//! An occupied cell next to another occupied cell is never cleared by misses: it is part of a
+//! structure (the end of a thin wall seen edge-on by one beam), and the beams that cross it graze
+//! the structure by quantisation. Only a lone return in open space is seen through.
+//!
 //! So a cell hit twice stays occupied however many beams graze it (beams that skim a wall's surface
 //! cross cells that neighbouring beams hit: both are true, and the thesis keeps the hit), while a
 //! single spurious return that later beams see straight through fades away. A cell no beam has
@@ -428,11 +432,11 @@ impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
     }
 
     fn update(&mut self, col: usize, row: usize, hit: bool) {
-        let Some(v) = self.cells.get_mut(row).and_then(|r| r.get_mut(col)) else {
+        let Some(&old) = self.cells.get(row).and_then(|r| r.get(col)) else {
             return;
         };
-        let before = occupied(*v);
-        let (mut hits, mut misses) = ((*v >> HIT_SHIFT) & HIT_MAX, *v & MISS_MAX);
+        let before = occupied(old);
+        let (mut hits, mut misses) = ((old >> HIT_SHIFT) & HIT_MAX, old & MISS_MAX);
         if hit {
             if hits == HIT_MAX {
                 hits = hits.div_ceil(2);
@@ -451,9 +455,15 @@ impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
             misses += 1;
         }
         let after = if before {
-            misses <= 8 * hits
+            // A lone return in open space is seen through; one beside other occupied cells is
+            // the end or the side of a structure (a 5 cm wall seen edge-on by one beam), which
+            // beams grazing past it cross by quantisation, not because it is not there.
+            misses <= 8 * hits || self.has_occupied_neighbour(col, row)
         } else {
             hits > 0 && 4 * hits > misses
+        };
+        let Some(v) = self.cells.get_mut(row).and_then(|r| r.get_mut(col)) else {
+            return;
         };
         *v = if after { OCCUPIED_BIT } else { 0 } | (hits << HIT_SHIFT) | misses;
         if before != after {
@@ -470,6 +480,15 @@ impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
                 self.overflowed = true;
             }
         }
+    }
+}
+
+impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
+    /// True if one of the 8 cells around (`col`, `row`) is occupied.
+    fn has_occupied_neighbour(&self, col: usize, row: usize) -> bool {
+        let (c, r) = (col as i32, row as i32);
+        (-1..=1)
+            .any(|dr| (-1..=1).any(|dc| (dc, dr) != (0, 0) && self.is_occupied_at(c + dc, r + dr)))
     }
 }
 
@@ -554,6 +573,33 @@ mod tests {
         }
         assert!(!g.is_occupied(target));
         assert!(g.changes().iter().any(|c| c.cell == target && !c.occupied));
+    }
+
+    #[test]
+    fn the_end_of_a_thin_wall_is_not_seen_through() {
+        let mut g = grid();
+        let pose = Pose2::new(0.0, 0.0, 0.0);
+        // A wall along the x axis from 1.0 m to 2.0 m, seen once: one hit per cell.
+        let wall: heapless::Vec<ScanRay, 32> = (0..21)
+            .map(|k| ScanRay {
+                bearing_rad: 0.0,
+                range_m: Some(1.0 + 0.05 * k as f32),
+            })
+            .collect();
+        for ray in wall.iter() {
+            g.integrate_scan(&pose, [*ray, *ray].into_iter(), 4.0);
+        }
+        let end = g.cell_at(Point2::new(1.0, 0.0)).unwrap();
+        assert!(g.is_occupied(end));
+        // Beams that graze past the end into the open many times over.
+        for _ in 0..30 {
+            let beam = ScanRay {
+                bearing_rad: 0.0,
+                range_m: Some(3.0),
+            };
+            g.integrate_scan(&pose, [beam, beam].into_iter(), 4.0);
+        }
+        assert!(g.is_occupied(end), "the wall's end was erased");
     }
 
     #[test]
