@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
 # Every world in worlds/*.toml and worlds/generated/*.toml over seeds 1..SEEDS under one noise
-# model and planner, two missions at a time, up to 900 simulated seconds each (no shorter cap:
-# contacts late in a mission count). Writes the JSON lines to out/noise-bench-NOISE.jsonl and
-# prints a markdown table per world kind (scripts/noise_bench_table.py).
+# model and planner, two missions at a time, up to MAXT (default 900) simulated seconds each (no
+# shorter cap by default: contacts late in a mission count). Writes the JSON lines to
+# out/noise-bench-NOISE.jsonl and prints a markdown table per world kind, each mission classified
+# against its GPS goal, and a one-line overall summary (scripts/noise_bench_table.py).
 #   scripts/noise-bench.sh [SEEDS] [NOISE] [PLANNER] [WORLD...]
-#   (defaults: 20, datasheet, clearway, all the worlds above; JOBS=2 sets the parallelism)
+#   (defaults: 20, datasheet, clearway, all the worlds above; JOBS=2 sets the parallelism,
+#   MAXT=900 the simulated seconds per mission)
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 seeds="${1:-20}"
@@ -16,6 +18,10 @@ if [ ${#worlds[@]} -eq 0 ]; then
     worlds=("$root"/worlds/*.toml "$root"/worlds/generated/*.toml)
 fi
 jobs="${JOBS:-2}"
+maxt="${MAXT:-900}"
+case "$maxt" in
+    ''|*[!0-9.]*|*.*.*) echo "MAXT must be simulated seconds, got \`$maxt'" >&2; exit 2 ;;
+esac
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$root/target}"
 (cd "$root" && cargo build --release --quiet -p rota-host-sim --bin rota-sim)
 sim="$CARGO_TARGET_DIR/release/rota-sim"
@@ -27,9 +33,9 @@ for w in "${worlds[@]}"; do
         printf '%s\t%s\n' "$w" "$s"
     done
 done | xargs -P "$jobs" -L 1 sh -c '
-    line=$("$0" run --world "$4" --noise "$1" --planner "$2" --seed "$5" --max-sim-time 900 \
-        --json --quiet | tail -n 1)
+    line=$("$0" run --world "$5" --noise "$1" --planner "$2" --seed "$6" \
+        --max-sim-time "$4" --json --quiet | tail -n 1)
     # One short append per line, so lines from parallel jobs do not interleave.
     printf "%s\n" "$line" >> "$3"
-' "$sim" "$noise" "$planner" "$out"
+' "$sim" "$noise" "$planner" "$out" "$maxt"
 python3 "$root/scripts/noise_bench_table.py" "$out"

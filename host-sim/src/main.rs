@@ -1,6 +1,8 @@
 //! `rota-sim`: run simulated missions, serve the emulated devices, replay captures.
 //! The command line is Rota's contract (`interfaces.md`); see `rota-sim --help`.
 
+use rota_firmware::plan::clearway::ClearwayConfig;
+use rota_firmware::plan::thesis::ThesisConfig;
 use rota_firmware::plan::{MarkerKind, PlannerKind};
 use rota_host_sim::capture::{read_capture_file, CaptureParams, CaptureWriter};
 use rota_host_sim::noise::NoiseModel;
@@ -8,7 +10,9 @@ use rota_host_sim::picture::{write_picture, PictureInput};
 use rota_host_sim::replay::{replay, world_matches, ReplayOutcome};
 use rota_host_sim::runner::{percentile, run_mission, MissionSpec, Outage, Outcome};
 use rota_host_sim::world::generate::{generate, Kind};
-use rota_host_sim::world::shortest::shortest_path_m;
+use rota_host_sim::world::shortest::{
+    goal_reachable, polyline_length_m, DiscGrid, ROBOT_RADIUS_M, SHORTEST_CELL_M,
+};
 use rota_host_sim::world::{Pose, World, WorldOptions};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -46,6 +50,12 @@ USAGE:
   shortest_path_m the known-map shortest path (m) for the robot's inscribed circle (0.19 m +
                   2 cm), a lower bound on what the footprint can drive; null if none.
                   path_ratio = path_length_m / shortest_path_m for reached missions, else null
+  gps_goal        [x, y] (m, true frame): the given goal carried from the firmware's frame into
+                  the true one (where the firmware really heads under GPS error);
+                  gps_goal_reachable: the inscribed circle (as shortest_path_m) has a known-map
+                  route to stand within the planner's goal tolerance (0.05 m) of it; false
+                  outside the bounds or inside an obstacle; gps_goal_offset_m (m): its distance
+                  from the given goal. All null without an estimate
   generate        write a seeded 10 x 10 m .toml world (stdout or --out PATH); KIND is scatter,
                   forest, maze, longwall, corridor, office, trap or empty; --walled-in encloses
                   the goal in a closed wall ring (no route). Solvable worlds are checked for the
@@ -262,7 +272,22 @@ fn cmd_run(args: &[String]) -> Result<ExitCode, CliError> {
         write_picture(&path, &input).map_err(|e| CliError(format!("{p}: {e}")))?;
     }
 
-    let shortest = shortest_path_m(&world, (start.x, start.y), goal);
+    // One known-map grid for shortest_path_m and gps_goal_reachable (same inflation).
+    let disc = DiscGrid::new(&world, SHORTEST_CELL_M, ROBOT_RADIUS_M);
+    let shortest = disc
+        .route((start.x, start.y), goal)
+        .map(|p| polyline_length_m(&p));
+    // Reachable: the disc can stand within the planner's arrival tolerance of the GPS goal.
+    let tolerance_m = f64::from(match planner {
+        PlannerKind::Clearway => ClearwayConfig::default().goal_tolerance_m,
+        PlannerKind::Thesis => ThesisConfig::default().reach_tolerance_m,
+    });
+    let gps_goal_reachable = r
+        .gps_goal
+        .map(|g| goal_reachable(&world, &disc, (start.x, start.y), g, tolerance_m));
+    let gps_goal_offset_m = r
+        .gps_goal
+        .map(|(x, y)| round3((x - goal.0).hypot(y - goal.1)));
     let path_ratio = match (r.outcome, shortest) {
         (Outcome::Reached, Some(d)) if d > 0.0 => Some(round3(r.path_length_m / d)),
         _ => None,
@@ -299,6 +324,9 @@ fn cmd_run(args: &[String]) -> Result<ExitCode, CliError> {
         "map_occupied_cells": r.map_occupied_cells,
         "shortest_path_m": shortest.map(round3),
         "path_ratio": path_ratio,
+        "gps_goal": r.gps_goal.map(|(x, y)| [round3(x), round3(y)]),
+        "gps_goal_reachable": gps_goal_reachable,
+        "gps_goal_offset_m": gps_goal_offset_m,
         "world": world_path.display().to_string(),
     });
     if a.flag("--json") {

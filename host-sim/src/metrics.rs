@@ -11,6 +11,11 @@
 //! - **Map quality**: the share of the firmware's occupied cells whose centre, carried into the
 //!   true frame by the same transform, lies within [`MAP_SURFACE_TOLERANCE_M`] of a true obstacle
 //!   surface ([`World::surface_distance`]).
+//!
+//! The same transform says where the firmware is really heading: the given goal, taken as
+//! firmware-frame coordinates (the firmware aims at those numbers in its own frame), carried into
+//! the true frame is the **GPS goal** ([`gps_goal`]). A firmware frame offset by +d from the truth
+//! puts the GPS goal at goal − d.
 
 use crate::world::{Pose, World};
 use rota_firmware::geometry::Pose2;
@@ -56,6 +61,12 @@ impl FrameOffset {
             theta: wrap(p.theta + self.rotation_rad()),
         }
     }
+}
+
+/// Where the firmware is really heading: the given goal (m), which the firmware aims at as
+/// coordinates of its own frame, carried into the true frame by `offset` (m, true world frame).
+pub fn gps_goal(offset: FrameOffset, goal: (f64, f64)) -> (f64, f64) {
+    offset.to_true(goal.0, goal.1)
 }
 
 /// The firmware's `Pose2` (f32) as a world [`Pose`] (f64), same units.
@@ -188,6 +199,50 @@ mod tests {
         );
         let p = f.pose_to_true(pose(2.0, 2.0, 0.25));
         assert!((p.theta - (PI / 2.0 + 0.25)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn gps_goal_is_the_goal_minus_the_frame_offset_turned_about_the_start() {
+        // The firmware's frame is +(2, -1) m off the truth, not turned: the GPS goal is the goal
+        // minus (2, -1).
+        let d = (2.0, -1.0);
+        let truth = pose(0.5, 0.25, 0.3);
+        let f = FrameOffset {
+            est0: pose(truth.x + d.0, truth.y + d.1, truth.theta),
+            true0: truth,
+        };
+        let (x, y) = gps_goal(f, (4.0, 3.0));
+        assert!(
+            (x - 2.0).abs() < 1e-12 && (y - 4.0).abs() < 1e-12,
+            "{x} {y}"
+        );
+        // Also turned: the firmware's heading reads 90 degrees less than the truth, so its frame
+        // is turned -90 degrees against the true one. The goal 3 m east of est0 in the firmware
+        // frame is 3 m north of true0 in the true frame.
+        let f = FrameOffset {
+            est0: pose(truth.x + d.0, truth.y + d.1, truth.theta - PI / 2.0),
+            true0: truth,
+        };
+        let (x, y) = gps_goal(f, (truth.x + d.0 + 3.0, truth.y + d.1));
+        assert!(
+            (x - truth.x).abs() < 1e-12 && (y - (truth.y + 3.0)).abs() < 1e-12,
+            "{x} {y}"
+        );
+        // Small turn: goal − d, then turned by the rotation about the true start.
+        let a = 5f64.to_radians();
+        let f = FrameOffset {
+            est0: pose(truth.x + d.0, truth.y + d.1, truth.theta - a),
+            true0: truth,
+        };
+        let goal = (6.0, -2.0);
+        let (x, y) = gps_goal(f, goal);
+        let (rx, ry) = (goal.0 - d.0 - truth.x, goal.1 - d.1 - truth.y);
+        let (s, c) = a.sin_cos();
+        let want = (truth.x + c * rx - s * ry, truth.y + s * rx + c * ry);
+        assert!(
+            (x - want.0).abs() < 1e-12 && (y - want.1).abs() < 1e-12,
+            "{x} {y} {want:?}"
+        );
     }
 
     #[test]

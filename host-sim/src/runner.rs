@@ -20,7 +20,7 @@ use crate::devices::base::{SimBase, SimBaseConfig};
 use crate::devices::gp9::{Gp9Emulator, Gp9EmulatorConfig, Gp9Reading};
 use crate::devices::urg::{UrgEmulator, UrgEmulatorConfig, DEVICE_STEPS};
 use crate::link::{ByteLink, DevicePort, HostPort, Tap};
-use crate::metrics::{map_quality, PoseErrorTracker};
+use crate::metrics::{gps_goal, map_quality, PoseErrorTracker};
 use crate::noise::{Noise, NoiseModel, UrgStep};
 use crate::world::{Pose, World};
 use rota_firmware::controller::{Controller, ControllerConfig, Goal, Maps, Phase};
@@ -245,6 +245,10 @@ pub struct MissionResult {
     pub map_quality: Option<f64>,
     /// Occupied cells of the firmware's map at the end.
     pub map_occupied_cells: usize,
+    /// Where the firmware was really heading: the given goal carried from the firmware's frame
+    /// into the true one by the start-up frame offset ([`crate::metrics::gps_goal`]), metres,
+    /// true world frame; `None` if there never was an estimate.
+    pub gps_goal: Option<(f64, f64)>,
 }
 
 /// The fine grid geometry for a world: the thesis's 1 cm cells where the world fits in 10 m,
@@ -471,6 +475,7 @@ fn simulate<P: Planner>(
         heading_error_deg_p95: None,
         map_quality: None,
         map_occupied_cells: 0,
+        gps_goal: None,
     };
     let mut pose_errors = PoseErrorTracker::new();
     let max_us = (spec.max_sim_time_s * 1e6) as u64;
@@ -622,7 +627,10 @@ fn simulate<P: Planner>(
                     wps.push((m.position.x, m.position.y));
                 }
             });
-            eprintln!("  route {wps:.2?} est {:?}", report.pose.map(|p| (p.position.x, p.position.y, p.theta)));
+            eprintln!(
+                "  route {wps:.2?} est {:?}",
+                report.pose.map(|p| (p.position.x, p.position.y, p.theta))
+            );
             eprintln!(
                 "t={:.0} pose=({:.4},{:.4},{:.4}) {:?} {:?} cmd={:?}{err} match={}/{} rej h{} f{} o{} est={:?}",
                 now_us as f64 * 1e-6,
@@ -680,6 +688,7 @@ fn simulate<P: Planner>(
     result.map_quality = pose_errors
         .offset()
         .and_then(|f| map_quality(world, f, &result.map_occupied));
+    result.gps_goal = pose_errors.offset().map(|f| gps_goal(f, spec.goal));
     let mut markers = Vec::new();
     controller.planner().markers(&mut |m| {
         markers.push(((m.position.x as f64, m.position.y as f64), m.kind));

@@ -133,9 +133,21 @@ impl DiscGrid {
     /// Shortest route between two points (m) over free cells: Lazy Theta* (an A* over the
     /// 8-connected grid whose nodes may take any earlier node in sight as parent, so the route's
     /// legs run at any angle). Its polyline of points (m), start and goal included, or `None`.
+    /// Start and goal may lie up to 0.25 m from the nearest free cell centre.
     pub fn route(&self, from: (f64, f64), to: (f64, f64)) -> Option<Vec<(f64, f64)>> {
+        self.route_snapped(from, to, SNAP_M)
+    }
+
+    /// [`Self::route`], but the goal may lie only `goal_snap_m` metres from the nearest free cell
+    /// centre (the start still 0.25 m).
+    pub fn route_snapped(
+        &self,
+        from: (f64, f64),
+        to: (f64, f64),
+        goal_snap_m: f64,
+    ) -> Option<Vec<(f64, f64)>> {
         let (s, _) = self.snap(from.0, from.1, SNAP_M)?;
-        let (g, _) = self.snap(to.0, to.1, SNAP_M)?;
+        let (g, _) = self.snap(to.0, to.1, goal_snap_m)?;
         let cells = self.theta_star(s, g)?;
         let mut pts = vec![from];
         pts.extend(cells.iter().map(|&(i, j)| self.centre(i, j)));
@@ -256,6 +268,28 @@ pub fn shortest_path_m(world: &World, start: (f64, f64), goal: (f64, f64)) -> Op
     grid.route(start, goal).map(|p| polyline_length_m(&p))
 }
 
+/// True if the inscribed-circle robot of [`shortest_path_m`] (same `grid`: a [`DiscGrid`] of
+/// `world` with [`SHORTEST_CELL_M`] cells and [`ROBOT_RADIUS_M`], start snapped as there) can get
+/// from `start` (m) to stand with its centre within `tolerance_m` metres (plus half a cell) of
+/// `goal` (m) — the planner's arrival tolerance: a goal closer to an obstacle than the disc can
+/// stand is not reachable, even if [`shortest_path_m`], which snaps it 0.25 m, finds a path.
+/// False if `goal` lies outside the world's bounds or inside an obstacle.
+pub fn goal_reachable(
+    world: &World,
+    grid: &DiscGrid,
+    start: (f64, f64),
+    goal: (f64, f64),
+    tolerance_m: f64,
+) -> bool {
+    let [x0, y0, x1, y1] = world.bounds();
+    let inside = (x0..=x1).contains(&goal.0) && (y0..=y1).contains(&goal.1);
+    inside
+        && !world.is_blocked(goal.0, goal.1)
+        && grid
+            .route_snapped(start, goal, tolerance_m + 0.5 * grid.cell)
+            .is_some()
+}
+
 /// True if the youBot's rectangular footprint, grown by `margin_m` on every side, can move from
 /// `start` to within 5 cm (in x and y) of `goal` (module docs).
 pub fn footprint_route_exists(world: &World, start: Pose, goal: (f64, f64), margin_m: f64) -> bool {
@@ -370,6 +404,36 @@ mod tests {
             (0.0, 2.0),
             0.02
         ));
+    }
+
+    #[test]
+    fn goal_reachable_needs_a_route_and_room_to_stand_inside_the_bounds() {
+        // A 1 x 1 m box at (-2, 0), the east part of the world behind a wall with no gap.
+        let w = scene(
+            "bounds = [-5.0, -5.0, 5.0, 5.0]\n[[box]]\ncentre = [-2.0, 0.0]\nsize = [1.0, 1.0]\n\
+             [[wall]]\npoints = [[2.0, -5.0], [2.0, 5.0]]\nthickness = 0.1\n",
+        );
+        let grid = DiscGrid::new(&w, SHORTEST_CELL_M, ROBOT_RADIUS_M);
+        let start = (0.0, -3.0);
+        let tol = 0.05;
+        let ok = |g: (f64, f64)| goal_reachable(&w, &grid, start, g, tol);
+        assert!(ok((-2.0, 2.0)));
+        // Room to stand: the disc's centre 0.21 m from the box's north face (y = 0.5) is within
+        // the tolerance of a goal 0.18 m from it, not of one 0.10 m from it, though
+        // shortest_path_m snaps both.
+        assert!(ok((-2.0, 0.68)));
+        assert!(!ok((-2.0, 0.60)));
+        assert!(shortest_path_m(&w, start, (-2.0, 0.60)).is_some());
+        // Inside the box, and outside the bounds, even within the 0.25 m snap of free cells.
+        assert!(!ok((-2.0, 0.49)));
+        assert!(!ok((-5.01, 0.0)));
+        assert!(shortest_path_m(&w, start, (-5.01, 0.0)).is_some());
+        // Behind the wall.
+        assert!(!ok((3.5, 0.0)));
+        // Agrees with shortest_path_m for goals with room around them.
+        for g in [(-2.0, 2.0), (3.5, 0.0), (1.0, 4.0)] {
+            assert_eq!(ok(g), shortest_path_m(&w, start, g).is_some(), "{g:?}");
+        }
     }
 
     #[test]
