@@ -183,7 +183,7 @@ impl ScanMatcher {
         let mut assoc: heapless::Vec<Option<Association>, MAX_POINTS> = heapless::Vec::new();
         'rounds: for _ in 0..c.association_rounds.max(1) {
             self.associate_all(grid, &pose, &points, &mut assoc);
-            for _ in 0..c.iterations.max(1) {
+            for iteration in 0..c.iterations.max(1) {
                 let normal = normal_equations(c, &pose, &points, &assoc);
                 if normal.points < c.min_points {
                     return Err(MatchError::TooFewPoints);
@@ -194,8 +194,14 @@ impl ScanMatcher {
                     theta: crate::geometry::wrap_angle(pose.theta + step.z),
                 };
                 let done = step.x.abs() < 1e-4 && step.y.abs() < 1e-4 && step.z.abs() < 1e-5;
+                let first = last.is_none() || iteration == 0;
                 last = Some(normal);
                 if done {
+                    // Converged: a step that small from fresh associations ends the search;
+                    // otherwise associate again from here.
+                    if first {
+                        break 'rounds;
+                    }
                     continue 'rounds;
                 }
             }
@@ -395,17 +401,34 @@ fn associate<const W: usize, const H: usize>(
     if pc < -radius_cells || pr < -radius_cells || pc > span || pr > span {
         return None;
     }
+    // Square rings outward from the point's cell; a cell on ring k is at least k cells away, so
+    // once the best found is nearer than the next ring the search is over (usually after a ring
+    // or two, not the whole window).
     let mut best: Option<(i32, i32, f32)> = None;
-    for r in pr - radius_cells..=pr + radius_cells {
-        for col in pc - radius_cells..=pc + radius_cells {
-            if !grid.is_occupied_at(col, r) {
-                continue;
+    for k in 0..=radius_cells {
+        if best.is_some_and(|(_, _, b)| b < ((k * k) as f32)) {
+            break;
+        }
+        let mut visit = |col: i32, r: i32| {
+            if grid.is_occupied_at(col, r) {
+                let (dc, dr) = ((col - pc) as f32, (r - pr) as f32);
+                let d2 = dc * dc + dr * dr;
+                if best.is_none_or(|(_, _, b)| d2 < b) {
+                    best = Some((col, r, d2));
+                }
             }
-            let (dc, dr) = ((col - pc) as f32, (r - pr) as f32);
-            let d2 = dc * dc + dr * dr;
-            if best.is_none_or(|(_, _, b)| d2 < b) {
-                best = Some((col, r, d2));
-            }
+        };
+        if k == 0 {
+            visit(pc, pr);
+            continue;
+        }
+        for i in -k..=k {
+            visit(pc + i, pr - k);
+            visit(pc + i, pr + k);
+        }
+        for i in -k + 1..k {
+            visit(pc - k, pr + i);
+            visit(pc + k, pr + i);
         }
     }
     let (bc, br, _) = best?;

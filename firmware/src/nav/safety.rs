@@ -210,7 +210,14 @@ struct Sweep {
     samples: heapless::Vec<(Point2, f32, f32), MAX_SAMPLES>,
     /// Farthest any footprint point travels, metres.
     reach_m: f32,
+    /// Largest translation from one sample to the next (or from the start to the first), metres.
+    max_shift_m: f32,
+    /// Largest turn from one sample to the next, radians.
+    max_turn_rad: f32,
 }
+
+/// Samples per coarse step of [`Sweep::keeps_clear`].
+const COARSE: usize = 8;
 
 impl Sweep {
     fn new(v: &BodyVelocity, config: &NavConfig) -> Self {
@@ -221,6 +228,8 @@ impl Sweep {
             return Self {
                 samples,
                 reach_m: 0.0,
+                max_shift_m: 0.0,
+                max_turn_rad: 0.0,
             };
         }
         let d = stopping_distance(speed, config);
@@ -253,7 +262,9 @@ impl Sweep {
             m.copysign(w)
         };
         let (mut pos, mut theta, mut t) = (Point2::default(), 0.0f32, 0.0f32);
+        let (mut max_shift_m, mut max_turn_rad) = (0.0f32, 0.0f32);
         for _ in 0..steps {
+            let (pos0, theta0) = (pos, theta);
             for _ in 0..SUBSTEPS {
                 // Midpoint rule: the body-frame velocity turned by the heading half-way.
                 let tm = t + 0.5 * dt;
@@ -262,9 +273,16 @@ impl Sweep {
                 theta += omega_at(tm) * dt;
                 t += dt;
             }
+            max_shift_m = max_shift_m.max(pos.distance(pos0));
+            max_turn_rad = max_turn_rad.max((theta - theta0).abs());
             let _ = samples.push((pos, libm::sinf(-theta), libm::cosf(-theta)));
         }
-        Self { samples, reach_m }
+        Self {
+            samples,
+            reach_m,
+            max_shift_m,
+            max_turn_rad,
+        }
     }
 
     /// True if robot-frame obstacle point `p` keeps its distance during the motion: it may never
@@ -279,10 +297,22 @@ impl Sweep {
         }
         // Closer than wanted already: not one more millimetre (tiny creeping steps add up).
         let floor = if now < want { now - 1e-6 } else { want };
-        self.samples.iter().all(|&(offset, s, c)| {
+        let distance_at = |&(offset, s, c): &(Point2, f32, f32)| {
             let r = p - offset;
-            let q = Point2::new(c * r.x - s * r.y, s * r.x + c * r.y);
-            body_distance(q) >= floor
+            body_distance(Point2::new(c * r.x - s * r.y, s * r.x + c * r.y))
+        };
+        // Coarse to fine: from one sample to the next the body moves at most `max_step_m`, so its
+        // distance to the point changes at most that much; a coarse sample clear of the floor by
+        // more than the steps to the next coarse one vouches for the samples between.
+        // The point's image moves by the translation step plus the turn step times its distance
+        // from the robot centre (at most where it is now plus the sweep's reach).
+        let lever = p.norm() + self.reach_m;
+        let slack = COARSE as f32 * (self.max_shift_m + self.max_turn_rad * lever);
+        self.samples.chunks(COARSE).all(|chunk| {
+            chunk
+                .first()
+                .is_some_and(|first| distance_at(first) >= floor + slack)
+                || chunk.iter().all(|x| distance_at(x) >= floor)
         })
     }
 }
