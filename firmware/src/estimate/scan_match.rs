@@ -32,6 +32,8 @@ use nalgebra::{Matrix2, Matrix3, Vector3};
 const MAX_POINTS: usize = 400;
 /// Largest half-size of the line-fit window, cells.
 const MAX_FIT_CELLS: i32 = 16;
+/// Largest half-length of the strip across a wall that finds its middle, cells.
+const MAX_BAND_CELLS: i32 = 16;
 
 /// Matching parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -49,6 +51,11 @@ pub struct MatchConfig {
     pub iterations: u8,
     /// Times the returns are associated with the map (from the pose found so far).
     pub association_rounds: u8,
+    /// Starting headings tried (odd; 1: the guess only). More for a robot without an AHRS, whose
+    /// odometry heading may be off by more than the refinement's basin.
+    pub heading_starts: u8,
+    /// Spacing of the starting headings, radians.
+    pub heading_start_step_rad: f32,
     /// Residual beyond which a point's weight falls off (Huber), metres.
     pub huber_m: f32,
     /// Fewest associated points for a match.
@@ -64,6 +71,9 @@ pub struct MatchConfig {
     /// Half-size of the square of cells around the nearest occupied cell that the local line is
     /// fitted to, metres: wider than a wall's band of noisy returns, so the fit finds its middle.
     pub fit_radius_m: f32,
+    /// Half-length of the strip across a wall in which the middle of its band of noisy returns is
+    /// found, metres (about the URG's 3σ at 4 m; 0 keeps the fitted line).
+    pub band_radius_m: f32,
 }
 
 impl Default for MatchConfig {
@@ -75,6 +85,8 @@ impl Default for MatchConfig {
             stride: 2,
             iterations: 1,
             association_rounds: 5,
+            heading_starts: 1,
+            heading_start_step_rad: 0.02,
             huber_m: 0.02,
             min_points: 40,
             min_inlier_share: 0.4,
@@ -82,6 +94,7 @@ impl Default for MatchConfig {
             max_step_rad: 0.1,
             min_sigma_m: 0.01,
             fit_radius_m: 0.03,
+            band_radius_m: 0.1,
         }
     }
 }
@@ -176,36 +189,35 @@ impl ScanMatcher {
         if points.len() < usize::from(c.min_points) {
             return Err(MatchError::TooFewPoints);
         }
-        let mut pose = *guess;
-        let mut last = None;
-        // Association (the expensive part: a window walk per return) is redone only a few times;
-        // between, Gauss–Newton iterates on fixed lines, as the lines do not move with the pose.
-        let mut assoc: heapless::Vec<Option<Association>, MAX_POINTS> = heapless::Vec::new();
-        'rounds: for _ in 0..c.association_rounds.max(1) {
-            self.associate_all(grid, &pose, &points, &mut assoc);
-            for iteration in 0..c.iterations.max(1) {
-                let normal = normal_equations(c, &pose, &points, &assoc);
-                if normal.points < c.min_points {
-                    return Err(MatchError::TooFewPoints);
-                }
-                let step = solve(&normal.h, &normal.g).ok_or(MatchError::Degenerate)?;
-                pose = Pose2 {
-                    position: pose.position + Point2::new(step.x, step.y),
-                    theta: crate::geometry::wrap_angle(pose.theta + step.z),
-                };
-                let done = step.x.abs() < 1e-4 && step.y.abs() < 1e-4 && step.z.abs() < 1e-5;
-                let first = last.is_none() || iteration == 0;
-                last = Some(normal);
-                if done {
-                    // Converged: a step that small from fresh associations ends the search;
-                    // otherwise associate again from here.
-                    if first {
-                        break 'rounds;
+        // Several starting headings when asked (no AHRS to start from): each is refined, the one
+        // whose returns fit best (most within their own σ) wins.
+        let starts = c.heading_starts.max(1);
+        let mut best: Option<(Pose2, Normal)> = None;
+        let mut first_error = None;
+        for k in 0..starts {
+            let offset = (f32::from(k) - f32::from(starts - 1) / 2.0) * c.heading_start_step_rad;
+            let start = Pose2 {
+                position: guess.position,
+                theta: crate::geometry::wrap_angle(guess.theta + offset),
+            };
+            match self.refine(grid, start, &points) {
+                Ok((pose, normal)) => {
+                    if best
+                        .as_ref()
+                        .is_none_or(|(_, b)| normal.inliers > b.inliers)
+                    {
+                        best = Some((pose, normal));
                     }
-                    continue 'rounds;
+                }
+                Err(e) => {
+                    first_error.get_or_insert(e);
                 }
             }
         }
+        let Some((pose, normal)) = best else {
+            return Err(first_error.unwrap_or(MatchError::TooFewPoints));
+        };
+        let last = Some(normal);
         let normal = last.ok_or(MatchError::TooFewPoints)?;
         if (normal.points as f32) < c.min_inlier_share * points.len() as f32 {
             return Err(MatchError::TooFewInliers);
@@ -233,6 +245,47 @@ impl ScanMatcher {
         })
     }
 
+    /// Gauss–Newton from `start`: the refined pose and the last normal equations.
+    fn refine<const W: usize, const H: usize>(
+        &self,
+        grid: &OccupancyGrid<W, H>,
+        start: Pose2,
+        points: &[(Point2, f32)],
+    ) -> Result<(Pose2, Normal), MatchError> {
+        let c = &self.config;
+        let mut pose = start;
+        let mut last = None;
+        // Association (the expensive part: a window walk per return) is redone only a few times;
+        // between, Gauss–Newton iterates on fixed lines, as the lines do not move with the pose.
+        let mut assoc: heapless::Vec<Option<Association>, MAX_POINTS> = heapless::Vec::new();
+        'rounds: for _ in 0..c.association_rounds.max(1) {
+            self.associate_all(grid, &pose, points, &mut assoc);
+            for iteration in 0..c.iterations.max(1) {
+                let normal = normal_equations(c, &pose, points, &assoc);
+                if normal.points < c.min_points {
+                    return Err(MatchError::TooFewPoints);
+                }
+                let step = solve(&normal.h, &normal.g).ok_or(MatchError::Degenerate)?;
+                pose = Pose2 {
+                    position: pose.position + Point2::new(step.x, step.y),
+                    theta: crate::geometry::wrap_angle(pose.theta + step.z),
+                };
+                let done = step.x.abs() < 1e-4 && step.y.abs() < 1e-4 && step.z.abs() < 1e-5;
+                let first = last.is_none() || iteration == 0;
+                last = Some(normal);
+                if done {
+                    // Converged: a step that small from fresh associations ends the search;
+                    // otherwise associate again from here.
+                    if first {
+                        break 'rounds;
+                    }
+                    continue 'rounds;
+                }
+            }
+        }
+        last.map(|n| (pose, n)).ok_or(MatchError::TooFewPoints)
+    }
+
     /// Associates every point with the map from `pose` (`None` where no obstacle is near).
     fn associate_all<const W: usize, const H: usize>(
         &self,
@@ -245,6 +298,7 @@ impl ScanMatcher {
         let res = grid.resolution_m();
         let radius_cells = libm::ceilf(c.search_radius_m / res) as i32;
         let fit_cells = (libm::ceilf(c.fit_radius_m / res) as i32).clamp(1, MAX_FIT_CELLS);
+        let band_cells = (libm::ceilf(c.band_radius_m / res) as i32).clamp(0, MAX_BAND_CELLS);
         out.clear();
         for &(local, _) in points {
             let p = pose.transform(local);
@@ -254,6 +308,7 @@ impl ScanMatcher {
                 radius_cells,
                 c.search_radius_m,
                 fit_cells,
+                band_cells,
             ));
         }
     }
@@ -291,6 +346,9 @@ fn normal_equations(
             n.weighted_sq_sum += w * e * e;
             n.weight_sum += w;
             n.rows += 1;
+            if e.abs() <= huber {
+                n.inliers += 1;
+            }
         };
         match *a {
             Association::Line { normal, offset } => {
@@ -324,6 +382,8 @@ struct Normal {
     weight_sum: f32,
     rows: u32,
     points: u16,
+    /// Residual rows within the Huber threshold (the return's own σ or more).
+    inliers: u32,
 }
 
 /// Information below which a direction of the pose counts as unconstrained: about as much as a
@@ -393,6 +453,7 @@ fn associate<const W: usize, const H: usize>(
     radius_cells: i32,
     radius_m: f32,
     fit_cells: i32,
+    band_cells: i32,
 ) -> Option<Association> {
     let (pc, pr) = grid.cell_coords(p);
     let res = grid.resolution_m();
@@ -495,10 +556,33 @@ fn associate<const W: usize, const H: usize>(
     }
     let normal = normal * (1.0 / len);
     let centroid = q + Point2::new(mx * res, my * res);
-    Some(Association::Line {
-        normal,
-        offset: normal.dot(centroid),
-    })
+    // Range noise spreads a wall's returns over a band wider than the fit window, and the fit
+    // then finds the edge of the band nearest the point rather than its middle (the match would
+    // stick to wherever it started). So the line is moved to the hit-weighted middle of the band
+    // along a short strip across the wall: `band_cells` either side along the normal, two cells
+    // either side along the wall (corners and other walls stay out of it).
+    let tangent = Point2::new(-normal.y, normal.x);
+    let (mut sum_w, mut sum_u) = (0.0f32, 0.0f32);
+    for u in -band_cells..=band_cells {
+        for v in -2..=2 {
+            let d = normal * u as f32 + tangent * v as f32;
+            // Grid axes: the column grows east with x, the row grows south against y.
+            let col = bc + libm::roundf(d.x) as i32;
+            let row = br - libm::roundf(d.y) as i32;
+            let hits = grid.occupied_hits_at(col, row);
+            if hits > 0 {
+                let w = f32::from(hits);
+                sum_w += w;
+                sum_u += w * u as f32;
+            }
+        }
+    }
+    let offset = if sum_w > 0.0 {
+        normal.dot(q) + sum_u / sum_w * res
+    } else {
+        normal.dot(centroid)
+    };
+    Some(Association::Line { normal, offset })
 }
 
 #[cfg(test)]

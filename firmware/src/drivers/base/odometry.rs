@@ -10,8 +10,8 @@ use super::BodyVelocity;
 use crate::geometry::{wrap_angle, Pose2};
 use crate::time::Instant;
 
-/// Fastest a youBot wheel can turn, rad/s (a 0.05 m wheel at 2.5 m/s of rim speed, well above
-/// the base's 0.8 m/s).
+/// Fastest a youBot wheel is believed to turn, rad/s: more than twice the 21 rad/s of the motors'
+/// nominal 5250 rpm through the 1:25.8 gear (docs/devices.md).
 pub const MAX_WHEEL_RAD_S: f32 = 50.0;
 /// Refused readings in a row after which the counts are taken as a new baseline.
 pub const REBASE_AFTER: u8 = 5;
