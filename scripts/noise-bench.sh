@@ -24,7 +24,11 @@ case "$maxt" in
 esac
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$root/target}"
 (cd "$root" && cargo build --release --quiet -p rota-host-sim --bin rota-sim)
-sim="$CARGO_TARGET_DIR/release/rota-sim"
+# A private copy, so a rebuild while the bench runs cannot change the firmware under it.
+frozen="$(mktemp -d)"
+trap 'rm -rf "$frozen"' EXIT
+cp "$CARGO_TARGET_DIR/release/rota-sim" "$frozen/rota-sim"
+sim="$frozen/rota-sim"
 mkdir -p "$root/out"
 out="$root/out/noise-bench-$noise.jsonl"
 : > "$out"

@@ -483,6 +483,12 @@ fn simulate<P: Planner>(
     let mut fault_since: Option<u64> = None;
     let mut wrong_ticks = crate::noise::Rng::new(spec.seed ^ 0x7469_636b);
     let mut trace_origin = None;
+    // ROTA_TRACE=MICROSECONDS traces that often (default: once per simulated second).
+    let trace_every_us: u64 = std::env::var("ROTA_TRACE")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .filter(|&us: &u64| us >= CYCLE_US)
+        .unwrap_or(1_000_000);
     let wall_start = std::time::Instant::now();
     let mut last_progress = wall_start;
     let dt = CYCLE_US as f64 * 1e-6;
@@ -609,7 +615,7 @@ fn simulate<P: Planner>(
         if let (Some(est), None) = (report.pose, trace_origin) {
             trace_origin = Some((est, pose));
         }
-        if std::env::var_os("ROTA_TRACE").is_some() && now_us % 1_000_000 == 0 {
+        if std::env::var_os("ROTA_TRACE").is_some() && now_us % trace_every_us == 0 {
             let err = match (report.pose, trace_origin) {
                 (Some(e), Some((e0, t0))) => {
                     let de = (e.position.x - e0.position.x, e.position.y - e0.position.y);
