@@ -123,3 +123,11 @@ fn wrong_data_faults_parse() {
         assert!(Outage::parse_list(bad).is_err(), "{bad}");
     }
 }
+
+#[test]
+fn a_gp9_silent_at_power_up_is_configured_once_it_speaks() {
+    // Three 100 ms attempts fail while it is silent; the driver tries again by itself.
+    for faults in ["gp9:0-0.5", "gp9:0-3"] {
+        reaches_despite(faults);
+    }
+}

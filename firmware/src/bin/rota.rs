@@ -211,10 +211,31 @@ fn parse(args: &[String]) -> Result<Options, Fail> {
         gp9_baud: 115_200,
     };
     if let Some(path) = config {
-        let text = std::fs::read_to_string(&path).map_err(|e| bad(format!("{path}: {e}")))?;
+        let text = read_config(&path)?;
         apply_config(&mut o, &text).map_err(|Fail(c, m)| Fail(c, format!("{path}: {m}")))?;
     }
     Ok(o)
+}
+
+/// Longest duration a setting may give, seconds (a day).
+const MAX_SETTING_S: f64 = 86_400.0;
+/// Largest configuration file read, bytes.
+const MAX_CONFIG_BYTES: u64 = 64 * 1024;
+
+/// Reads a configuration file: a regular file of at most [`MAX_CONFIG_BYTES`] (not a device or a
+/// FIFO, which could be endless or never answer).
+fn read_config(path: &str) -> Result<String, Fail> {
+    let meta = std::fs::metadata(path).map_err(|e| bad(format!("{path}: {e}")))?;
+    if !meta.is_file() {
+        return Err(bad(format!("{path}: not a regular file")));
+    }
+    if meta.len() > MAX_CONFIG_BYTES {
+        return Err(bad(format!(
+            "{path}: {} bytes, more than the {MAX_CONFIG_BYTES} a configuration may have",
+            meta.len()
+        )));
+    }
+    std::fs::read_to_string(path).map_err(|e| bad(format!("{path}: {e}")))
 }
 
 fn apply_config(o: &mut Options, text: &str) -> Result<(), Fail> {
@@ -227,7 +248,20 @@ fn apply_config(o: &mut Options, text: &str) -> Result<(), Fail> {
             return Err(bad(format!("line {}: expected `key = value`", n + 1)));
         };
         let (key, value) = (key.trim(), value.trim().trim_matches(['[', ']', '"']));
-        let secs = |v: &str| positive(key, v).map(Duration::from_secs_f64);
+        // Every number is range-checked: a duration of 1e300 s is a typo, not a setting (and
+        // would not fit a Duration).
+        let within = |v: &str, max: f64, unit: &str| {
+            positive(key, v).and_then(|x| {
+                if x <= max {
+                    Ok(x)
+                } else {
+                    Err(bad(format!(
+                        "{key} must be at most {max} {unit}, got `{v}`"
+                    )))
+                }
+            })
+        };
+        let secs = |v: &str| within(v, MAX_SETTING_S, "s").map(Duration::from_secs_f64);
         let baud = |v: &str| {
             v.parse::<u32>()
                 .ok()
@@ -239,11 +273,11 @@ fn apply_config(o: &mut Options, text: &str) -> Result<(), Fail> {
                 let [x, y] = numbers::<2>(key, value)?;
                 o.grid.centre = Point2::new(x as f32, y as f32);
             }
-            "grid_cell_m" => o.grid.resolution_m = positive(key, value)? as f32,
-            "cycle_ms" => o.cycle = Duration::from_secs_f64(positive(key, value)? / 1000.0),
+            "grid_cell_m" => o.grid.resolution_m = within(value, 1.0, "m")? as f32,
+            "cycle_ms" => o.cycle = Duration::from_secs_f64(within(value, 1000.0, "ms")? / 1000.0),
             "fault_exit_s" => o.fault_exit = secs(value)?,
             "start_timeout_s" => o.start_timeout = secs(value)?,
-            "max_speed_m_s" => o.max_speed_m_s = Some(positive(key, value)? as f32),
+            "max_speed_m_s" => o.max_speed_m_s = Some(within(value, 0.8, "m/s")? as f32),
             "urg_baud" => o.urg_baud = baud(value)?,
             "gp9_baud" => o.gp9_baud = baud(value)?,
             other => return Err(bad(format!("line {}: unknown key `{other}`", n + 1))),
@@ -476,5 +510,66 @@ fn stop_wheels<B: BaseLink>(base: &mut B) {
     for _ in 0..5 {
         let _ = base.exchange(&commands, &mut statuses);
         std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn options() -> Options {
+        let args: Vec<String> = [
+            "--urg",
+            "/dev/null",
+            "--gp9",
+            "/dev/null",
+            "--base",
+            "sim:/x",
+        ]
+        .iter()
+        .chain(["--goal", "1,2"].iter())
+        .map(|s| s.to_string())
+        .collect();
+        parse(&args).unwrap_or_else(|Fail(_, m)| panic!("{m}"))
+    }
+
+    #[test]
+    fn absurd_settings_are_refused_not_panicked_on() {
+        for bad_line in [
+            "fault_exit_s = 1e300",
+            "cycle_ms = 1e300",
+            "start_timeout_s = 1e20",
+            "grid_cell_m = 1e9",
+            "max_speed_m_s = 5",
+            "fault_exit_s = inf",
+            "cycle_ms = -1",
+        ] {
+            let mut o = options();
+            let r = apply_config(&mut o, bad_line);
+            assert!(r.is_err(), "{bad_line} was taken");
+        }
+        let mut o = options();
+        apply_config(&mut o, "fault_exit_s = 3\ncycle_ms = 10")
+            .unwrap_or_else(|Fail(_, m)| panic!("{m}"));
+        assert_eq!(o.fault_exit, Duration::from_secs(3));
+        assert_eq!(o.cycle, Duration::from_millis(10));
+    }
+
+    #[test]
+    fn only_a_small_regular_file_is_read_as_configuration() {
+        assert!(read_config("/dev/zero").is_err());
+        assert!(read_config("/").is_err());
+        let dir = std::env::temp_dir().join(format!("rota-config-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let big = dir.join("big.conf");
+        std::fs::write(&big, vec![b'#'; 100_000]).unwrap();
+        assert!(read_config(big.to_str().unwrap()).is_err());
+        let ok = dir.join("ok.conf");
+        std::fs::write(&ok, "cycle_ms = 5\n").unwrap();
+        assert_eq!(
+            read_config(ok.to_str().unwrap()).ok().as_deref(),
+            Some("cycle_ms = 5\n")
+        );
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -57,6 +57,10 @@ pub struct Gp9Config {
     pub ack_timeout: Duration,
     /// Sends of one request before the driver faults (default 3).
     pub max_attempts: u8,
+    /// Time in [`Gp9State::Faulted`] before the configuration starts again from the first step
+    /// (default 2 s): a unit that was silent at power-up, or unplugged for a while, is brought
+    /// back without anyone calling [`Gp9Driver::restart`].
+    pub retry_after: Duration,
 }
 
 impl Default for Gp9Config {
@@ -70,6 +74,7 @@ impl Default for Gp9Config {
             health_code: 4,
             ack_timeout: Duration::from_millis(100),
             max_attempts: 3,
+            retry_after: Duration::from_millis(2000),
         }
     }
 }
@@ -121,6 +126,8 @@ pub enum Gp9State {
 /// Counts of what went wrong (saturating).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Gp9Faults {
+    /// Configurations started again after [`Gp9Config::retry_after`] in the faulted state.
+    pub restarts: u32,
     /// Candidate packets with a bad checksum.
     pub bad_checksums: u32,
     /// Bytes discarded between packets.
@@ -172,6 +179,7 @@ pub struct Gp9Driver {
     health: Option<(Health, Instant)>,
     home_lat: Option<f32>,
     home_lon: Option<f32>,
+    faulted_at: Option<Instant>,
 }
 
 impl Gp9Driver {
@@ -197,6 +205,7 @@ impl Gp9Driver {
             health: None,
             home_lat: None,
             home_lon: None,
+            faulted_at: None,
         }
     }
 
@@ -204,6 +213,7 @@ impl Gp9Driver {
     pub fn restart(&mut self) {
         self.state = Gp9State::Configuring(ConfigStep::WriteRates(1));
         self.pending = None;
+        self.faulted_at = None;
     }
 
     /// One cycle: read what the port has, answer the protocol, write what is queued.
@@ -360,6 +370,13 @@ impl Gp9Driver {
                         bump(&mut self.faults.timeouts);
                         self.retry(p);
                     }
+                }
+            }
+            (Gp9State::Faulted(_), _) => {
+                let since = *self.faulted_at.get_or_insert(now);
+                if now - since >= self.config.retry_after {
+                    bump(&mut self.faults.restarts);
+                    self.restart();
                 }
             }
             _ => {}
