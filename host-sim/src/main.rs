@@ -202,6 +202,18 @@ fn cmd_run(args: &[String]) -> Result<ExitCode, CliError> {
         Some(f) => Outage::parse_list(f).map_err(CliError)?,
         None => Vec::new(),
     };
+    // A picture that cannot be written is refused before the mission runs, not after.
+    if let Some(p) = a.value("--picture") {
+        let ext = Path::new(p)
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase);
+        if !matches!(ext.as_deref(), Some("png") | Some("svg")) {
+            return Err(CliError(format!(
+                "--picture `{p}`: the file name must end in .png or .svg"
+            )));
+        }
+    }
     let spec = MissionSpec {
         start,
         goal,
@@ -460,11 +472,16 @@ fn cmd_serve(args: &[String]) -> Result<ExitCode, CliError> {
         None => None,
     };
     let duration_s = match a.value("--duration") {
+        // At most a year: the value becomes a Duration, and 1e300 s is a typo.
         Some(s) => Some(
             s.parse::<f64>()
                 .ok()
-                .filter(|v| v.is_finite() && *v > 0.0)
-                .ok_or_else(|| CliError(format!("--duration takes seconds, got `{s}`")))?,
+                .filter(|v| v.is_finite() && *v > 0.0 && *v <= 3.2e7)
+                .ok_or_else(|| {
+                    CliError(format!(
+                        "--duration takes seconds (at most 3.2e7, a year), got `{s}`"
+                    ))
+                })?,
         ),
         None => None,
     };
