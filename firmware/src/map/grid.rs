@@ -7,9 +7,9 @@
 //! - a cell becomes occupied when `4·hits > misses`;
 //! - an occupied cell becomes free only when `misses > 8·hits`.
 //!
-//! An occupied cell next to another occupied cell is never cleared by misses: it is part of a
-//! structure (the end of a thin wall seen edge-on by one beam), and the beams that cross it graze
-//! the structure by quantisation. Only a lone return in open space is seen through.
+//! An occupied cell next to an occupied cell hit more than once is never cleared by misses: it is
+//! part of a structure (the end of a thin wall seen edge-on by one beam), and the beams that cross
+//! it graze the structure by quantisation. Only lone returns in open space are seen through.
 //!
 //! So a cell hit twice stays occupied however many beams graze it (beams that skim a wall's surface
 //! cross cells that neighbouring beams hit: both are true, and the thesis keeps the hit), while a
@@ -484,11 +484,14 @@ impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
 }
 
 impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
-    /// True if one of the 8 cells around (`col`, `row`) is occupied.
+    /// True if one of the 8 cells around (`col`, `row`) is occupied and was hit more than once:
+    /// a confirmed structure. (Two lone noisy returns side by side do not protect each other, so
+    /// the band of noise around a surface still clears.)
     fn has_occupied_neighbour(&self, col: usize, row: usize) -> bool {
         let (c, r) = (col as i32, row as i32);
-        (-1..=1)
-            .any(|dr| (-1..=1).any(|dc| (dc, dr) != (0, 0) && self.is_occupied_at(c + dc, r + dr)))
+        (-1..=1).any(|dr| {
+            (-1..=1).any(|dc| (dc, dr) != (0, 0) && self.occupied_hits_at(c + dc, r + dr) >= 2)
+        })
     }
 }
 

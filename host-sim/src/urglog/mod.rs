@@ -63,9 +63,18 @@ const SCAN_PERIOD_US: u64 = 100_000;
 
 /// The firmware's [`Estimator`] started at the origin with heading 0 (one start-up fix,
 /// `init_fixes: 1`), its clock advanced one scan period per odometry reading.
+///
+/// The logged robot's odometry (two wheels on an indoor floor, no AHRS) is far worse than the
+/// youBot's: its heading drifts by tens of degrees over the log (the odometry-only map bends its
+/// straight corridors). With the youBot's process noise the filter believes it too much and its
+/// gate refuses the scan matches that correct it, so this robot gets ten times the σ per metre
+/// and per radian.
 fn log_estimator() -> Estimator {
     let mut estimator = Estimator::new(EstimatorConfig {
         init_fixes: 1,
+        odometry_var_per_m: 0.1 * 0.1,
+        odometry_heading_var_per_m: 0.1 * 0.1,
+        odometry_heading_var_per_rad: 0.1 * 0.1,
         ..EstimatorConfig::default()
     });
     estimator.correct_heading(0.0);
