@@ -4,15 +4,13 @@
 //! `thesis-impossible`, whose goal no point can reach.
 
 use std::collections::VecDeque;
-use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 
+use rota_host_sim::world::shortest::footprint_route_exists;
 use rota_host_sim::world::{Pose, World, WorldOptions};
 
 const HL: f64 = 0.29;
 const HW: f64 = 0.19;
-const STEP: f64 = 0.05;
-const HEADINGS: usize = 4; // 0, 45, 90, 135 degrees (the footprint is symmetric under 180)
 
 fn world_path(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -25,80 +23,12 @@ fn load(name: &str) -> World {
         .unwrap_or_else(|e| panic!("{name}: {e}"))
 }
 
-/// Breadth-first search from the start to within 5 cm (x and y) of the goal.
+/// True if the footprint of half-length `hl` and half-width `hw` (at least the bare body's) can
+/// drive from the world's start to within 5 cm of its goal (the library's search, grown by the
+/// larger of the two excesses on every side).
 fn solvable(w: &World, hl: f64, hw: f64) -> bool {
-    let s = w.start().unwrap();
-    let g = w.goal().unwrap();
-    let b = w.bounds();
-    let i0 = ((b[0] - s.x) / STEP).floor() as i64;
-    let i1 = ((b[2] - s.x) / STEP).ceil() as i64;
-    let j0 = ((b[1] - s.y) / STEP).floor() as i64;
-    let j1 = ((b[3] - s.y) / STEP).ceil() as i64;
-    let nx = (i1 - i0 + 1) as usize;
-    let ny = (j1 - j0 + 1) as usize;
-    let idx =
-        |i: i64, j: i64, k: usize| ((j - j0) as usize * nx + (i - i0) as usize) * HEADINGS + k;
-    let pose = |i: i64, j: i64, k: usize| Pose {
-        x: s.x + i as f64 * STEP,
-        y: s.y + j as f64 * STEP,
-        theta: k as f64 * PI / HEADINGS as f64,
-    };
-    let mut clearance = vec![f64::NAN; nx * ny * HEADINGS];
-    let mut seen = vec![false; nx * ny * HEADINGS];
-    let mut queue = VecDeque::new();
-    // Start: turn in place from the file's heading to the nearest lattice heading.
-    let k0 = ((s.theta.rem_euclid(PI)) / (PI / HEADINGS as f64)).round() as usize % HEADINGS;
-    assert!(
-        !w.swept_collision(s, pose(0, 0, k0), hl, hw),
-        "cannot turn at the start"
-    );
-    seen[idx(0, 0, k0)] = true;
-    queue.push_back((0i64, 0i64, k0));
-    let radius = (hl * hl + hw * hw).sqrt();
-    while let Some((i, j, k)) = queue.pop_front() {
-        let p = pose(i, j, k);
-        if (p.x - g.0).abs() <= STEP && (p.y - g.1).abs() <= STEP {
-            return true;
-        }
-        let c = {
-            let slot = &mut clearance[idx(i, j, k)];
-            if slot.is_nan() {
-                *slot = w.footprint_clearance(p, hl, hw);
-            }
-            *slot
-        };
-        let moves = [
-            (i + 1, j, k, STEP),
-            (i - 1, j, k, STEP),
-            (i, j + 1, k, STEP),
-            (i, j - 1, k, STEP),
-            (i, j, (k + 1) % HEADINGS, radius * PI / HEADINGS as f64),
-            (
-                i,
-                j,
-                (k + HEADINGS - 1) % HEADINGS,
-                radius * PI / HEADINGS as f64,
-            ),
-        ];
-        for (ni, nj, nk, travel) in moves {
-            if ni < i0 || ni > i1 || nj < j0 || nj > j1 || seen[idx(ni, nj, nk)] {
-                continue;
-            }
-            let q = pose(ni, nj, nk);
-            // Clearance above the travel of every point makes the move free; else sweep it.
-            let mut from = p;
-            if nk != k {
-                // Rotate the short way: headings k and k +/- 1 differ by 45 degrees.
-                let d = (q.theta - p.theta).rem_euclid(PI);
-                from.theta = q.theta - if d > PI / 2.0 { d - PI } else { d };
-            }
-            if c > travel || !w.swept_collision(from, q, hl, hw) {
-                seen[idx(ni, nj, nk)] = true;
-                queue.push_back((ni, nj, nk));
-            }
-        }
-    }
-    false
+    let margin = (hl - 0.29).max(hw - 0.19).max(0.0);
+    footprint_route_exists(w, w.start().unwrap(), w.goal().unwrap(), margin)
 }
 
 /// 4-connected flood fill of free 2 cm samples (a point robot) from start to goal.

@@ -394,20 +394,32 @@ const MIN_INFORMATION_SHARE: f32 = 0.02;
 /// Variance given to an unconstrained direction (m² or rad²): the filter keeps odometry there.
 const UNCONSTRAINED_VARIANCE: f32 = 1.0;
 
-/// Solves `h · x = −g` in the directions the scan constrains only (degeneracy-aware
-/// Gauss–Newton): in a corridor the walls fix the robot across it and say nothing along it, and
-/// a step along the axis from the residuals' noise would be a made-up correction.
-fn solve(h: &Matrix3<f32>, g: &Vector3<f32>) -> Option<Vector3<f32>> {
+/// The eigen-directions of the information `h` (unit vectors, in (x, y, θ)), each with its
+/// information if the scan constrains it, or `None` if not: below [`MIN_INFORMATION`] or
+/// [`MIN_INFORMATION_SHARE`] of the best-constrained one. `None` overall for an unusable `h`.
+fn directions(h: &Matrix3<f32>) -> Option<[(Vector3<f32>, Option<f32>); 3]> {
     let eig = h.symmetric_eigen();
     let top = eig.eigenvalues.max();
     if !top.is_finite() || top <= 0.0 {
         return None;
     }
-    let mut x = Vector3::zeros();
-    for i in 0..3 {
+    Some(core::array::from_fn(|i| {
         let l = eig.eigenvalues[i];
-        if l >= MIN_INFORMATION && l >= MIN_INFORMATION_SHARE * top {
-            let v = eig.eigenvectors.column(i);
+        let constrained = l >= MIN_INFORMATION && l >= MIN_INFORMATION_SHARE * top;
+        (
+            eig.eigenvectors.column(i).into_owned(),
+            constrained.then_some(l),
+        )
+    }))
+}
+
+/// Solves `h · x = −g` in the directions the scan constrains only (degeneracy-aware
+/// Gauss–Newton): in a corridor the walls fix the robot across it and say nothing along it, and
+/// a step along the axis from the residuals' noise would be a made-up correction.
+fn solve(h: &Matrix3<f32>, g: &Vector3<f32>) -> Option<Vector3<f32>> {
+    let mut x = Vector3::zeros();
+    for (v, info) in directions(h)? {
+        if let Some(l) = info {
             x -= v * (v.dot(g) / l);
         }
     }
@@ -417,20 +429,9 @@ fn solve(h: &Matrix3<f32>, g: &Vector3<f32>) -> Option<Vector3<f32>> {
 /// The covariance of the solution `sigma2 · h⁻¹` in the constrained directions, and
 /// [`UNCONSTRAINED_VARIANCE`] in the others.
 fn covariance(h: &Matrix3<f32>, sigma2: f32) -> Option<Matrix3<f32>> {
-    let eig = h.symmetric_eigen();
-    let top = eig.eigenvalues.max();
-    if !top.is_finite() || top <= 0.0 {
-        return None;
-    }
     let mut c = Matrix3::zeros();
-    for i in 0..3 {
-        let l = eig.eigenvalues[i];
-        let v = eig.eigenvectors.column(i);
-        let var = if l >= MIN_INFORMATION && l >= MIN_INFORMATION_SHARE * top {
-            sigma2 / l
-        } else {
-            UNCONSTRAINED_VARIANCE
-        };
+    for (v, info) in directions(h)? {
+        let var = info.map_or(UNCONSTRAINED_VARIANCE, |l| sigma2 / l);
         c += v * v.transpose() * var;
     }
     Some(c)
