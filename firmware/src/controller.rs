@@ -10,9 +10,14 @@
 //!    the benchmarks time);
 //! 3. computes the velocity for the current decision and hands it to the base for the next cycle.
 //!
-//! A robot that loses its sensors stops: no valid scan for [`ControllerConfig::scan_timeout`] or
-//! no usable GP9 fix (stale, or no lock when one is required) stops the wheels and reports
-//! [`Phase::Fault`] with the reason; the controller resumes by itself when the data is back.
+//! A robot that loses its sensors stops: no valid scan for [`ControllerConfig::scan_timeout`], no
+//! usable GP9 fix (stale, or no lock when one is required), or no wheel status taken for
+//! [`ODOMETRY_TIMEOUT`] stops the wheels and reports [`Phase::Fault`] with the reason; the
+//! controller resumes by itself when the data is back.
+//!
+//! A robot that cannot get away from a spot (every motion refused for a second, or no progress
+//! for [`PROGRESS_WINDOW`]) tells the planner, backs out along its driven path, and after
+//! [`MAX_ESCAPES`] failures there ends the mission as [`Phase::NearGoal`] or [`Phase::Stuck`].
 //!
 //! Storage: the maps and the planner are large (megabytes at the default sizes), so the caller
 //! provides them ([`Maps`], and the planner), in a `static` on a microcontroller or in a `Box` on

@@ -633,8 +633,12 @@ fn simulate<P: Planner>(
                     wps.push((m.position.x, m.position.y));
                 }
             });
+            let cov = controller
+                .estimator()
+                .covariance()
+                .map(|c| (c[(0, 0)], c[(1, 1)], c[(2, 2)]));
             eprintln!(
-                "  route {wps:.2?} est {:?}",
+                "  route {wps:.2?} est {:?} cov {cov:?}",
                 report.pose.map(|p| (p.position.x, p.position.y, p.theta))
             );
             eprintln!(

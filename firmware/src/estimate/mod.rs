@@ -7,7 +7,9 @@
 //! - **Scan-to-map matching** ([`scan_match`]) is the main correction: a pose measurement with the
 //!   matcher's own covariance. It keeps the map sharp, because every scan is inserted from the pose
 //!   at which it fits what was mapped before.
-//! - **GP9 heading** (an AHRS, ±1°): a strong heading measurement.
+//! - **GP9 heading** (an AHRS, ±1°): a strong heading measurement, refused only when farther off
+//!   than the unit can err (a statistical gate would shut out the one absolute heading there is
+//!   once the estimate had been turned by a bad match).
 //! - **GP9 position** (GPS, 2.5 m CEP, wandering with a time constant of minutes): a weak one. Its
 //!   error is strongly correlated in time, so treating 25 fixes a second as independent would let
 //!   the GPS drag the pose, and the map with it, by its wander. Each fix's variance is therefore
@@ -29,12 +31,17 @@ use crate::geometry::{wrap_angle, Point2, Pose2};
 use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
 pub use scan_match::{MatchConfig, MatchError, MatchResult, ScanMatcher};
 
-/// χ² gate for one degree of freedom at 99.9 %.
-const GATE_1DOF: f32 = 10.83;
 /// χ² gate for two degrees of freedom at 99.9 %.
 const GATE_2DOF: f32 = 13.82;
 /// χ² gate for three degrees of freedom at 99.9 %.
 const GATE_3DOF: f32 = 16.27;
+/// Widest the position variance is inflated to when matches keep being refused, m² (0.25 m σ).
+const MAX_INFLATED_POSITION_VAR_M2: f32 = 0.25 * 0.25;
+/// Impossible headings in a row, steady among themselves, after which the AHRS is believed over
+/// the estimate (one second of fixes at 25 Hz).
+const HEADING_LOCKOUT_FIXES: u16 = 25;
+/// Largest spread of those headings' disagreement with the estimate, radians (2°).
+const HEADING_LOCKOUT_SPREAD_RAD: f32 = 0.035;
 /// Scan matches refused by the gate in a row after which the filter admits it is less sure
 /// (inflates its covariance) rather than ignore the map for ever.
 const MATCH_REJECTS_BEFORE_INFLATE: u16 = 5;
@@ -59,6 +66,9 @@ pub struct EstimatorConfig {
     pub max_turn_rate_rad_s: f32,
     /// GP9 heading σ, radians.
     pub heading_sigma_rad: f32,
+    /// A GP9 heading farther than this from the estimate is impossible and refused, radians
+    /// (the unit's static error is ±5°).
+    pub heading_max_error_rad: f32,
     /// GP9 position σ per axis, metres (2.5 m CEP / 1.1774).
     pub gps_sigma_m: f32,
     /// Correlation time of the GPS error, seconds.
@@ -78,6 +88,7 @@ impl Default for EstimatorConfig {
             max_speed_m_s: 2.0,
             max_turn_rate_rad_s: 4.0,
             heading_sigma_rad: 1.0f32.to_radians(),
+            heading_max_error_rad: 10.0f32.to_radians(),
             gps_sigma_m: 2.5 / 1.1774,
             gps_correlation_s: 120.0,
             gps_max_error_m: 6.0 * 2.5 / 1.1774,
@@ -114,6 +125,8 @@ pub struct Estimator {
     /// Odometry rotation since the filter was created, until it is initialised, radians.
     init_odometry_turn: f32,
     match_rejects_in_a_row: u16,
+    /// Impossible headings in a row: how many, and the least and most disagreement, radians.
+    heading_refused: Option<(u16, f32, f32)>,
     stats: EstimatorStats,
 }
 
@@ -131,6 +144,7 @@ impl Estimator {
             init_heading: Point2::new(0.0, 0.0),
             init_odometry_turn: 0.0,
             match_rejects_in_a_row: 0,
+            heading_refused: None,
             stats: EstimatorStats {
                 scan_matches: 0,
                 match_rejects: 0,
@@ -270,7 +284,7 @@ impl Estimator {
             return false;
         }
         let k = self.p * h.transpose() * s_inv;
-        self.apply(k * innovation, k * h);
+        self.apply(k * innovation, k * h, k * r * k.transpose());
         true
     }
 
@@ -287,16 +301,54 @@ impl Estimator {
         }
         let r = self.config.heading_sigma_rad * self.config.heading_sigma_rad;
         let innovation = wrap_angle(heading - self.x.z);
-        let s = self.p[(2, 2)] + r;
-        let d2 = innovation * innovation / s;
-        if d2.is_nan() || d2 > GATE_1DOF {
+        // The AHRS is the only absolute heading there is: a statistical gate would lock it out
+        // for good once a bad match had turned the estimate by a few σ, and the map would be
+        // built askew from then on. So only a heading farther off than the unit can err is
+        // refused; anything nearer is weighed by the filter.
+        if innovation.is_nan() || innovation.abs() > self.config.heading_max_error_rad {
             self.stats.heading_rejects = self.stats.heading_rejects.saturating_add(1);
-            return false;
+            return self.heading_lockout(innovation);
         }
+        self.heading_refused = None;
+        let s = self.p[(2, 2)] + r;
         let k = self.p.column(2) / s;
         let mut kh = Matrix3::zeros();
         kh.set_column(2, &k);
-        self.apply(k * innovation, kh);
+        self.apply(k * innovation, kh, k * k.transpose() * r);
+        true
+    }
+
+    /// A heading refused as impossible. One such heading is corrupt data; a whole run of them that
+    /// agree with each other (the difference to the estimate steady within
+    /// [`HEADING_LOCKOUT_SPREAD_RAD`] for [`HEADING_LOCKOUT_FIXES`] fixes) means the estimate
+    /// went wrong, not the AHRS (a frozen AHRS on a turning robot disagrees by more and more): the
+    /// heading is then taken, with the filter's heading variance widened to the disagreement.
+    /// Returns true if the heading was taken.
+    fn heading_lockout(&mut self, innovation: f32) -> bool {
+        if innovation.is_nan() {
+            return false;
+        }
+        let (count, lo, hi) = match self.heading_refused {
+            Some((n, lo, hi)) => (n.saturating_add(1), lo.min(innovation), hi.max(innovation)),
+            None => (1, innovation, innovation),
+        };
+        if hi - lo > HEADING_LOCKOUT_SPREAD_RAD {
+            // Not steady: start counting again from this one.
+            self.heading_refused = Some((1, innovation, innovation));
+            return false;
+        }
+        if count < HEADING_LOCKOUT_FIXES {
+            self.heading_refused = Some((count, lo, hi));
+            return false;
+        }
+        self.heading_refused = None;
+        self.p[(2, 2)] += innovation * innovation;
+        let r = self.config.heading_sigma_rad * self.config.heading_sigma_rad;
+        let s = self.p[(2, 2)] + r;
+        let k = self.p.column(2) / s;
+        let mut kh = Matrix3::zeros();
+        kh.set_column(2, &k);
+        self.apply(k * innovation, kh, k * k.transpose() * r);
         true
     }
 
@@ -321,15 +373,22 @@ impl Estimator {
             self.reject_match();
             if self.match_rejects_in_a_row >= MATCH_REJECTS_BEFORE_INFLATE {
                 // The map keeps disagreeing with the filter by more than it believes possible:
-                // the filter is overconfident. Widen it so the next good match can land.
-                self.p *= 4.0;
+                // the filter is overconfident in its position. Widen that so the next good match
+                // can land (not the heading: the AHRS keeps that honest).
+                // Up to a bound: a filter that can be off by a quarter metre lets any plausible
+                // match in, and a wider one would hand the pose to the GPS's metres of wander.
+                for i in 0..2 {
+                    if self.p[(i, i)] < MAX_INFLATED_POSITION_VAR_M2 {
+                        self.p[(i, i)] = (self.p[(i, i)] * 4.0).min(MAX_INFLATED_POSITION_VAR_M2);
+                    }
+                }
                 self.match_rejects_in_a_row = 0;
             }
             return false;
         }
         self.match_rejects_in_a_row = 0;
         let k = self.p * s_inv;
-        self.apply(k * innovation, k);
+        self.apply(k * innovation, k, k * m.covariance * k.transpose());
         self.stats.scan_matches = self.stats.scan_matches.saturating_add(1);
         true
     }
@@ -370,13 +429,18 @@ impl Estimator {
         true
     }
 
-    fn apply(&mut self, dx: Vector3<f32>, kh: Matrix3<f32>) {
+    /// Applies a measurement update: the state moves by `dx`, the covariance by the Joseph form
+    /// `(I − KH) P (I − KH)ᵀ + K R Kᵀ` (`kh` = KH, `krk` = K R Kᵀ), which stays symmetric and
+    /// positive in f32 where the short form `(I − KH) P` does not (a match that constrains some
+    /// directions to millimetres and leaves another at a metre made it indefinite).
+    fn apply(&mut self, dx: Vector3<f32>, kh: Matrix3<f32>, krk: Matrix3<f32>) {
         if !dx.iter().all(|v| v.is_finite()) {
             return;
         }
         self.x += dx;
         self.x.z = wrap_angle(self.x.z);
-        self.p = (Matrix3::identity() - kh) * self.p;
+        let a = Matrix3::identity() - kh;
+        self.p = a * self.p * a.transpose() + krk;
         self.symmetrise();
     }
 
@@ -501,9 +565,33 @@ mod tests {
             e.correct_heading(0.01);
         }
         assert!((e.pose().unwrap().theta - 0.01).abs() < 0.005);
-        // A heading 90° off the estimate is not believed.
+        // A heading 90° off the estimate is not believed; one 5° off is weighed.
         assert!(!e.correct_heading(1.6));
+        assert!(e.correct_heading(0.01 + 5f32.to_radians()));
         assert_eq!(e.stats().heading_rejects, 1);
+    }
+
+    #[test]
+    fn a_steady_ahrs_wins_over_an_estimate_gone_wrong_but_a_frozen_one_does_not() {
+        let mut e = ready(0.0, 0.0, 0.0);
+        // The estimate is 20° off (a bad match turned it); the AHRS says 0 steadily.
+        e.x.z = 20f32.to_radians();
+        for i in 0..HEADING_LOCKOUT_FIXES {
+            let taken = e.correct_heading(0.0);
+            assert_eq!(taken, i + 1 == HEADING_LOCKOUT_FIXES, "fix {i}");
+        }
+        assert!(
+            e.pose().unwrap().theta.abs() < 2f32.to_radians(),
+            "{:?}",
+            e.pose()
+        );
+        // A frozen AHRS on a turning robot: the disagreement grows, it is never believed.
+        let mut e = ready(0.0, 0.0, 0.0);
+        e.x.z = 20f32.to_radians();
+        for i in 0..100 {
+            e.x.z = (20.0 + i as f32).to_radians();
+            assert!(!e.correct_heading(0.0));
+        }
     }
 
     #[test]

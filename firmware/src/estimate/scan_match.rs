@@ -74,6 +74,10 @@ pub struct MatchConfig {
     /// Half-length of the strip across a wall in which the middle of its band of noisy returns is
     /// found, metres (about the URG's 3σ at 4 m; 0 keeps the fitted line).
     pub band_radius_m: f32,
+    /// Smallest position variance a match may claim per axis, m².
+    pub min_position_var_m2: f32,
+    /// Smallest heading variance a match may claim, rad² (so the AHRS keeps a say).
+    pub min_heading_var_rad2: f32,
 }
 
 impl Default for MatchConfig {
@@ -91,10 +95,12 @@ impl Default for MatchConfig {
             min_points: 40,
             min_inlier_share: 0.4,
             max_step_m: 0.15,
-            max_step_rad: 0.1,
+            max_step_rad: 0.05,
             min_sigma_m: 0.01,
             fit_radius_m: 0.03,
             band_radius_m: 0.1,
+            min_position_var_m2: 0.003 * 0.003,
+            min_heading_var_rad2: 0.003 * 0.003,
         }
     }
 }
@@ -233,7 +239,12 @@ impl ScanMatcher {
         // well-fitting scan is still no better than the map's cells allow.
         let per_unit = normal.weighted_sq_sum / (normal.weight_sum.max(1e-12) * dof);
         let sigma2 = per_unit.max(c.min_sigma_m * c.min_sigma_m);
-        let covariance = covariance(&normal.h, sigma2).ok_or(MatchError::Degenerate)?;
+        let mut covariance = covariance(&normal.h, sigma2).ok_or(MatchError::Degenerate)?;
+        // However well the returns fit, the map they fit is no better than its cells and its
+        // own errors: a match is never worth more than this.
+        covariance[(0, 0)] = covariance[(0, 0)].max(c.min_position_var_m2);
+        covariance[(1, 1)] = covariance[(1, 1)].max(c.min_position_var_m2);
+        covariance[(2, 2)] = covariance[(2, 2)].max(c.min_heading_var_rad2);
         if !covariance.iter().all(|v| v.is_finite()) {
             return Err(MatchError::Degenerate);
         }
