@@ -299,7 +299,6 @@ impl Estimator {
             self.init_heading = self.init_heading + Point2::new(libm::cosf(h), libm::sinf(h));
             return true;
         }
-        let r = self.config.heading_sigma_rad * self.config.heading_sigma_rad;
         let innovation = wrap_angle(heading - self.x.z);
         // The AHRS is the only absolute heading there is: a statistical gate would lock it out
         // for good once a bad match had turned the estimate by a few σ, and the map would be
@@ -310,12 +309,18 @@ impl Estimator {
             return self.heading_lockout(innovation);
         }
         self.heading_refused = None;
+        self.apply_heading(innovation);
+        true
+    }
+
+    /// The Kalman update for a heading measurement `innovation` radians off the estimate.
+    fn apply_heading(&mut self, innovation: f32) {
+        let r = self.config.heading_sigma_rad * self.config.heading_sigma_rad;
         let s = self.p[(2, 2)] + r;
         let k = self.p.column(2) / s;
         let mut kh = Matrix3::zeros();
         kh.set_column(2, &k);
         self.apply(k * innovation, kh, k * k.transpose() * r);
-        true
     }
 
     /// A heading refused as impossible. One such heading is corrupt data; a whole run of them that
@@ -343,12 +348,7 @@ impl Estimator {
         }
         self.heading_refused = None;
         self.p[(2, 2)] += innovation * innovation;
-        let r = self.config.heading_sigma_rad * self.config.heading_sigma_rad;
-        let s = self.p[(2, 2)] + r;
-        let k = self.p.column(2) / s;
-        let mut kh = Matrix3::zeros();
-        kh.set_column(2, &k);
-        self.apply(k * innovation, kh, k * k.transpose() * r);
+        self.apply_heading(innovation);
         true
     }
 
