@@ -638,8 +638,9 @@ fn simulate<P: Planner>(
                 .covariance()
                 .map(|c| (c[(0, 0)], c[(1, 1)], c[(2, 2)]));
             eprintln!(
-                "  route {wps:.2?} est {:?} cov {cov:?}",
-                report.pose.map(|p| (p.position.x, p.position.y, p.theta))
+                "  route {wps:.2?} est {:?} cov {cov:?} match {:?}",
+                report.pose.map(|p| (p.position.x, p.position.y, p.theta)),
+                controller.estimator().last_match()
             );
             eprintln!(
                 "t={:.0} pose=({:.4},{:.4},{:.4}) {:?} {:?} cmd={:?}{err} match={}/{} rej h{} f{} o{} est={:?}",

@@ -35,6 +35,13 @@ pub use scan_match::{MatchConfig, MatchError, MatchResult, ScanMatcher};
 const GATE_2DOF: f32 = 13.82;
 /// χ² gate for three degrees of freedom at 99.9 %.
 const GATE_3DOF: f32 = 16.27;
+/// χ² gate for one degree of freedom at 99.9 %.
+const GATE_1DOF: f32 = 10.83;
+/// Variance below which a match's eigen-direction counts as measured (m², rad², mixed).
+const MATCH_CONSTRAINED_VAR: f32 = 0.01;
+/// Largest disagreement between a match's turn and the AHRS's, radians (3°, three times the
+/// AHRS's σ).
+const MATCH_AHRS_LIMIT_RAD: f32 = 0.052;
 /// Widest the position variance is inflated to when matches keep being refused, m² (0.25 m σ).
 const MAX_INFLATED_POSITION_VAR_M2: f32 = 0.25 * 0.25;
 /// Impossible headings in a row, steady among themselves, after which the AHRS is believed over
@@ -127,6 +134,9 @@ pub struct Estimator {
     match_rejects_in_a_row: u16,
     /// Impossible headings in a row: how many, and the least and most disagreement, radians.
     heading_refused: Option<(u16, f32, f32)>,
+    /// How far the newest AHRS heading was from the estimate after it was taken, radians.
+    ahrs_offset: Option<f32>,
+    last_match: Option<MatchResult>,
     stats: EstimatorStats,
 }
 
@@ -145,6 +155,8 @@ impl Estimator {
             init_odometry_turn: 0.0,
             match_rejects_in_a_row: 0,
             heading_refused: None,
+            ahrs_offset: None,
+            last_match: None,
             stats: EstimatorStats {
                 scan_matches: 0,
                 match_rejects: 0,
@@ -310,6 +322,7 @@ impl Estimator {
         }
         self.heading_refused = None;
         self.apply_heading(innovation);
+        self.ahrs_offset = Some(wrap_angle(heading - self.x.z));
         true
     }
 
@@ -349,7 +362,13 @@ impl Estimator {
         self.heading_refused = None;
         self.p[(2, 2)] += innovation * innovation;
         self.apply_heading(innovation);
+        self.ahrs_offset = None;
         true
+    }
+
+    /// The last match offered to [`Self::correct_match`], taken or not (diagnostics).
+    pub fn last_match(&self) -> Option<&MatchResult> {
+        self.last_match.as_ref()
     }
 
     /// Takes a scan match (a pose with its covariance). Returns false if the gate refused it.
@@ -357,18 +376,53 @@ impl Estimator {
         if !self.initialised() {
             return false;
         }
+        self.last_match = Some(*m);
         let innovation = Vector3::new(
             m.pose.position.x - self.x.x,
             m.pose.position.y - self.x.y,
             wrap_angle(m.pose.theta - self.x.z),
         );
-        let s = self.p + m.covariance;
-        let Some(s_inv) = s.try_inverse() else {
-            self.reject_match();
-            return false;
+        // A match may not turn the estimate away from where the AHRS has it by more than the
+        // AHRS can err: a run of small wrong turns (a scan matched to a map of itself while the
+        // robot turns in a symmetric corner) would otherwise walk the heading off, and the map
+        // with it.
+        if let Some(offset) = self.ahrs_offset {
+            if wrap_angle(innovation.z - offset).abs() > MATCH_AHRS_LIMIT_RAD {
+                self.reject_match();
+                return false;
+            }
+        }
+        // The match measures the pose only along the directions its scan constrains (the
+        // covariance's eigen-directions with a small variance); along an unconstrained one (a
+        // corridor's axis) it says nothing, and handing the filter a metre of variance there
+        // would leave an f32 inversion to get the gain right to 1e-5 (it did not: a 0.5 m,
+        // 29° jump along such a direction). So it is applied as scalar measurements along the
+        // constrained directions only, one after the other.
+        let eig = m.covariance.symmetric_eigen();
+        let mut rows: heapless::Vec<(Vector3<f32>, f32), 3> = heapless::Vec::new();
+        for i in 0..3 {
+            let var = eig.eigenvalues[i];
+            if var.is_finite() && var > 0.0 && var < MATCH_CONSTRAINED_VAR {
+                let _ = rows.push((eig.eigenvectors.column(i).into_owned(), var));
+            }
+        }
+        let d2: f32 = rows
+            .iter()
+            .map(|(v, var)| {
+                let e = v.dot(&innovation);
+                e * e / ((v.transpose() * self.p * v)[0] + var)
+            })
+            .sum();
+        let gate = match rows.len() {
+            0 => {
+                self.reject_match();
+                return false;
+            }
+            1 => GATE_1DOF,
+            2 => GATE_2DOF,
+            _ => GATE_3DOF,
         };
-        let d2 = (innovation.transpose() * s_inv * innovation)[0];
-        if d2.is_nan() || d2 > GATE_3DOF {
+        if d2.is_nan() || d2 > gate {
             self.match_rejects_in_a_row = self.match_rejects_in_a_row.saturating_add(1);
             self.reject_match();
             if self.match_rejects_in_a_row >= MATCH_REJECTS_BEFORE_INFLATE {
@@ -387,8 +441,22 @@ impl Estimator {
             return false;
         }
         self.match_rejects_in_a_row = 0;
-        let k = self.p * s_inv;
-        self.apply(k * innovation, k, k * m.covariance * k.transpose());
+        for (v, var) in rows {
+            // The innovation along v from the state as it is now (earlier rows moved it).
+            let now = Vector3::new(
+                m.pose.position.x - self.x.x,
+                m.pose.position.y - self.x.y,
+                wrap_angle(m.pose.theta - self.x.z),
+            );
+            let e = v.dot(&now);
+            let pv = self.p * v;
+            let s = v.dot(&pv) + var;
+            if s.is_nan() || s <= 0.0 {
+                continue;
+            }
+            let k = pv / s;
+            self.apply(k * e, k * v.transpose(), k * k.transpose() * var);
+        }
         self.stats.scan_matches = self.stats.scan_matches.saturating_add(1);
         true
     }
@@ -592,6 +660,25 @@ mod tests {
             e.x.z = (20.0 + i as f32).to_radians();
             assert!(!e.correct_heading(0.0));
         }
+    }
+
+    #[test]
+    fn a_match_may_not_turn_the_estimate_away_from_the_ahrs() {
+        let mut e = ready(0.0, 0.0, 0.0);
+        e.correct_heading(0.0);
+        let m = MatchResult {
+            pose: Pose2::new(0.0, 0.0, 0.08),
+            covariance: Matrix3::from_diagonal(&Vector3::new(1e-4, 1e-4, 1e-5)),
+            points: 200,
+            rms_m: 0.01,
+        };
+        // 4.6° off what the AHRS says: refused, however sure the match is of itself.
+        assert!(!e.correct_match(&m));
+        // 1.1°: taken.
+        assert!(e.correct_match(&MatchResult {
+            pose: Pose2::new(0.0, 0.0, 0.02),
+            ..m
+        }));
     }
 
     #[test]
