@@ -51,11 +51,6 @@ pub struct MatchConfig {
     pub iterations: u8,
     /// Times the returns are associated with the map (from the pose found so far).
     pub association_rounds: u8,
-    /// Starting headings tried (odd; 1: the guess only). More for a robot without an AHRS, whose
-    /// odometry heading may be off by more than the refinement's basin.
-    pub heading_starts: u8,
-    /// Spacing of the starting headings, radians.
-    pub heading_start_step_rad: f32,
     /// Residual beyond which a point's weight falls off (Huber), metres.
     pub huber_m: f32,
     /// Fewest associated points for a match.
@@ -89,8 +84,6 @@ impl Default for MatchConfig {
             stride: 2,
             iterations: 1,
             association_rounds: 5,
-            heading_starts: 1,
-            heading_start_step_rad: 0.02,
             huber_m: 0.02,
             min_points: 40,
             min_inlier_share: 0.4,
@@ -195,36 +188,7 @@ impl ScanMatcher {
         if points.len() < usize::from(c.min_points) {
             return Err(MatchError::TooFewPoints);
         }
-        // Several starting headings when asked (no AHRS to start from): each is refined, the one
-        // whose returns fit best (most within their own σ) wins.
-        let starts = c.heading_starts.max(1);
-        let mut best: Option<(Pose2, Normal)> = None;
-        let mut first_error = None;
-        for k in 0..starts {
-            let offset = (f32::from(k) - f32::from(starts - 1) / 2.0) * c.heading_start_step_rad;
-            let start = Pose2 {
-                position: guess.position,
-                theta: crate::geometry::wrap_angle(guess.theta + offset),
-            };
-            match self.refine(grid, start, &points) {
-                Ok((pose, normal)) => {
-                    if best
-                        .as_ref()
-                        .is_none_or(|(_, b)| normal.inliers > b.inliers)
-                    {
-                        best = Some((pose, normal));
-                    }
-                }
-                Err(e) => {
-                    first_error.get_or_insert(e);
-                }
-            }
-        }
-        let Some((pose, normal)) = best else {
-            return Err(first_error.unwrap_or(MatchError::TooFewPoints));
-        };
-        let last = Some(normal);
-        let normal = last.ok_or(MatchError::TooFewPoints)?;
+        let (pose, normal) = self.refine(grid, *guess, &points)?;
         if (normal.points as f32) < c.min_inlier_share * points.len() as f32 {
             return Err(MatchError::TooFewInliers);
         }
@@ -357,9 +321,6 @@ fn normal_equations(
             n.weighted_sq_sum += w * e * e;
             n.weight_sum += w;
             n.rows += 1;
-            if e.abs() <= huber {
-                n.inliers += 1;
-            }
         };
         match *a {
             Association::Line { normal, offset } => {
@@ -393,8 +354,6 @@ struct Normal {
     weight_sum: f32,
     rows: u32,
     points: u16,
-    /// Residual rows within the Huber threshold (the return's own σ or more).
-    inliers: u32,
 }
 
 /// Information below which a direction of the pose counts as unconstrained: about as much as a
