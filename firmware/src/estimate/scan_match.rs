@@ -180,7 +180,7 @@ impl ScanMatcher {
                 r * libm::sinf(ray.bearing_rad),
             );
             // The URG's range error grows with range (±3 % beyond 1 m): far returns say less.
-            let sigma = (0.01 * r).max(c.min_sigma_m);
+            let sigma = crate::drivers::urg::range_sigma_m(r).max(c.min_sigma_m);
             if points.push((mount.transform(local), sigma)).is_err() {
                 break;
             }

@@ -85,10 +85,6 @@ const SATURATED_FREE: u8 = MISS_MAX;
 const STEP_RAD: f32 = 2.0 * core::f32::consts::PI / 1024.0;
 /// Cells closest to a return that a beam does not mark as seen-free (quantisation guard).
 const FREE_GUARD_CELLS: i32 = 2;
-/// URG-04LX range σ beyond 1 m as a share of the range (its ±3 % taken as 3σ; docs/devices.md).
-const RANGE_SIGMA_SHARE: f32 = 0.01;
-/// URG-04LX range σ below 1 m, metres (±30 mm as 3σ).
-const RANGE_SIGMA_MIN_M: f32 = 0.01;
 /// Range σs short of a return within which cells are not marked free.
 const GUARD_SIGMAS: f32 = 2.0;
 
@@ -347,7 +343,7 @@ impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
             // keep their evidence alike (a one-sided clearing would bias the surface away from
             // the sensor) and a long return cannot erase the surface it went past.
             let guard = if hit {
-                let sigma_m = (RANGE_SIGMA_SHARE * range).max(RANGE_SIGMA_MIN_M);
+                let sigma_m = crate::drivers::urg::range_sigma_m(range);
                 FREE_GUARD_CELLS
                     .max(libm::ceilf(GUARD_SIGMAS * sigma_m / self.geometry.resolution_m) as i32)
             } else {

@@ -24,6 +24,7 @@
 //! and is not held against the robot. A real obstacle is confirmed at once by its neighbouring
 //! beams, or one scan (100 ms) later when it is so thin that one beam alone sees it.
 
+use crate::drivers::urg::range_error_bound_m;
 use crate::geometry::{Point2, Pose2};
 use crate::map::ScanRay;
 
@@ -65,15 +66,6 @@ struct MemoryPoint {
     want_m: f32,
     /// Odometry travel when it was seen, metres.
     travel_m: f32,
-}
-
-/// The URG-04LX's range error bound at `range_m`, metres: ±30 mm below 1 m, ±3 % beyond.
-pub fn range_error_bound_m(range_m: f32) -> f32 {
-    if range_m < 1.0 {
-        0.03
-    } else {
-        0.03 * range_m
-    }
 }
 
 /// One kept return: robot-frame position at the time of its scan, and the clearance it wants.

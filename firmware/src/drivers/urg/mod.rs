@@ -38,6 +38,26 @@ pub const MIN_RANGE_MM: u16 = 20;
 /// Longest valid range, millimetres (DMAX).
 pub const MAX_RANGE_MM: u16 = 5600;
 
+/// The URG-04LX's range error bound at a reading of `range_m` metres, metres: ±30 mm below 1 m,
+/// ±3 % of the reading beyond (docs/devices.md). Rota takes it as 3σ of a Gaussian error.
+pub fn range_error_bound_m(range_m: f32) -> f32 {
+    if range_m < 1.0 {
+        0.03
+    } else {
+        0.03 * range_m
+    }
+}
+
+/// The σ of the URG-04LX's range error at a reading of `range_m` metres, metres: a third of
+/// [`range_error_bound_m`] (10 mm below 1 m, 1 % of the reading beyond).
+pub fn range_sigma_m(range_m: f32) -> f32 {
+    if range_m < 1.0 {
+        0.01
+    } else {
+        0.01 * range_m
+    }
+}
+
 /// Bytes read from the port at most per poll, so a port that never runs dry cannot hold the
 /// loop (a full MD scan message is 2137 bytes).
 const MAX_READS_PER_POLL: usize = 8192;
