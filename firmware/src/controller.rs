@@ -366,17 +366,8 @@ impl<'a, P: Planner> Controller<'a, P> {
         };
         self.guard
             .update(scan.rays(), &URG_MOUNT, self.base.odometry().pose);
-        if self.maps.grid.occupied_count() > 0 {
-            match self
-                .matcher
-                .match_scan(&self.maps.grid, &pose, &URG_MOUNT, scan.rays())
-            {
-                Ok(m) => {
-                    self.estimator.correct_match(&m);
-                }
-                Err(_) => self.estimator.reject_match(),
-            }
-        }
+        self.estimator
+            .correct_with_scan(&self.matcher, &self.maps.grid, &URG_MOUNT, scan.rays());
         let pose = self.estimator.pose().unwrap_or(pose);
         let sensor = pose.compose(&URG_MOUNT);
         self.maps

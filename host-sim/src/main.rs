@@ -654,7 +654,7 @@ fn cmd_map(args: &[String]) -> Result<ExitCode, CliError> {
     use rota_host_sim::urglog::picture::write_map_picture;
     use rota_host_sim::urglog::pipeline::{map_log, PipelineConfig};
     use rota_host_sim::urglog::sharpness::Sharpness;
-    use rota_host_sim::urglog::{LogEstimator, Matched, OdometryOnly};
+    use rota_host_sim::urglog::{LogEstimator, LogFilter};
     if args.iter().any(|a| a == "-h" || a == "--help") {
         print!("{USAGE}");
         return Ok(ExitCode::SUCCESS);
@@ -669,8 +669,10 @@ fn cmd_map(args: &[String]) -> Result<ExitCode, CliError> {
     };
     let a = Args::parse(rest, &["--json"], &["--picture"])?;
     let log = UrgLog::read(Path::new(log_path)).map_err(CliError)?;
-    let estimators: Vec<Box<dyn LogEstimator + Send>> =
-        vec![Box::new(OdometryOnly::new()), Box::new(Matched::new())];
+    let estimators: Vec<Box<dyn LogEstimator + Send>> = vec![
+        Box::new(LogFilter::odometry_only()),
+        Box::new(LogFilter::matched()),
+    ];
     let m = map_log(&log, &PipelineConfig::default(), estimators);
     if let Some(p) = a.value("--picture") {
         let path = PathBuf::from(p);

@@ -12,7 +12,7 @@ use rota_host_sim::urglog::odometry::{DiffDriveConfig, DiffDriveOdometry};
 use rota_host_sim::urglog::parse::{ParseError, ParseErrorKind, UrgLog, MAX_FIELDS, READINGS};
 use rota_host_sim::urglog::pipeline::{map_log, odometry_poses, PipelineConfig};
 use rota_host_sim::urglog::sharpness::{consistency, wall_thickness};
-use rota_host_sim::urglog::{LogEstimator, OdometryOnly};
+use rota_host_sim::urglog::{LogEstimator, LogFilter};
 
 fn log_path(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -211,7 +211,7 @@ fn a_thin_wall_measures_one_cell_and_a_doubled_one_measures_its_spread() {
 
 /// Counts the seam's calls and otherwise behaves as odometry only.
 struct Counting {
-    inner: OdometryOnly,
+    inner: LogFilter,
     odometry: Arc<AtomicUsize>,
     scans: Arc<AtomicUsize>,
 }
@@ -243,14 +243,14 @@ fn every_scan_of_exp1_goes_through_the_driver_into_a_map() {
     let (odometry, _) = odometry_poses(&log, DiffDriveConfig::CORESLAM_ROBOT);
     let (calls_odo, calls_scan) = (Arc::new(AtomicUsize::new(0)), Arc::new(AtomicUsize::new(0)));
     let counting = Counting {
-        inner: OdometryOnly::new(),
+        inner: LogFilter::odometry_only(),
         odometry: calls_odo.clone(),
         scans: calls_scan.clone(),
     };
     let m = map_log(
         &log,
         &PipelineConfig::default(),
-        vec![Box::new(OdometryOnly::new()), Box::new(counting)],
+        vec![Box::new(LogFilter::odometry_only()), Box::new(counting)],
     );
     assert_eq!(lines, 756);
     assert_eq!(m.scans_in_log, lines);

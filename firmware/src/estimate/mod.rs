@@ -461,6 +461,32 @@ impl Estimator {
         true
     }
 
+    /// Matches a scan (`rays` in the scanner frame; the scanner sits at `mount` on the robot)
+    /// against `grid` from the current estimate and takes the result, or counts the refusal. An
+    /// empty map (the first scan) has nothing to match against and counts as neither. Returns
+    /// true if a match was taken.
+    pub fn correct_with_scan<const W: usize, const H: usize>(
+        &mut self,
+        matcher: &ScanMatcher,
+        grid: &crate::map::OccupancyGrid<W, H>,
+        mount: &Pose2,
+        rays: impl Iterator<Item = crate::map::ScanRay>,
+    ) -> bool {
+        let Some(guess) = self.pose() else {
+            return false;
+        };
+        if grid.occupied_count() == 0 {
+            return false;
+        }
+        match matcher.match_scan(grid, &guess, mount, rays) {
+            Ok(m) => self.correct_match(&m),
+            Err(_) => {
+                self.reject_match();
+                false
+            }
+        }
+    }
+
     /// Counts a match the matcher itself refused.
     pub fn reject_match(&mut self) {
         self.stats.match_rejects = self.stats.match_rejects.saturating_add(1);

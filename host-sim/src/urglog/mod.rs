@@ -11,7 +11,7 @@
 //! - [`sharpness`]: figures of merit for a map with no ground truth.
 //! - [`picture`]: the maps side by side as a PNG.
 //!
-//! The seam for a scan matcher is [`LogEstimator`]: [`OdometryOnly`] is the firmware's
+//! The seam for a scan matcher is [`LogEstimator`]: [`LogFilter::odometry_only`] is the firmware's
 //! `Estimator` fed odometry alone; a scan-matched estimator implements the same trait and is
 //! passed to [`pipeline::map_log`] as a second column.
 
@@ -82,62 +82,33 @@ fn log_estimator() -> Estimator {
     estimator
 }
 
-/// The firmware's [`Estimator`] on odometry alone: then only `predict` with each odometry pose.
+/// The firmware's [`Estimator`] on the log: odometry predicts and, when it has a matcher, every
+/// scan is matched against the map built so far and corrects the pose before the scan is mapped
+/// (as on the robot, but with no GP9).
 #[derive(Debug, Clone)]
-pub struct OdometryOnly {
+pub struct LogFilter {
     estimator: Estimator,
+    matcher: Option<ScanMatcher>,
     readings: u64,
 }
 
-impl OdometryOnly {
-    /// An estimator whose world frame is the odometry frame.
-    pub fn new() -> Self {
+impl LogFilter {
+    /// Odometry alone (`predict` with each odometry pose); its world frame is the odometry
+    /// frame.
+    pub fn odometry_only() -> Self {
         Self {
             estimator: log_estimator(),
+            matcher: None,
             readings: 0,
         }
     }
-}
 
-impl Default for OdometryOnly {
-    fn default() -> Self {
-        Self::new()
-    }
-}
-
-impl LogEstimator for OdometryOnly {
-    fn name(&self) -> &str {
-        "odometry"
-    }
-
-    fn on_odometry(&mut self, odometry: Pose2) {
-        self.readings += 1;
-        let now = rota_firmware::time::Instant::from_micros(self.readings * SCAN_PERIOD_US);
-        self.estimator.predict(now, odometry);
-    }
-
-    fn on_scan(&mut self, _grid: &OccupancyGrid, _rays: &[ScanRay]) -> Pose2 {
-        self.estimator.pose().unwrap_or_default()
-    }
-}
-
-/// The firmware's [`Estimator`] with its scan-to-map matcher ([`ScanMatcher`]), as on the robot
-/// but with no GP9: odometry predicts, every scan is matched against the map built so far and the
-/// match corrects the pose before the scan is mapped.
-#[derive(Debug, Clone)]
-pub struct Matched {
-    estimator: Estimator,
-    matcher: ScanMatcher,
-    readings: u64,
-}
-
-impl Matched {
-    /// An estimator whose world frame is the odometry frame at the start.
-    pub fn new() -> Self {
+    /// Odometry and the firmware's scan-to-map matcher ([`ScanMatcher`]); its world frame is the
+    /// odometry frame at the start.
+    pub fn matched() -> Self {
         Self {
-            estimator: log_estimator(),
-            matcher: ScanMatcher::default(),
-            readings: 0,
+            matcher: Some(ScanMatcher::default()),
+            ..Self::odometry_only()
         }
     }
 
@@ -147,15 +118,13 @@ impl Matched {
     }
 }
 
-impl Default for Matched {
-    fn default() -> Self {
-        Self::new()
-    }
-}
-
-impl LogEstimator for Matched {
+impl LogEstimator for LogFilter {
     fn name(&self) -> &str {
-        "matched"
+        if self.matcher.is_some() {
+            "matched"
+        } else {
+            "odometry"
+        }
     }
 
     fn on_odometry(&mut self, odometry: Pose2) {
@@ -165,18 +134,10 @@ impl LogEstimator for Matched {
     }
 
     fn on_scan(&mut self, grid: &OccupancyGrid, rays: &[ScanRay]) -> Pose2 {
-        let guess = self.estimator.pose().unwrap_or_default();
-        if grid.occupied_count() > 0 {
-            match self
-                .matcher
-                .match_scan(grid, &guess, &LASER_MOUNT, rays.iter().copied())
-            {
-                Ok(m) => {
-                    self.estimator.correct_match(&m);
-                }
-                Err(_) => self.estimator.reject_match(),
-            }
+        if let Some(matcher) = &self.matcher {
+            self.estimator
+                .correct_with_scan(matcher, grid, &LASER_MOUNT, rays.iter().copied());
         }
-        self.estimator.pose().unwrap_or(guess)
+        self.estimator.pose().unwrap_or_default()
     }
 }
