@@ -300,6 +300,7 @@ impl<'a, P: Planner> Controller<'a, P> {
             None
         };
         let pose = self.estimator.pose();
+        let given_up = self.given_up();
         let command = match (fault, pose) {
             (Some(reason), _) => {
                 self.phase = Phase::Fault(reason);
@@ -307,8 +308,8 @@ impl<'a, P: Planner> Controller<'a, P> {
                 self.base.stop();
                 BodyVelocity::default()
             }
-            (None, _) if self.given_up().is_some() => {
-                self.phase = self.given_up().unwrap_or(Phase::Stuck);
+            (None, _) if given_up.is_some() => {
+                self.phase = given_up.unwrap_or(Phase::Stuck);
                 self.nav.halt(now);
                 self.base.stop();
                 BodyVelocity::default()

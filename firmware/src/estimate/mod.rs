@@ -377,11 +377,7 @@ impl Estimator {
             return false;
         }
         self.last_match = Some(*m);
-        let innovation = Vector3::new(
-            m.pose.position.x - self.x.x,
-            m.pose.position.y - self.x.y,
-            wrap_angle(m.pose.theta - self.x.z),
-        );
+        let innovation = self.innovation_to(&m.pose);
         // A match may not turn the estimate away from where the AHRS has it by more than the
         // AHRS can err: a run of small wrong turns (a scan matched to a map of itself while the
         // robot turns in a symmetric corner) would otherwise walk the heading off, and the map
@@ -443,12 +439,7 @@ impl Estimator {
         self.match_rejects_in_a_row = 0;
         for (v, var) in rows {
             // The innovation along v from the state as it is now (earlier rows moved it).
-            let now = Vector3::new(
-                m.pose.position.x - self.x.x,
-                m.pose.position.y - self.x.y,
-                wrap_angle(m.pose.theta - self.x.z),
-            );
-            let e = v.dot(&now);
+            let e = v.dot(&self.innovation_to(&m.pose));
             let pv = self.p * v;
             let s = v.dot(&pv) + var;
             if s.is_nan() || s <= 0.0 {
@@ -485,6 +476,15 @@ impl Estimator {
                 false
             }
         }
+    }
+
+    /// `pose` less the estimate, heading wrapped: (m, m, rad).
+    fn innovation_to(&self, pose: &Pose2) -> Vector3<f32> {
+        Vector3::new(
+            pose.position.x - self.x.x,
+            pose.position.y - self.x.y,
+            wrap_angle(pose.theta - self.x.z),
+        )
     }
 
     /// Counts a match the matcher itself refused.
