@@ -108,6 +108,11 @@ impl PoseErrorTracker {
         self.heading_deg.push(dh.abs().to_degrees() as f32);
     }
 
+    /// The newest cycle's position error (m) and heading error (degrees), if there was one.
+    pub fn latest(&self) -> Option<(f32, f32)> {
+        Some((*self.position_m.last()?, *self.heading_deg.last()?))
+    }
+
     /// The frame offset, once there was an estimate.
     pub fn offset(&self) -> Option<FrameOffset> {
         self.offset

@@ -12,8 +12,9 @@
 //! Nothing here reads the wall clock except to time the firmware, so the same world, goal and seed
 //! give the same bytes on every link.
 //!
-//! For debugging, `ROTA_TRACE=1` prints the true pose, phase, motion and command once per simulated
-//! second, and `ROTA_DEBUG=1` the state at a collision, on stderr.
+//! For debugging, `ROTA_TRACE=1` prints the true pose, phase, motion, command, the estimator's
+//! error and counters, the route and the last match once per simulated second
+//! (`ROTA_TRACE=MICROSECONDS`: that often), and `ROTA_DEBUG=1` the state at a collision, on stderr.
 
 use crate::capture::{BaseTap, TappedBase};
 use crate::devices::base::{SimBase, SimBaseConfig};
@@ -482,13 +483,14 @@ fn simulate<P: Planner>(
     let mut now_us = 0u64;
     let mut fault_since: Option<u64> = None;
     let mut wrong_ticks = crate::noise::Rng::new(spec.seed ^ 0x7469_636b);
-    let mut trace_origin = None;
-    // ROTA_TRACE=MICROSECONDS traces that often (default: once per simulated second).
-    let trace_every_us: u64 = std::env::var("ROTA_TRACE")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .filter(|&us: &u64| us >= CYCLE_US)
-        .unwrap_or(1_000_000);
+    // ROTA_TRACE traces once per simulated second, ROTA_TRACE=MICROSECONDS that often; read once,
+    // not every cycle.
+    let trace_every_us: Option<u64> = std::env::var("ROTA_TRACE").ok().map(|v| {
+        v.parse()
+            .ok()
+            .filter(|&us: &u64| us >= CYCLE_US)
+            .unwrap_or(1_000_000)
+    });
     let wall_start = std::time::Instant::now();
     let mut last_progress = wall_start;
     let dt = CYCLE_US as f64 * 1e-6;
@@ -612,20 +614,11 @@ fn simulate<P: Planner>(
             };
             break;
         }
-        if let (Some(est), None) = (report.pose, trace_origin) {
-            trace_origin = Some((est, pose));
-        }
-        if std::env::var_os("ROTA_TRACE").is_some() && now_us % trace_every_us == 0 {
-            let err = match (report.pose, trace_origin) {
-                (Some(e), Some((e0, t0))) => {
-                    let de = (e.position.x - e0.position.x, e.position.y - e0.position.y);
-                    let dt = ((pose.x - t0.x) as f32, (pose.y - t0.y) as f32);
-                    let pe = ((de.0 - dt.0).powi(2) + (de.1 - dt.1).powi(2)).sqrt();
-                    let he = wrap(((e.theta - e0.theta) as f64) - (pose.theta - t0.theta));
-                    format!(" est_err={pe:.3}m/{:.2}deg", he.to_degrees())
-                }
-                _ => String::new(),
-            };
+        if trace_every_us.is_some_and(|us| now_us % us == 0) {
+            // The same error the JSON reports, from the same tracker.
+            let err = pose_errors.latest().map_or(String::new(), |(m, deg)| {
+                format!(" est_err={m:.3}m/{deg:.2}deg")
+            });
             let st = controller.estimator().stats();
             let mut wps = Vec::new();
             controller.planner().markers(&mut |m| {

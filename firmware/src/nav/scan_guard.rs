@@ -28,8 +28,8 @@ use crate::drivers::urg::range_error_bound_m;
 use crate::geometry::{Point2, Pose2};
 use crate::map::ScanRay;
 
-/// Most returns kept (the URG-04LX's 682 measured steps).
-pub const MAX_RETURNS: usize = 682;
+/// Most returns kept: one per measured URG-04LX step.
+pub const MAX_RETURNS: usize = crate::drivers::urg::STEPS;
 /// Clearance kept from a return beyond its range error bound, metres.
 pub const EXTRA_MARGIN_M: f32 = 0.005;
 /// Distance within which another return confirms one, metres.
