@@ -268,13 +268,12 @@ impl<'a, P: Planner> Controller<'a, P> {
                 self.estimator.correct_heading(fix.heading_rad);
                 let position = Point2::new(fix.east_m, fix.north_m);
                 // A fix off the map is outside anything this mission can reach: refused before
-                // it can move the frame (the filter counts it).
-                let position = if self.maps.grid.cell_at(position).is_some() {
-                    position
+                // it can move the frame.
+                if self.maps.grid.cell_at(position).is_some() {
+                    self.estimator.correct_position(fix.position_at, position);
                 } else {
-                    Point2::new(f32::NAN, f32::NAN)
-                };
-                self.estimator.correct_position(fix.position_at, position);
+                    self.estimator.reject_fix();
+                }
             }
         }
         let mut scan_processed = false;

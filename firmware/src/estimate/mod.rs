@@ -487,6 +487,11 @@ impl Estimator {
         )
     }
 
+    /// Counts a GP9 fix refused before it reached the filter (off the map).
+    pub fn reject_fix(&mut self) {
+        self.stats.fix_rejects = self.stats.fix_rejects.saturating_add(1);
+    }
+
     /// Counts a match the matcher itself refused.
     pub fn reject_match(&mut self) {
         self.stats.match_rejects = self.stats.match_rejects.saturating_add(1);
