@@ -29,12 +29,10 @@ test: lint check-nostd unit fuzz-build clients
 
 unit:
 	$(CARGO) test --workspace --release
-	$(CARGO) test --release -p rota-firmware --features rota-bin --bin rota
 
 lint:
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --workspace --all-targets -- -D warnings
-	$(CARGO) clippy -p rota-firmware --features rota-bin --all-targets -- -D warnings
 
 ## hokuyolx (TCP) and rsl-comm-py (pty) against `rota-sim serve`, in a venv (needs python3).
 clients:
@@ -65,7 +63,7 @@ bench:
 
 ## The std program for the youBot's onboard PC.
 rota:
-	$(CARGO) build --release -p rota-firmware --features rota-bin --bin rota
+	$(CARGO) build --release -p rota --bin rota
 
 ## Every world (worlds/*.toml, worlds/generated/*.toml) over seeds 1..SEEDS with NOISE and PLANNER,
 ## two at a time; JSON lines in out/noise-bench-NOISE.jsonl, a markdown table per world kind.

@@ -247,16 +247,8 @@ fn tcp_urg_scans_match_the_world() {
 fn build_rota() -> PathBuf {
     let release = !cfg!(debug_assertions);
     let mut cmd = Command::new(env!("CARGO"));
-    cmd.current_dir(workspace()).args([
-        "build",
-        "-p",
-        "rota-firmware",
-        "--features",
-        "rota-bin",
-        "--bin",
-        "rota",
-        "--quiet",
-    ]);
+    cmd.current_dir(workspace())
+        .args(["build", "-p", "rota", "--bin", "rota", "--quiet"]);
     if release {
         cmd.arg("--release");
     }
@@ -334,16 +326,13 @@ fn rota_stops_on_sigterm_with_130_and_refuses_what_it_cannot_do() {
     let dir = scratch("signals");
     let served = full_serve(&dir);
 
-    // EtherCAT is not built yet: a start-up error, exit 2, one line.
+    // A second --base is a usage error (exit 2), not "the last one wins".
     let out = rota_cmd(&rota, &dir)
         .args(["--goal", "-2,3"])
         .args(["--base", "ethercat:eth0"])
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("EtherCAT backend is not built yet"), "{err}");
-    assert_eq!(err.trim().lines().count(), 1, "{err}");
 
     // A device that is not there: exit 1.
     let out = Command::new(&rota)
