@@ -23,7 +23,7 @@
 //! provides them ([`Maps`], and the planner), in a `static` on a microcontroller or in a `Box` on
 //! a host.
 
-use crate::drivers::base::{BaseLink, BodyVelocity, YoubotBase, YoubotBaseConfig};
+use crate::drivers::base::{BaseLink, BaseState, BodyVelocity, YoubotBase, YoubotBaseConfig};
 use crate::drivers::gp9::{latlon_to_north_east, GeoPoint, Gp9Config, Gp9Driver};
 use crate::drivers::urg::{UrgConfig, UrgDriver};
 use crate::estimate::{Estimator, EstimatorConfig, MatchConfig, ScanMatcher};
@@ -51,7 +51,9 @@ pub enum FaultReason {
     NoScan,
     /// No usable GP9 fix (stale, or without a required GPS lock).
     StalePose,
-    /// The base reported a fault it could not clear.
+    /// The base driver is in [`BaseState::Fault`]: transient faults (link lost, over-current,
+    /// I²t, power, sensor) clear by themselves and the mission resumes; permanent ones
+    /// (firmware mismatch, commutation timeout, start-up mailbox) do not.
     Base,
     /// No wheel status has been taken for [`ODOMETRY_TIMEOUT`] (silent, or refused as
     /// physically impossible): the robot does not know how it moves.
@@ -258,7 +260,12 @@ impl<'a, P: Planner> Controller<'a, P> {
         // now rather than from where it was a cycle ago (at 1 rad/s, 10 ms of lag smears a wall
         // 3 m away by 3 cm).
         self.gp9.poll(now, gp9);
-        let base_ok = self.base.poll(now, base).is_ok();
+        // One failed exchange or mailbox transaction is not a fault: the driver counts it and
+        // turns a run of them into `BaseFault::LinkLost` (and stale odometry stops the robot
+        // through `FaultReason::Odometry` within 100 ms anyway). What stops the robot is the
+        // driver's state, so a permanent fault found at start-up (a firmware mismatch) shows.
+        let _ = self.base.poll(now, base);
+        let base_faulted = matches!(self.base.state(), BaseState::Fault(_));
         let odometry = self.base.odometry().pose;
         self.estimator.predict(now, odometry);
         let fix = self.gp9.fix(now);
@@ -285,7 +292,7 @@ impl<'a, P: Planner> Controller<'a, P> {
         let scan_fresh = self
             .last_scan_at
             .is_some_and(|t| now.saturating_since(t) <= self.config.scan_timeout);
-        let fault = if !base_ok {
+        let fault = if base_faulted {
             Some(FaultReason::Base)
         } else if self.mission.is_some() && !scan_fresh {
             Some(FaultReason::NoScan)
@@ -348,6 +355,11 @@ impl<'a, P: Planner> Controller<'a, P> {
             return false;
         };
         if self.mission.is_none() {
+            // The mission (its start, the planner's first route) begins once the base drives:
+            // during start-up the wheels turn for commutation and ignore setpoints.
+            if self.base.state() != BaseState::Ready {
+                return false;
+            }
             let goal = match self.goal {
                 Goal::Metres(p) => Some(p),
                 Goal::LatLon(target) => self.gp9.home().map(|home| {

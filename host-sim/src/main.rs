@@ -328,6 +328,8 @@ fn cmd_run(args: &[String]) -> Result<ExitCode, CliError> {
         "heading_rejects": r.estimator.heading_rejects,
         "odometry_rejects": r.estimator.odometry_rejects,
         "fault_cycles": r.fault_cycles,
+        "base_ready_s": r.base_ready_s.map(round3),
+        "mission_start_s": r.mission_start_s.map(round3),
         "pose_error_m_max": r.pose_error_m_max.map(round3),
         "pose_error_m_p95": r.pose_error_m_p95.map(round3),
         "heading_error_deg_max": r.heading_error_deg_max.map(round3),

@@ -25,6 +25,7 @@ use crate::metrics::{gps_goal, map_quality, PoseErrorTracker};
 use crate::noise::{Noise, NoiseModel, UrgStep};
 use crate::world::{Pose, World};
 use rota_firmware::controller::{Controller, ControllerConfig, Goal, Maps, Phase};
+use rota_firmware::drivers::base::BaseState;
 use rota_firmware::drivers::gp9::{north_east_to_latlon, GeoPoint};
 use rota_firmware::geometry::{Point2, BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M, URG_MOUNT};
 use rota_firmware::map::{ClearanceGrid, GridGeometry, OccupancyGrid};
@@ -250,6 +251,11 @@ pub struct MissionResult {
     /// into the true one by the start-up frame offset ([`crate::metrics::gps_goal`]), metres,
     /// true world frame; `None` if there never was an estimate.
     pub gps_goal: Option<(f64, f64)>,
+    /// When the firmware's base driver first reported `Ready` (start-up over: firmware checked,
+    /// wheels commutated), simulated seconds; `None` if it never did.
+    pub base_ready_s: Option<f64>,
+    /// When the firmware began the mission (its start pose and first route), simulated seconds.
+    pub mission_start_s: Option<f64>,
 }
 
 /// The fine grid geometry for a world: the thesis's 1 cm cells where the world fits in 10 m,
@@ -477,6 +483,8 @@ fn simulate<P: Planner>(
         map_quality: None,
         map_occupied_cells: 0,
         gps_goal: None,
+        base_ready_s: None,
+        mission_start_s: None,
     };
     let mut pose_errors = PoseErrorTracker::new();
     let max_us = (spec.max_sim_time_s * 1e6) as u64;
@@ -529,6 +537,13 @@ fn simulate<P: Planner>(
             result.cycles += 1;
         }
         pose_errors.observe(report.pose, pose);
+        let t_s = now_us as f64 * 1e-6;
+        if result.base_ready_s.is_none() && controller.base().state() == BaseState::Ready {
+            result.base_ready_s = Some(t_s);
+        }
+        if result.mission_start_s.is_none() && controller.mission().is_some() {
+            result.mission_start_s = Some(t_s);
+        }
         if matches!(report.phase, Phase::Fault(_)) {
             result.fault_cycles += 1;
         }

@@ -147,18 +147,21 @@ where
             next_status = config.status_interval().map(|d| at + d);
             info!("{}", status_line(&controller, &report, clock.elapsed()));
         }
+        // A permanent base fault (wrong firmware, commutation failed) does not clear by
+        // itself: say so at once rather than after fault_exit_s.
+        if let BaseState::Fault(f) = controller.base().state() {
+            if !f.is_transient() {
+                stop_wheels(&mut io.base);
+                let started = controller.mission().is_some();
+                return Err(Fail(if started { 4 } else { 1 }, format!("base: {f:?}")));
+            }
+        }
         match report.phase {
             Phase::Arrived => break 0,
             Phase::BackAtStart => break 3,
             Phase::NearGoal => break 5,
             Phase::Stuck => break 6,
             Phase::Starting => {
-                if let BaseState::Fault(f) = controller.base().state() {
-                    if !f.is_transient() {
-                        stop_wheels(&mut io.base);
-                        return Err(Fail(1, format!("base: {f:?}")));
-                    }
-                }
                 if clock.elapsed() > config.start_timeout() {
                     stop_wheels(&mut io.base);
                     return Err(Fail(1, silent_device(m, &controller, now)));

@@ -131,3 +131,19 @@ fn a_gp9_silent_at_power_up_is_configured_once_it_speaks() {
         reaches_despite(faults);
     }
 }
+
+#[test]
+fn the_mission_starts_only_once_the_base_has_come_up() {
+    // The simulated wheels start uncommutated: start-up turns them for a while, setpoints are
+    // ignored meanwhile, so the mission's start pose and first route wait for `Ready`.
+    let world = simple_world();
+    let r = run_mission(&world, &spec(&world, Vec::new()), None);
+    let ready = r.base_ready_s.expect("the base came up");
+    let start = r.mission_start_s.expect("the mission started");
+    assert!(ready > 0.1, "commutation took {ready} s");
+    assert!(
+        start >= ready,
+        "mission at {start} s, base ready at {ready} s"
+    );
+    assert_eq!(r.outcome, Outcome::Reached);
+}
