@@ -4,6 +4,7 @@
 //! devices and a clock:
 //! - [`hostio`]: non-blocking `embedded-hal-nb` serial ports over `serialport` (URG, GP9);
 //! - [`simbase`]: the base over `rota-sim serve`'s Unix socket (`--base sim:PATH`);
+//! - [`ethercat`]: the real base over EtherCAT with ethercrab (`--base ethercat:IFACE`);
 //! - [`config`]: the TOML configuration file, range-checked;
 //! - [`mission`]: the control loop and its exit codes;
 //! - [`logger`]: levelled log lines on stderr.
@@ -11,6 +12,7 @@
 //! The binary (`src/main.rs`) parses the command line and ties these together.
 
 pub mod config;
+pub mod ethercat;
 pub mod hostio;
 pub mod logger;
 pub mod mission;

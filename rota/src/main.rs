@@ -8,6 +8,8 @@
 use clap::Parser;
 use log::LevelFilter;
 use rota::config::Config;
+use rota::ethercat::link::Transport;
+use rota::ethercat::EthercatBase;
 use rota::hostio::PortIo;
 use rota::mission::{self, Fail, Io, Mission};
 use rota::simbase::SimBaseLink;
@@ -170,35 +172,46 @@ fn start(cli: Cli) -> Result<u8, Fail> {
         goal,
         planner: cli.planner,
     };
-    let path = match base {
-        BaseArg::EtherCat(iface) => {
-            return Err(Fail(
-                2,
-                format!(
-                    "--base ethercat:{iface}: the EtherCAT backend is not built yet; use --base \
-                     sim:PATH with rota-sim serve"
-                ),
-            ))
-        }
-        BaseArg::Sim(p) => p,
-    };
-    let urg_port = open_serial("URG", &urg, config.urg_baud)?;
-    let gp9_port = open_serial("GP9", &gp9, config.gp9_baud)?;
-    let base = SimBaseLink::connect(path.clone()).map_err(|e| {
-        Fail(
-            1,
-            format!("cannot connect to the base socket {}: {e}", path.display()),
-        )
-    })?;
     let stop = stop_flag()?;
-    on_big_stack(move || {
-        let mut io = Io {
-            urg: urg_port,
-            gp9: gp9_port,
-            base,
-        };
-        mission::run(&m, &config, &mut io, &stop)
-    })
+    match base {
+        BaseArg::EtherCat(iface) => {
+            log::warn!(
+                "bringing up the youBot base on {iface}: the wheels turn during initialisation \
+                 (commutation) unless they already ran; lift the robot the first time"
+            );
+            // The bus first: a missing capability or interface is the likeliest set-up error.
+            let base = EthercatBase::start(Transport::Interface(iface), &config.ethercat)
+                .map_err(|e| Fail(1, e.to_string()))?;
+            let urg_port = open_serial("URG", &urg, config.urg_baud)?;
+            let gp9_port = open_serial("GP9", &gp9, config.gp9_baud)?;
+            on_big_stack(move || {
+                let mut io = Io {
+                    urg: urg_port,
+                    gp9: gp9_port,
+                    base,
+                };
+                mission::run(&m, &config, &mut io, &stop)
+            })
+        }
+        BaseArg::Sim(path) => {
+            let urg_port = open_serial("URG", &urg, config.urg_baud)?;
+            let gp9_port = open_serial("GP9", &gp9, config.gp9_baud)?;
+            let base = SimBaseLink::connect(path.clone()).map_err(|e| {
+                Fail(
+                    1,
+                    format!("cannot connect to the base socket {}: {e}", path.display()),
+                )
+            })?;
+            on_big_stack(move || {
+                let mut io = Io {
+                    urg: urg_port,
+                    gp9: gp9_port,
+                    base,
+                };
+                mission::run(&m, &config, &mut io, &stop)
+            })
+        }
+    }
 }
 
 /// A flag SIGINT and SIGTERM set; the loop stops the wheels and exits 130 when it sees it.

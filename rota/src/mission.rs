@@ -161,11 +161,9 @@ where
             Phase::BackAtStart => break 3,
             Phase::NearGoal => break 5,
             Phase::Stuck => break 6,
-            Phase::Starting => {
-                if clock.elapsed() > config.start_timeout() {
-                    stop_wheels(&mut io.base);
-                    return Err(Fail(1, silent_device(m, &controller, now)));
-                }
+            Phase::Starting if clock.elapsed() > config.start_timeout() => {
+                stop_wheels(&mut io.base);
+                return Err(Fail(1, silent_device(m, &controller, now)));
             }
             Phase::Fault(reason) => {
                 let since = *fault_since.get_or_insert_with(std::time::Instant::now);
