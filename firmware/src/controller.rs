@@ -337,6 +337,11 @@ impl<'a, P: Planner> Controller<'a, P> {
                 v
             }
             _ => {
+                // Not started yet (or started without a pose): back to Starting once a fault
+                // that came before the mission has cleared.
+                if self.mission.is_none() {
+                    self.phase = Phase::Starting;
+                }
                 self.base.stop();
                 BodyVelocity::default()
             }

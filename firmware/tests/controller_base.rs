@@ -42,6 +42,8 @@ struct Wheels {
     firmware: [u8; 8],
     exchanges: usize,
     fail_at: Vec<usize>,
+    /// Exchanges that come back with the wrong working counter.
+    wkc_at: Vec<usize>,
 }
 
 const BIT_VELOCITY: u32 = 1 << 9;
@@ -59,6 +61,12 @@ impl BaseLink for Wheels {
         self.exchanges += 1;
         if self.fail_at.contains(&self.exchanges) {
             return Err(LinkError::Transport(()));
+        }
+        if self.wkc_at.contains(&self.exchanges) {
+            return Err(LinkError::WorkingCounter {
+                expected: 12,
+                received: 9,
+            });
         }
         for s in statuses.iter_mut() {
             *s = [0; 16];
@@ -117,6 +125,7 @@ fn a_firmware_mismatch_at_start_up_is_a_base_fault() {
             firmware: *b"1632V100",
             exchanges: 0,
             fail_at: vec![],
+            wkc_at: vec![],
         },
         50,
     );
@@ -138,6 +147,7 @@ fn one_failed_exchange_is_not_a_base_fault() {
             firmware: *b"1632V200",
             exchanges: 0,
             fail_at: vec![10, 30],
+            wkc_at: vec![],
         },
         50,
     );
@@ -157,6 +167,7 @@ fn a_run_of_failed_exchanges_is_a_base_fault_that_clears() {
             firmware: *b"1632V200",
             exchanges: 0,
             fail_at: (10..40).collect(),
+            wkc_at: vec![],
         },
         80,
     );
@@ -165,4 +176,26 @@ fn a_run_of_failed_exchanges_is_a_base_fault_that_clears() {
         "{phases:?}"
     );
     assert_eq!(state, BaseState::Ready, "recovered once exchanges work");
+}
+
+#[test]
+fn a_wrong_working_counter_stops_the_base_in_that_cycle_and_clears_on_the_next_good_one() {
+    let (phases, state) = run(
+        Wheels {
+            firmware: *b"1632V200",
+            exchanges: 0,
+            fail_at: vec![],
+            wkc_at: vec![20],
+        },
+        40,
+    );
+    assert_eq!(
+        phases,
+        vec![
+            Phase::Starting,
+            Phase::Fault(FaultReason::Base),
+            Phase::Starting
+        ]
+    );
+    assert_eq!(state, BaseState::Ready);
 }

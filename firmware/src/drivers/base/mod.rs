@@ -223,6 +223,14 @@ pub enum BaseFault {
         /// The wheel's raw flags.
         flags: u32,
     },
+    /// The bus said the segment is not whole on the last exchange: a frame came back with the
+    /// wrong working counter (a wheel missing or not exchanging), or a SubDevice is not in OP
+    /// (a drop to SAFE-OP). Unlike a lost frame this is no reason to wait: the base stops at
+    /// once. Transient: the next good exchange ends it.
+    Segment {
+        /// True for "not in OP", false for a working-counter mismatch.
+        not_operational: bool,
+    },
 }
 
 impl BaseFault {
@@ -235,6 +243,7 @@ impl BaseFault {
                 | BaseFault::Power { .. }
                 | BaseFault::Sensor { .. }
                 | BaseFault::LinkLost { .. }
+                | BaseFault::Segment { .. }
         )
     }
 }
@@ -489,7 +498,9 @@ impl YoubotBase {
         match link.exchange(&commands, &mut raw) {
             Ok(()) => {
                 self.faults.consecutive_link_errors = 0;
-                if let BaseState::Fault(BaseFault::LinkLost { .. }) = self.state {
+                if let BaseState::Fault(BaseFault::LinkLost { .. } | BaseFault::Segment { .. }) =
+                    self.state
+                {
                     self.state = if self.step == InitStep::Done {
                         BaseState::Ready
                     } else {
@@ -503,7 +514,15 @@ impl YoubotBase {
                 self.faults.link_errors = self.faults.link_errors.saturating_add(1);
                 self.faults.consecutive_link_errors =
                     self.faults.consecutive_link_errors.saturating_add(1);
-                if self.faults.consecutive_link_errors >= self.config.max_consecutive_link_errors
+                let segment = match e {
+                    LinkError::WorkingCounter { .. } => Some(false),
+                    LinkError::NotOperational => Some(true),
+                    _ => None,
+                };
+                if let (Some(not_operational), false) = (segment, self.is_permanently_faulted()) {
+                    self.state = BaseState::Fault(BaseFault::Segment { not_operational });
+                } else if self.faults.consecutive_link_errors
+                    >= self.config.max_consecutive_link_errors
                     && !self.is_permanently_faulted()
                 {
                     self.state = BaseState::Fault(BaseFault::LinkLost {
