@@ -4,6 +4,8 @@
 //!   and footprint collision checks.
 //! - [`devices`]: the emulated URG-04LX (SCIP 2.0), GP9 (binary packets) and TMCM-1632 wheel
 //!   controllers (process data and TMCL), each speaking only bytes through `rota-protocol`.
+//! - [`ethercat`]: the base as an emulated EtherCAT segment (KR-845 + four TMCM-1632 software
+//!   ESCs over [`devices::base::SimBase`]) that ethercrab drives in process.
 //! - [`link`]: in-memory byte links between the firmware and the emulated devices.
 //! - [`picture`]: PNG/SVG pictures of a mission (world, map, trajectory, waypoints).
 //! - [`noise`]: seeded sensor noise models (`--noise none|datasheet`).
@@ -17,6 +19,7 @@
 
 pub mod capture;
 pub mod devices;
+pub mod ethercat;
 pub mod link;
 pub mod metrics;
 pub mod noise;

@@ -1,0 +1,315 @@
+//! The emulated youBot base segment: the KR-845 power board, then four TMCM-1632 wheel
+//! controllers (FL, FR, BL, BR), in bus order, with the wheels' application behind
+//! [`SimBase`].
+//!
+//! A frame travels the line as on the real bus: it passes device 0 (every datagram), then
+//! device 1, and so on; the last device's closed port sends it back through the others to the
+//! master. The reply is the same frame with datagram data, ADP and working counters as the
+//! devices left them and the source MAC's U/L bit set (a real first ESC does that, and
+//! ethercrab drops frames that still carry its own source address 10:10:10:10:10:10).
+//!
+//! After each frame the devices' applications run once:
+//! - mailbox: a wheel in PRE-OP or above whose write mailbox (SM0) is full and read mailbox
+//!   (SM1) empty takes the first 8 bytes as a raw TMCL request, asks
+//!   [`SimBase`]'s mailbox, and puts the 8-byte reply at the start of SM1 (rest zero, SM1
+//!   full); reading SM1 to its last byte empties it.
+//! - process data: when any wheel in OP had its outputs (SM2) completely written by the frame,
+//!   the four commands go to [`SimBase`]'s `exchange` (a wheel without fresh outputs repeats
+//!   its last accepted command) and the statuses come back into SM3. SimBase's EtherCAT
+//!   timeout (parameter 90) therefore runs on these cycles.
+//! - inputs also follow simulated time: before a frame, if [`SimBase::time_s`] moved since the
+//!   inputs were last written, every wheel's SM3 is rewritten from its current status (the
+//!   TMCM firmware keeps its TxPDO current).
+//!
+//! SM3 holds 32 bytes: the 16 certain status bytes, then youbot_driver's tail, filled by us:
+//! target position (the setpoint in position mode, else 0), target current (setpoint in
+//! current mode, else 0), target velocity (setpoint in velocity mode, else 0) and the
+//! ramp-generator velocity (the actual velocity: SimBase's ramp is the motor's).
+
+use rota_firmware::drivers::base::BaseLink;
+use rota_protocol::youbot::{
+    ControllerMode, WheelCommandRepr, WheelStatus, WheelStatusRepr, YoubotDriverTail,
+    WHEEL_COMMAND_LEN, WHEEL_STATUS_YOUBOT_DRIVER_LEN,
+};
+
+use super::esc::{al, al_code, Esc, EscConfig};
+use super::frame::{EthercatFrame, FrameError};
+use super::sii::DeviceSpec;
+use crate::devices::base::{SimBase, SimBaseConfig};
+
+/// Number of devices on the segment.
+pub const DEVICES: usize = 5;
+/// Bus position of the KR-845 power board.
+pub const POWER_BOARD: usize = 0;
+/// Number of wheels.
+pub const WHEELS: usize = 4;
+
+/// Bus position (0-based) of wheel `wheel` (0..4, FL FR BL BR).
+pub const fn wheel_device(wheel: usize) -> usize {
+    wheel + 1
+}
+
+/// What became of a well-formed frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Delivery {
+    /// The frame went round; the reply buffer holds it.
+    Replied,
+    /// The frame was lost (fault injection): no reply, no device saw it.
+    Lost,
+}
+
+/// Counters of what the segment has seen.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SegmentCounters {
+    /// Well-formed EtherCAT frames received (including lost ones).
+    pub frames: u64,
+    /// Frames dropped as malformed.
+    pub bad_frames: u64,
+    /// Frames swallowed by [`YoubotSegment::lose_frames`].
+    pub lost_frames: u64,
+    /// Process-data cycles handed to [`SimBase`] (calls of its `exchange`).
+    pub pd_cycles: u64,
+    /// TMCL requests taken from wheel mailboxes.
+    pub mailbox_requests: u64,
+}
+
+#[derive(Debug, Clone)]
+struct Node {
+    esc: Esc,
+    silent: bool,
+}
+
+/// The emulated segment. See the module docs.
+#[derive(Debug, Clone)]
+pub struct YoubotSegment {
+    nodes: Vec<Node>,
+    base: SimBase,
+    counters: SegmentCounters,
+    lose_next: u32,
+    /// SimBase time when SM3 was last written, seconds.
+    inputs_time_s: Option<f64>,
+}
+
+impl YoubotSegment {
+    /// The segment at power-on (all devices INIT), wheels simulated by `SimBase::new(config)`,
+    /// ESCs as [`EscConfig::default`] (SAFE-OP → OP waits for outputs).
+    pub fn new(config: SimBaseConfig) -> Self {
+        Self::with_esc_config(config, EscConfig::default())
+    }
+
+    /// As [`new`](Self::new) with `esc` for every device (its `ports_open` is replaced: port 0
+    /// on all, port 1 on all but the last).
+    pub fn with_esc_config(config: SimBaseConfig, esc: EscConfig) -> Self {
+        let nodes = (0..DEVICES)
+            .map(|i| {
+                let spec = if i == POWER_BOARD {
+                    DeviceSpec::kr_845()
+                } else {
+                    DeviceSpec::tmcm_1632((i - 1) as u8)
+                };
+                let cfg = EscConfig {
+                    ports_open: [true, i + 1 < DEVICES, false, false],
+                    ..esc
+                };
+                Node {
+                    esc: Esc::new(cfg, spec),
+                    silent: false,
+                }
+            })
+            .collect();
+        Self {
+            nodes,
+            base: SimBase::new(config),
+            counters: SegmentCounters::default(),
+            lose_next: 0,
+            inputs_time_s: None,
+        }
+    }
+
+    /// The simulated wheels.
+    pub fn base(&self) -> &SimBase {
+        &self.base
+    }
+
+    /// The simulated wheels, mutable (advance time, inject faults).
+    pub fn base_mut(&mut self) -> &mut SimBase {
+        &mut self.base
+    }
+
+    /// Counters.
+    pub fn counters(&self) -> SegmentCounters {
+        self.counters
+    }
+
+    /// The ESC at bus position `device` (0 = KR-845, 1..=4 wheels).
+    pub fn esc(&self, device: usize) -> Option<&Esc> {
+        self.nodes.get(device).map(|n| &n.esc)
+    }
+
+    /// The ESC at bus position `device`, mutable (fault injection, SII changes).
+    pub fn esc_mut(&mut self, device: usize) -> Option<&mut Esc> {
+        self.nodes.get_mut(device).map(|n| &mut n.esc)
+    }
+
+    /// Fault: device `device` stops answering (`true`) or answers again (`false`). A silent
+    /// device passes frames on untouched: no data, no working-counter increments, no ADP
+    /// increment (it has dropped out of the ring as far as addressing goes).
+    pub fn set_silent(&mut self, device: usize, silent: bool) {
+        if let Some(n) = self.nodes.get_mut(device) {
+            n.silent = silent;
+        }
+    }
+
+    /// Fault: device `device`'s application drops it to SAFE-OP with the error bit and AL
+    /// status `code` (e.g. 0x001B, SyncManager watchdog). Its outputs stop reaching SimBase.
+    pub fn force_safe_op(&mut self, device: usize, code: u16) {
+        if let Some(n) = self.nodes.get_mut(device) {
+            n.esc.force_al_state(al::SAFE_OP, code);
+        }
+    }
+
+    /// Fault: device `device` drops to SAFE-OP with 0x001B (SyncManager watchdog).
+    pub fn force_safe_op_watchdog(&mut self, device: usize) {
+        self.force_safe_op(device, al_code::SM_WATCHDOG);
+    }
+
+    /// Fault: the next `n` well-formed frames are lost before reaching the first device.
+    pub fn lose_frames(&mut self, n: u32) {
+        self.lose_next = self.lose_next.saturating_add(n);
+    }
+
+    /// Processes one whole Ethernet frame. On [`Delivery::Replied`], `reply` holds the whole
+    /// reply frame; otherwise it is empty. Malformed frames are counted and refused; nothing
+    /// panics on any input.
+    pub fn process_frame(
+        &mut self,
+        frame: &[u8],
+        reply: &mut Vec<u8>,
+    ) -> Result<Delivery, FrameError> {
+        reply.clear();
+        let offsets: Vec<usize> = match EthercatFrame::new_checked(frame) {
+            Ok(f) => f.datagram_offsets().collect(),
+            Err(e) => {
+                self.counters.bad_frames += 1;
+                return Err(e);
+            }
+        };
+        self.counters.frames += 1;
+        if self.lose_next > 0 {
+            self.lose_next -= 1;
+            self.counters.lost_frames += 1;
+            return Ok(Delivery::Lost);
+        }
+        self.refresh_inputs_if_time_moved();
+        reply.extend_from_slice(frame);
+        // Checked above; the copy is the same bytes.
+        let Ok(mut out) = EthercatFrame::new_checked(&mut reply[..]) else {
+            reply.clear();
+            self.counters.bad_frames += 1;
+            return Err(FrameError::Empty);
+        };
+        let mut src = out.src_mac();
+        src[0] |= 0x02;
+        out.set_src_mac(src);
+        for node in self.nodes.iter_mut().filter(|n| !n.silent) {
+            for &off in &offsets {
+                if let Some(mut dg) = out.datagram_at_mut(off) {
+                    node.esc.process(&mut dg);
+                }
+            }
+        }
+        self.run_applications();
+        Ok(Delivery::Replied)
+    }
+
+    fn inputs_bytes(&self, wheel: usize, status: &[u8; 16]) -> [u8; WHEEL_STATUS_YOUBOT_DRIVER_LEN] {
+        let mut b = [0u8; WHEEL_STATUS_YOUBOT_DRIVER_LEN];
+        b[..16].copy_from_slice(status);
+        let (mode, setpoint) = self
+            .base
+            .wheel_command(wheel)
+            .unwrap_or((ControllerMode::MotorStop, 0));
+        let pick = |m: ControllerMode| if mode == m { setpoint } else { 0 };
+        let ramp = WheelStatusRepr::from_bytes(status)
+            .map(|s| s.velocity_rpm)
+            .unwrap_or(0);
+        WheelStatus::new_unchecked(&mut b[..]).set_youbot_driver_tail(&YoubotDriverTail {
+            target_position_ticks: pick(ControllerMode::Position),
+            target_current_ma: pick(ControllerMode::Current),
+            target_velocity_rpm: pick(ControllerMode::Velocity),
+            ramp_velocity_rpm: ramp,
+        });
+        b
+    }
+
+    fn refresh_inputs_if_time_moved(&mut self) {
+        let now = self.base.time_s();
+        if self.inputs_time_s == Some(now) {
+            return;
+        }
+        for w in 0..WHEELS {
+            let Some(st) = self.base.wheel_status(w) else {
+                continue;
+            };
+            let bytes = self.inputs_bytes(w, &st.to_bytes::<16>());
+            self.nodes[wheel_device(w)].esc.pdi_write_inputs(&bytes);
+        }
+        self.inputs_time_s = Some(now);
+    }
+
+    fn run_applications(&mut self) {
+        for n in &mut self.nodes {
+            n.esc.pdi_poll();
+        }
+        // Mailboxes: raw TMCL.
+        for w in 0..WHEELS {
+            let node = &mut self.nodes[wheel_device(w)];
+            let state = node.esc.al_status().state;
+            if node.silent || !matches!(state, al::PRE_OP | al::SAFE_OP | al::OP) {
+                continue;
+            }
+            let Some(req) = node.esc.pdi_take_mailbox_request() else {
+                continue;
+            };
+            self.counters.mailbox_requests += 1;
+            let mut tmcl = [0u8; 8];
+            let n = req.len().min(8);
+            tmcl[..n].copy_from_slice(&req[..n]);
+            if let Ok(reply) = self.base.mailbox(w, &tmcl) {
+                self.nodes[wheel_device(w)].esc.pdi_put_mailbox_reply(&reply);
+            }
+        }
+        // Process data.
+        let mut commands = [[0u8; WHEEL_COMMAND_LEN]; WHEELS];
+        let mut fresh = false;
+        for (w, cmd) in commands.iter_mut().enumerate() {
+            if let Some((mode, setpoint)) = self.base.wheel_command(w) {
+                *cmd = WheelCommandRepr { setpoint, mode }.to_bytes();
+            }
+            let node = &mut self.nodes[wheel_device(w)];
+            if node.silent {
+                continue;
+            }
+            let Some(out) = node.esc.pdi_take_outputs() else {
+                continue;
+            };
+            let s = node.esc.al_status();
+            if s.state == al::OP && !s.error && out.len() >= WHEEL_COMMAND_LEN {
+                cmd.copy_from_slice(&out[..WHEEL_COMMAND_LEN]);
+                fresh = true;
+            }
+        }
+        if !fresh {
+            return;
+        }
+        let mut statuses = [[0u8; 16]; WHEELS];
+        // SimBase's link cannot fail.
+        let _ = self.base.exchange(&commands, &mut statuses);
+        self.counters.pd_cycles += 1;
+        for (w, st) in statuses.iter().enumerate() {
+            let bytes = self.inputs_bytes(w, st);
+            self.nodes[wheel_device(w)].esc.pdi_write_inputs(&bytes);
+        }
+        self.inputs_time_s = Some(self.base.time_s());
+    }
+}
