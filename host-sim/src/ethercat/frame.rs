@@ -232,7 +232,8 @@ impl<T: AsRef<[u8]>> EthercatFrame<T> {
         if b.len() < ETHERNET_HEADER_LEN + ECAT_HEADER_LEN {
             return Err(FrameError::TooShort { len: b.len() });
         }
-        let ethertype = u16::from_be_bytes([b[field::ETHERTYPE.start], b[field::ETHERTYPE.start + 1]]);
+        let ethertype =
+            u16::from_be_bytes([b[field::ETHERTYPE.start], b[field::ETHERTYPE.start + 1]]);
         if ethertype != ETHERTYPE_ETHERCAT {
             return Err(FrameError::NotEthercat { ethertype });
         }
@@ -564,7 +565,10 @@ mod tests {
         assert_eq!(ds[1].ado(), 0x0130);
         assert_eq!(ds[1].data(), &[0, 0]);
         assert_eq!(ds[1].wkc(), 3);
-        assert_eq!(frame.datagram_offsets().collect::<Vec<_>>(), vec![16, 16 + 13]);
+        assert_eq!(
+            frame.datagram_offsets().collect::<Vec<_>>(),
+            vec![16, 16 + 13]
+        );
     }
 
     #[test]

@@ -7,6 +7,8 @@
 //!   AL state machine, command semantics and working counters.
 //! - [`sii`]: the devices' SII images (identity, mailbox, categories, checksum).
 //! - [`segment`]: the bus (KR-845 then four TMCMs), frame in → reply out, fault hooks.
+//! - [`wire`]: the segment as the `rota` program's [`FrameWire`](rota::ethercat::FrameWire), so
+//!   its EtherCAT master (`rota::ethercat`) drives it exactly as it drives a real base.
 //! - [`inproc`]: ethercrab's `PduTx`/`PduRx` pumped through a segment, as a future or a
 //!   blocking loop.
 //!
@@ -21,8 +23,11 @@ pub mod frame;
 pub mod inproc;
 pub mod segment;
 pub mod sii;
+pub mod wire;
 
 pub use esc::{AlStatus, Esc, EscConfig};
 pub use frame::FrameError;
 pub use inproc::{InProcessLink, SegmentCell};
-pub use segment::{wheel_device, Delivery, SegmentCounters, YoubotSegment, DEVICES, POWER_BOARD, WHEELS};
+pub use segment::{
+    wheel_device, Delivery, SegmentCounters, YoubotSegment, DEVICES, POWER_BOARD, WHEELS,
+};

@@ -222,7 +222,11 @@ impl YoubotSegment {
         Ok(Delivery::Replied)
     }
 
-    fn inputs_bytes(&self, wheel: usize, status: &[u8; 16]) -> [u8; WHEEL_STATUS_YOUBOT_DRIVER_LEN] {
+    fn inputs_bytes(
+        &self,
+        wheel: usize,
+        status: &[u8; 16],
+    ) -> [u8; WHEEL_STATUS_YOUBOT_DRIVER_LEN] {
         let mut b = [0u8; WHEEL_STATUS_YOUBOT_DRIVER_LEN];
         b[..16].copy_from_slice(status);
         let (mode, setpoint) = self
@@ -276,7 +280,9 @@ impl YoubotSegment {
             let n = req.len().min(8);
             tmcl[..n].copy_from_slice(&req[..n]);
             if let Ok(reply) = self.base.mailbox(w, &tmcl) {
-                self.nodes[wheel_device(w)].esc.pdi_put_mailbox_reply(&reply);
+                self.nodes[wheel_device(w)]
+                    .esc
+                    .pdi_put_mailbox_reply(&reply);
             }
         }
         // Process data.

@@ -221,6 +221,14 @@ impl YoubotBus {
             .tx_rx(self.maindevice)
             .await
             .map_err(EthercatError::Bus)?;
+        // A SubDevice that does not answer at all also fails its state check: the working
+        // counter names the cause.
+        if r.working_counter != self.info.expected_wkc {
+            return Err(EthercatError::WorkingCounter {
+                expected: self.info.expected_wkc,
+                received: r.working_counter,
+            });
+        }
         if let Some(i) = r
             .subdevice_states
             .iter()
@@ -229,12 +237,6 @@ impl YoubotBus {
             return Err(EthercatError::NotOperational {
                 subdevice: i,
                 state: format!("{:?}", r.subdevice_states[i]),
-            });
-        }
-        if r.working_counter != self.info.expected_wkc {
-            return Err(EthercatError::WorkingCounter {
-                expected: self.info.expected_wkc,
-                received: r.working_counter,
             });
         }
         for (slot, inp) in self.info.wheels.iter().zip(inputs.iter_mut()) {
