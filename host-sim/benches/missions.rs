@@ -153,6 +153,7 @@ fn main() {
             goal_as_latlon: true,
             progress: false,
             faults: Vec::new(),
+            base: Default::default(),
         };
         let t = std::time::Instant::now();
         let r = run_mission(&case.world, &spec, None);

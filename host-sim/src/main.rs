@@ -8,7 +8,7 @@ use rota_host_sim::capture::{read_capture_file, CaptureParams, CaptureWriter};
 use rota_host_sim::noise::NoiseModel;
 use rota_host_sim::picture::{write_picture, PictureInput};
 use rota_host_sim::replay::{replay, world_matches, ReplayOutcome};
-use rota_host_sim::runner::{percentile, run_mission, MissionSpec, Outage, Outcome};
+use rota_host_sim::runner::{percentile, run_mission, BaseBus, MissionSpec, Outage, Outcome};
 use rota_host_sim::world::generate::{generate, Kind};
 use rota_host_sim::world::shortest::{
     goal_reachable, polyline_length_m, DiscGrid, ROBOT_RADIUS_M, SHORTEST_CELL_M,
@@ -24,8 +24,11 @@ USAGE:
   rota-sim sizes                 print the firmware's fixed memory (bytes)
   rota-sim run --world PATH [--cell-size M] [--bounds X0,Y0,X1,Y1]
                [--start X,Y,THETA] [--goal X,Y] [--planner clearway|thesis]
-               [--seed N] [--noise none|datasheet|harsh] [--max-sim-time S]
+               [--seed N] [--noise none|datasheet|harsh] [--max-sim-time S (900)]
+               [--faults SPEC] [--base direct|ethercat]
                [--goal-metres] [--capture PATH] [--picture PATH.png|.svg] [--json] [--quiet]
+               (--base ethercat: the rota program's EtherCAT master drives an emulated
+               EtherCAT segment of the youBot's wheel controllers, in process)
   rota-sim replay CAPTURE
   rota-sim map LOG [--picture PATH.png] [--json]
   rota-sim generate --kind KIND --seed N [--walled-in] [--out PATH]
@@ -171,6 +174,7 @@ fn cmd_run(args: &[String]) -> Result<ExitCode, CliError> {
             "--seed",
             "--noise",
             "--faults",
+            "--base",
             "--max-sim-time",
             "--capture",
             "--picture",
@@ -202,6 +206,11 @@ fn cmd_run(args: &[String]) -> Result<ExitCode, CliError> {
         Some(f) => Outage::parse_list(f).map_err(CliError)?,
         None => Vec::new(),
     };
+    let base = match a.value("--base") {
+        Some(name) => BaseBus::from_name(name)
+            .ok_or_else(|| CliError(format!("unknown --base `{name}` (direct, ethercat)")))?,
+        None => BaseBus::Direct,
+    };
     // A picture that cannot be written is refused before the mission runs, not after.
     if let Some(p) = a.value("--picture") {
         let ext = Path::new(p)
@@ -224,6 +233,7 @@ fn cmd_run(args: &[String]) -> Result<ExitCode, CliError> {
         goal_as_latlon: !a.flag("--goal-metres"),
         progress: !a.flag("--quiet"),
         faults,
+        base,
     };
     let capture = match a.value("--capture") {
         Some(p) => {
@@ -327,6 +337,7 @@ fn cmd_run(args: &[String]) -> Result<ExitCode, CliError> {
         "fix_rejects": r.estimator.fix_rejects,
         "heading_rejects": r.estimator.heading_rejects,
         "odometry_rejects": r.estimator.odometry_rejects,
+        "base": base.name(),
         "fault_cycles": r.fault_cycles,
         "base_ready_s": r.base_ready_s.map(round3),
         "mission_start_s": r.mission_start_s.map(round3),

@@ -20,12 +20,14 @@ use crate::capture::{BaseTap, TappedBase};
 use crate::devices::base::{SimBase, SimBaseConfig};
 use crate::devices::gp9::{Gp9Emulator, Gp9EmulatorConfig, Gp9Reading};
 use crate::devices::urg::{UrgEmulator, UrgEmulatorConfig, DEVICE_STEPS};
+use crate::ethercat::YoubotSegment;
 use crate::link::{ByteLink, DevicePort, HostPort, Tap};
 use crate::metrics::{gps_goal, map_quality, PoseErrorTracker};
 use crate::noise::{Noise, NoiseModel, UrgStep};
 use crate::world::{Pose, World};
+use rota::ethercat::{EthercatError, LockstepBase};
 use rota_firmware::controller::{Controller, ControllerConfig, Goal, Maps, Phase};
-use rota_firmware::drivers::base::BaseState;
+use rota_firmware::drivers::base::{BaseLink, BaseState, LinkError, STATUS_LEN, WHEELS};
 use rota_firmware::drivers::gp9::{north_east_to_latlon, GeoPoint};
 use rota_firmware::geometry::{Point2, BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M, URG_MOUNT};
 use rota_firmware::map::{ClearanceGrid, GridGeometry, OccupancyGrid};
@@ -34,6 +36,7 @@ use rota_firmware::plan::clearway::{ClearwayConfig, ClearwayPlanner};
 use rota_firmware::plan::thesis::{ThesisConfig, ThesisPlanner};
 use rota_firmware::plan::{MarkerKind, Planner, PlannerKind};
 use rota_firmware::time::Instant;
+use rota_protocol::youbot::WHEEL_COMMAND_LEN;
 use std::f64::consts::PI;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
@@ -71,6 +74,114 @@ pub struct MissionSpec {
     pub progress: bool,
     /// Link outages to inject (`--faults`).
     pub faults: Vec<Outage>,
+    /// How the firmware reaches the simulated wheel controllers (`--base`).
+    pub base: BaseBus,
+}
+
+/// How the firmware reaches the simulated wheel controllers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum BaseBus {
+    /// The firmware's `BaseLink` calls go straight to the simulated TMCM-1632s (their process
+    /// data and TMCL bytes, no bus).
+    #[default]
+    Direct,
+    /// Through the `rota` program's EtherCAT master (ethercrab) and the emulated EtherCAT
+    /// segment, one bus cycle per firmware exchange: the deployed code path.
+    EtherCat,
+}
+
+impl BaseBus {
+    /// Parses `--base`: `direct` or `ethercat`.
+    pub fn from_name(s: &str) -> Option<Self> {
+        match s {
+            "direct" => Some(Self::Direct),
+            "ethercat" => Some(Self::EtherCat),
+            _ => None,
+        }
+    }
+
+    /// The name `--base` takes.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Direct => "direct",
+            Self::EtherCat => "ethercat",
+        }
+    }
+}
+
+/// The simulated base behind one of the two [`BaseBus`]es.
+enum RigBase {
+    Direct(TappedBase<SimBase>),
+    EtherCat(Box<TappedBase<LockstepBase<YoubotSegment>>>),
+}
+
+impl RigBase {
+    fn new(bus: BaseBus, sim: SimBaseConfig, tap: Option<Box<dyn BaseTap + Send>>) -> Self {
+        match bus {
+            BaseBus::Direct => Self::Direct(TappedBase::new(SimBase::new(sim), tap)),
+            BaseBus::EtherCat => {
+                let link = LockstepBase::bring_up(
+                    YoubotSegment::new(sim),
+                    &rota::config::EthercatSettings::default(),
+                )
+                .unwrap_or_else(|e| panic!("the emulated EtherCAT segment did not come up: {e}"));
+                Self::EtherCat(Box::new(TappedBase::new(link, tap)))
+            }
+        }
+    }
+
+    fn sim(&self) -> &SimBase {
+        match self {
+            Self::Direct(b) => b,
+            Self::EtherCat(b) => b.wire().base(),
+        }
+    }
+
+    fn sim_mut(&mut self) -> &mut SimBase {
+        match self {
+            Self::Direct(b) => b,
+            Self::EtherCat(b) => b.wire_mut().base_mut(),
+        }
+    }
+}
+
+/// The direct link cannot fail in transport; its other errors carry over.
+fn widen(e: LinkError<core::convert::Infallible>) -> LinkError<EthercatError> {
+    match e {
+        LinkError::Transport(never) => match never {},
+        LinkError::WorkingCounter { expected, received } => {
+            LinkError::WorkingCounter { expected, received }
+        }
+        LinkError::NotOperational => LinkError::NotOperational,
+        LinkError::MailboxTimeout => LinkError::MailboxTimeout,
+        LinkError::InvalidWheel { wheel } => LinkError::InvalidWheel { wheel },
+    }
+}
+
+impl BaseLink for RigBase {
+    type Error = EthercatError;
+
+    fn exchange(
+        &mut self,
+        commands: &[[u8; WHEEL_COMMAND_LEN]; WHEELS],
+        statuses: &mut [[u8; STATUS_LEN]; WHEELS],
+    ) -> Result<(), LinkError<EthercatError>> {
+        match self {
+            Self::Direct(b) => b.exchange(commands, statuses).map_err(widen),
+            Self::EtherCat(b) => b.exchange(commands, statuses),
+        }
+    }
+
+    fn mailbox(
+        &mut self,
+        wheel: usize,
+        request: &[u8; 8],
+    ) -> Result<[u8; 8], LinkError<EthercatError>> {
+        match self {
+            Self::Direct(b) => b.mailbox(wheel, request).map_err(widen),
+            Self::EtherCat(b) => b.mailbox(wheel, request),
+        }
+    }
 }
 
 /// A fault injected for a while: a device link that falls silent (the device keeps running, but
@@ -403,7 +514,7 @@ struct Devices {
     urg_port: DevicePort,
     gp9: Gp9Emulator,
     gp9_port: DevicePort,
-    base: TappedBase<SimBase>,
+    base: RigBase,
     noise: Noise,
     scratch: Vec<u8>,
 }
@@ -440,13 +551,14 @@ fn simulate<P: Planner>(
             ..Default::default()
         }),
         gp9_port,
-        base: TappedBase::new(
-            SimBase::new(SimBaseConfig {
+        base: RigBase::new(
+            spec.base,
+            SimBaseConfig {
                 slip: spec.noise.wheel_slip(),
                 grip_bias: spec.noise.wheel_grip_bias(),
                 seed: spec.seed,
                 ..Default::default()
-            }),
+            },
             base_tap,
         ),
         noise,
@@ -520,6 +632,7 @@ fn simulate<P: Planner>(
         {
             let r = wrong_ticks.next_u64();
             dev.base
+                .sim_mut()
                 .corrupt_next_status((r % 4) as usize, (r >> 32) as i32);
         }
         serve_devices(
@@ -558,8 +671,8 @@ fn simulate<P: Planner>(
             result.max_speed_in_outage_m_s = result.max_speed_in_outage_m_s.max(speed);
         }
         // Physics: the wheels move the true robot.
-        dev.base.advance(dt);
-        let (vx, vy, w) = dev.base.body_velocity();
+        dev.base.sim_mut().advance(dt);
+        let (vx, vy, w) = dev.base.sim().body_velocity();
         let next = integrate(pose, vx, vy, w, dt);
         if world.swept_collision(
             pose,
@@ -756,7 +869,7 @@ fn serve_devices(
         dev.gp9.receive(now_us, &dev.scratch);
     }
     let (en, ee) = dev.noise.gps_error(dt);
-    let (vx, vy, _) = dev.base.body_velocity();
+    let (vx, vy, _) = dev.base.sim().body_velocity();
     let (s, c) = pose.theta.sin_cos();
     let reading = Gp9Reading {
         north_m: wrong_fix.unwrap_or(pose.y + en),

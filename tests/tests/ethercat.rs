@@ -226,3 +226,44 @@ fn the_bus_thread_cycles_on_its_own_and_exchange_never_waits() {
         "{r:?}"
     );
 }
+
+fn mission_over(
+    world: &str,
+    base: rota_host_sim::runner::BaseBus,
+    noise: rota_host_sim::noise::NoiseModel,
+) -> rota_host_sim::runner::MissionResult {
+    use rota_host_sim::runner::{run_mission, MissionSpec};
+    use rota_host_sim::world::{World, WorldOptions};
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../worlds")
+        .join(world);
+    let w = World::load(&path, &WorldOptions::default()).expect("world loads");
+    let spec = MissionSpec {
+        start: w.start().expect("start"),
+        goal: w.goal().expect("goal"),
+        planner: rota_firmware::plan::PlannerKind::Clearway,
+        noise,
+        seed: 5,
+        max_sim_time_s: 300.0,
+        goal_as_latlon: true,
+        progress: false,
+        faults: Vec::new(),
+        base,
+    };
+    run_mission(&w, &spec, None)
+}
+
+#[test]
+fn a_mission_over_the_emulated_ethercat_segment_reaches_the_goal_as_the_direct_link_does() {
+    use rota_host_sim::noise::NoiseModel;
+    use rota_host_sim::runner::{BaseBus, Outcome};
+    for noise in [NoiseModel::None, NoiseModel::Datasheet] {
+        let bus = mission_over("thesis-simple.toml", BaseBus::EtherCat, noise);
+        assert_eq!(bus.outcome, Outcome::Reached, "{noise:?}");
+        assert_eq!(bus.collisions, 0, "{noise:?}");
+        // The bus carries the same bytes: the mission is the same, cycle for cycle.
+        let direct = mission_over("thesis-simple.toml", BaseBus::Direct, noise);
+        assert_eq!(bus.trajectory, direct.trajectory, "{noise:?}");
+        assert_eq!(bus.base_ready_s, direct.base_ready_s);
+    }
+}

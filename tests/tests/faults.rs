@@ -25,6 +25,7 @@ fn spec(world: &World, faults: Vec<Outage>) -> MissionSpec {
         goal_as_latlon: true,
         progress: false,
         faults,
+        base: Default::default(),
     }
 }
 

@@ -22,6 +22,7 @@ fn mission(world: &str, planner: PlannerKind, noise: NoiseModel, seed: u64) -> M
         goal_as_latlon: true,
         progress: false,
         faults: Vec::new(),
+        base: Default::default(),
     };
     run_mission(&w, &spec, None)
 }
@@ -194,6 +195,7 @@ fn barn_cylinder_world_is_reached() {
         goal_as_latlon: true,
         progress: false,
         faults: Vec::new(),
+        base: Default::default(),
     };
     assert_reached(&run_mission(&w, &spec, None), "barn world_0");
 }
