@@ -23,9 +23,9 @@ urg-maps:
 	$(CARGO) run --release -p rota-host-sim --bin rota-sim -- map data/urg-logs/exp1.dat --picture out/exp1-map.png --json
 	$(CARGO) run --release -p rota-host-sim --bin rota-sim -- map data/urg-logs/exp2.dat --picture out/exp2-map.png --json
 
-## Everything CI checks: lint, the no_std link probe, every test, the fuzz targets' build, and
-## the real third-party clients against the emulated devices.
-test: lint check-nostd unit fuzz-build clients
+## Everything CI checks: lint, the no_std link probe, every test, the fuzz targets' build, the
+## real third-party clients against the emulated devices, and the static rota binaries.
+test: lint check-nostd unit fuzz-build clients rota
 
 unit:
 	$(CARGO) test --workspace --release
@@ -61,9 +61,18 @@ bench:
 	$(CARGO) bench -p rota-firmware --bench map_and_plan
 	$(CARGO) bench -p rota-host-sim --bench missions
 
-## The std program for the youBot's onboard PC.
+## The std program for the youBot's onboard PC: target/release/rota, and static binaries that run
+## on the robot's old Ubuntu whatever its glibc: target/x86_64-unknown-linux-musl/release/rota and,
+## where that target is installed, target/i686-unknown-linux-musl/release/rota (32-bit installs).
+MUSL_TARGETS = x86_64-unknown-linux-musl i686-unknown-linux-musl
 rota:
 	$(CARGO) build --release -p rota --bin rota
+	@for t in $(MUSL_TARGETS); do \
+		if rustup target list --installed 2>/dev/null | grep -qx $$t; then \
+			$(CARGO) build --release -p rota --bin rota --target $$t || exit 1; \
+			echo "static: target/$$t/release/rota"; \
+		else echo "skipped $$t (rustup target add $$t)"; fi; \
+	done
 
 ## Every world (worlds/*.toml, worlds/generated/*.toml) over seeds 1..SEEDS with NOISE and PLANNER,
 ## two at a time; JSON lines in out/noise-bench-NOISE.jsonl, a markdown table per world kind.

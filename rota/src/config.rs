@@ -20,7 +20,7 @@
 //! [ethercat]
 //! cycle_ms = 2.0            # process-data period on the bus
 //! mailbox_timeout_ms = 20.0 # longest wait for one TMCL reply
-//! max_missed_cycles = 50    # lost frames in a row before the base counts as lost
+//! max_missed_cycles = 5     # bus cycles without a good exchange before statuses are stale
 //! ```
 
 use rota_firmware::geometry::Point2;
@@ -71,8 +71,8 @@ pub struct EthercatSettings {
     pub cycle_ms: f64,
     /// Longest wait for one TMCL mailbox reply, milliseconds.
     pub mailbox_timeout_ms: f64,
-    /// Process-data frames lost in a row before the base counts as lost (the wheels' own
-    /// timeout, parameter 90, then stops them as well).
+    /// Bus cycles without a good exchange before the firmware's `exchange` fails (its statuses
+    /// would be stale); the firmware's base driver counts the failures into a lost link.
     pub max_missed_cycles: u32,
 }
 
@@ -81,7 +81,7 @@ impl Default for EthercatSettings {
         Self {
             cycle_ms: 2.0,
             mailbox_timeout_ms: 20.0,
-            max_missed_cycles: 50,
+            max_missed_cycles: 5,
         }
     }
 }
@@ -288,6 +288,12 @@ mod tests {
         assert_eq!(Config::parse(&printed), Ok(Config::default()));
         assert!(printed.contains("cycle_ms = 5.0"), "{printed}");
         assert!(printed.contains("[ethercat]"), "{printed}");
+    }
+
+    #[test]
+    fn the_shipped_example_is_the_defaults() {
+        let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/rota.toml");
+        assert_eq!(Config::load(&example), Ok(Config::default()));
     }
 
     #[test]
