@@ -20,6 +20,7 @@
 pub mod capture;
 pub mod devices;
 pub mod ethercat;
+pub mod faults;
 pub mod link;
 pub mod metrics;
 pub mod noise;

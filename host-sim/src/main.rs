@@ -1,6 +1,9 @@
 //! `rota-sim`: run simulated missions, serve the emulated devices, replay captures.
 //! The command line is Rota's contract (`interfaces.md`); see `rota-sim --help`.
 
+// The run summary is one large `json!` object.
+#![recursion_limit = "256"]
+
 use rota_firmware::plan::clearway::ClearwayConfig;
 use rota_firmware::plan::thesis::ThesisConfig;
 use rota_firmware::plan::{MarkerKind, PlannerKind};
@@ -36,12 +39,20 @@ USAGE:
   rota-sim serve --world PATH [--cell-size M] [--bounds X0,Y0,X1,Y1] [--start X,Y,THETA]
                  [--goal X,Y] [--seed N] [--noise none|datasheet|harsh]
                  [--urg-pty LINK] [--urg-tcp ADDR] [--gp9-pty LINK] [--base-socket PATH]
-                 [--duration S] [--quiet]
+                 [--base-ethercat IFACE] [--duration S] [--quiet]
 
   serve           the emulated devices in real time until SIGINT/SIGTERM (or --duration S);
                   prints one line per device (`urg-pty LINK -> /dev/pts/N`, `urg-tcp ADDR`,
-                  `gp9-pty LINK -> /dev/pts/N`, `base-socket PATH`), then, when stopped, the
-                  `run --json` summary as its last line (outcome reached|collision|running)
+                  `gp9-pty LINK -> /dev/pts/N`, `base-socket PATH`, `base-ethercat IFACE`),
+                  then, when stopped, the `run --json` summary as its last line (outcome
+                  reached|collision|running; with --base-ethercat also `base_ethercat`: iface,
+                  frames, replies, dropped, io_errors, pd_cycles, mailbox_requests)
+  --base-ethercat IFACE
+                  serve the wheel controllers as the youBot's EtherCAT segment on network
+                  interface IFACE (raw socket, ethertype 0x88A4; needs CAP_NET_RAW): a master
+                  on the other end, e.g. `rota --base ethercat:vethA` over a veth pair
+                  (ip link add vethA type veth peer name vethB), brings it up as the robot.
+                  The same wheels as --base-socket
   --goal-metres   give the firmware the goal in metres instead of latitude/longitude
                   (by default it gets latitude/longitude through the GP9 home, as on the robot)
   --capture PATH  record every byte on every link, with its simulated time, and the run's
@@ -338,6 +349,12 @@ fn cmd_run(args: &[String]) -> Result<ExitCode, CliError> {
         "heading_rejects": r.estimator.heading_rejects,
         "odometry_rejects": r.estimator.odometry_rejects,
         "base": base.name(),
+        "faults_injected": r.faults_injected,
+        "device_resets": r.device_resets,
+        "resyncs": r.resyncs,
+        "stops_for_data_loss": r.stops_for_data_loss,
+        "dropped_scans": r.dropped_scans,
+        "bad_packets": r.bad_packets,
         "fault_cycles": r.fault_cycles,
         "base_ready_s": r.base_ready_s.map(round3),
         "mission_start_s": r.mission_start_s.map(round3),
@@ -465,6 +482,7 @@ fn cmd_serve(args: &[String]) -> Result<ExitCode, CliError> {
             "--urg-tcp",
             "--gp9-pty",
             "--base-socket",
+            "--base-ethercat",
             "--duration",
         ],
     )?;
@@ -507,6 +525,7 @@ fn cmd_serve(args: &[String]) -> Result<ExitCode, CliError> {
         urg_tcp,
         gp9_pty: a.value("--gp9-pty").map(PathBuf::from),
         base_socket: a.value("--base-socket").map(PathBuf::from),
+        base_ethercat: a.value("--base-ethercat").map(String::from),
         duration_s,
         progress: !a.flag("--quiet"),
     };
@@ -514,9 +533,12 @@ fn cmd_serve(args: &[String]) -> Result<ExitCode, CliError> {
         && spec.urg_tcp.is_none()
         && spec.gp9_pty.is_none()
         && spec.base_socket.is_none()
+        && spec.base_ethercat.is_none()
     {
         return Err(CliError(
-            "nothing to serve: give --urg-pty, --urg-tcp, --gp9-pty and/or --base-socket".into(),
+            "nothing to serve: give --urg-pty, --urg-tcp, --gp9-pty, --base-socket and/or \
+             --base-ethercat"
+                .into(),
         ));
     }
     let stop = Arc::new(AtomicBool::new(false));
@@ -548,6 +570,15 @@ fn cmd_serve(args: &[String]) -> Result<ExitCode, CliError> {
         "final_pose": [round3(r.final_pose.x), round3(r.final_pose.y), round3(r.final_pose.theta)],
         "final_speed_m_s": round3(r.final_speed_m_s),
         "world": world_path.display().to_string(),
+        "base_ethercat": r.ethercat.as_ref().map(|e| serde_json::json!({
+            "iface": e.iface,
+            "frames": e.frames,
+            "replies": e.replies,
+            "dropped": e.dropped,
+            "io_errors": e.io_errors,
+            "pd_cycles": e.pd_cycles,
+            "mailbox_requests": e.mailbox_requests,
+        })),
     });
     println!("{summary}");
     Ok(ExitCode::SUCCESS)

@@ -20,13 +20,15 @@ use crate::capture::{BaseTap, TappedBase};
 use crate::devices::base::{SimBase, SimBaseConfig};
 use crate::devices::gp9::{Gp9Emulator, Gp9EmulatorConfig, Gp9Reading};
 use crate::devices::urg::{UrgEmulator, UrgEmulatorConfig, DEVICE_STEPS};
-use crate::ethercat::YoubotSegment;
+use crate::ethercat::{wheel_device, YoubotSegment};
+use crate::faults::{Edge, Injector, Serial};
+pub use crate::faults::{FaultLink, Outage};
 use crate::link::{ByteLink, DevicePort, HostPort, Tap};
 use crate::metrics::{gps_goal, map_quality, PoseErrorTracker};
 use crate::noise::{Noise, NoiseModel, UrgStep};
 use crate::world::{Pose, World};
 use rota::ethercat::{EthercatError, LockstepBase};
-use rota_firmware::controller::{Controller, ControllerConfig, Goal, Maps, Phase};
+use rota_firmware::controller::{Controller, ControllerConfig, FaultReason, Goal, Maps, Phase};
 use rota_firmware::drivers::base::{BaseLink, BaseState, LinkError, STATUS_LEN, WHEELS};
 use rota_firmware::drivers::gp9::{north_east_to_latlon, GeoPoint};
 use rota_firmware::geometry::{Point2, BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M, URG_MOUNT};
@@ -111,14 +113,25 @@ impl BaseBus {
 
 /// The simulated base behind one of the two [`BaseBus`]es.
 enum RigBase {
-    Direct(TappedBase<SimBase>),
+    Direct(TappedBase<SimBase>, BusFaults),
     EtherCat(Box<TappedBase<LockstepBase<YoubotSegment>>>),
+}
+
+/// Bus faults the direct link imitates (on the EtherCAT bus the emulated segment has them).
+#[derive(Debug, Default, Clone, Copy)]
+struct BusFaults {
+    wheel_silent: bool,
+    safe_op: bool,
+    lose_next: bool,
 }
 
 impl RigBase {
     fn new(bus: BaseBus, sim: SimBaseConfig, tap: Option<Box<dyn BaseTap + Send>>) -> Self {
         match bus {
-            BaseBus::Direct => Self::Direct(TappedBase::new(SimBase::new(sim), tap)),
+            BaseBus::Direct => Self::Direct(
+                TappedBase::new(SimBase::new(sim), tap),
+                BusFaults::default(),
+            ),
             BaseBus::EtherCat => {
                 let link = LockstepBase::bring_up(
                     YoubotSegment::new(sim),
@@ -132,15 +145,59 @@ impl RigBase {
 
     fn sim(&self) -> &SimBase {
         match self {
-            Self::Direct(b) => b,
+            Self::Direct(b, _) => b,
             Self::EtherCat(b) => b.wire().base(),
         }
     }
 
     fn sim_mut(&mut self) -> &mut SimBase {
         match self {
-            Self::Direct(b) => b,
+            Self::Direct(b, _) => b,
             Self::EtherCat(b) => b.wire_mut().base_mut(),
+        }
+    }
+}
+
+impl RigBase {
+    /// Applies a base fault's edge.
+    fn fault_edge(&mut self, edge: Edge) {
+        const OVER_CURRENT: u32 = 1;
+        const TIMEOUT_LATCH: u32 = 1 << 16;
+        const I2T: u32 = 1 << 17;
+        let (link, on) = match edge {
+            Edge::Begin(l) => (l, true),
+            Edge::End(l) => (l, false),
+        };
+        match (link, on) {
+            (FaultLink::OverCurrent, true) => self.sim_mut().inject_fault(0, OVER_CURRENT),
+            (FaultLink::OverCurrent, false) => self.sim_mut().clear_fault(0, OVER_CURRENT),
+            // Cleared by the firmware (SAP 29 after its cool-down; SAP 158).
+            (FaultLink::I2t, true) => self.sim_mut().inject_fault(0, I2T),
+            (FaultLink::TimeoutLatch, true) => {
+                for w in 0..WHEELS {
+                    self.sim_mut().inject_fault(w, TIMEOUT_LATCH);
+                }
+            }
+            (FaultLink::WheelSilent, on) => match self {
+                Self::Direct(_, f) => f.wheel_silent = on,
+                Self::EtherCat(b) => b.wire_mut().set_silent(wheel_device(2), on),
+            },
+            (FaultLink::SafeOp, on) => match self {
+                Self::Direct(_, f) => f.safe_op = on,
+                // A real SubDevice that drops to SAFE-OP stays there until the master asks
+                // for OP again; Rota's master does not (youbot_driver neither).
+                Self::EtherCat(b) if on => b.wire_mut().force_safe_op(wheel_device(1), 0x001B),
+                Self::EtherCat(_) => {}
+            },
+            _ => {}
+        }
+    }
+
+    /// Loses the next process-data frame.
+    fn lose_frame(&mut self) {
+        match self {
+            Self::Direct(_, f) => f.lose_next = true,
+            Self::EtherCat(b) => b.wire_mut().lose_frames(1),
         }
     }
 }
@@ -167,7 +224,22 @@ impl BaseLink for RigBase {
         statuses: &mut [[u8; STATUS_LEN]; WHEELS],
     ) -> Result<(), LinkError<EthercatError>> {
         match self {
-            Self::Direct(b) => b.exchange(commands, statuses).map_err(widen),
+            Self::Direct(b, f) => {
+                if core::mem::take(&mut f.lose_next) {
+                    return Err(LinkError::Transport(EthercatError::Lost { missed: 1 }));
+                }
+                if f.wheel_silent {
+                    // Three of four wheels answered: 9 of 12.
+                    return Err(LinkError::WorkingCounter {
+                        expected: 12,
+                        received: 9,
+                    });
+                }
+                if f.safe_op {
+                    return Err(LinkError::NotOperational);
+                }
+                b.exchange(commands, statuses).map_err(widen)
+            }
             Self::EtherCat(b) => b.exchange(commands, statuses),
         }
     }
@@ -178,91 +250,9 @@ impl BaseLink for RigBase {
         request: &[u8; 8],
     ) -> Result<[u8; 8], LinkError<EthercatError>> {
         match self {
-            Self::Direct(b) => b.mailbox(wheel, request).map_err(widen),
+            Self::Direct(b, _) => b.mailbox(wheel, request).map_err(widen),
             Self::EtherCat(b) => b.mailbox(wheel, request),
         }
-    }
-}
-
-/// A fault injected for a while: a device link that falls silent (the device keeps running, but
-/// nothing it sends reaches the firmware: a cable pulled, a USB hub that resets), or a device
-/// that sends well-formed but wrong data (valid checksums).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Outage {
-    /// Which link, and what goes wrong on it.
-    pub link: FaultLink,
-    /// Start, simulated seconds.
-    pub from_s: f64,
-    /// End, simulated seconds.
-    pub to_s: f64,
-    /// For [`FaultLink::GpsFix`]: the position the GP9 reports, metres north and east of home.
-    pub value: f64,
-}
-
-/// The faults an [`Outage`] can inject.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum FaultLink {
-    /// The URG's bytes to the firmware are cut.
-    Urg,
-    /// The GP9's bytes to the firmware are cut.
-    Gp9,
-    /// The GP9 reports its position as [`Outage::value`] metres north and east of home
-    /// (`gpsfix:FROM-TO=METRES`).
-    GpsFix,
-    /// Every wheel status reports random encoder ticks on one wheel (`ticks:FROM-TO`).
-    WheelTicks,
-}
-
-impl Outage {
-    /// Parses `--faults`: comma-separated `urg:FROM-TO`, `gp9:FROM-TO` (link silent),
-    /// `gpsfix:FROM-TO=METRES` (a wrong but well-formed GP9 position) or `ticks:FROM-TO` (random
-    /// encoder ticks in the wheel statuses), simulated seconds.
-    pub fn parse_list(s: &str) -> Result<Vec<Outage>, String> {
-        s.split(',')
-            .filter(|p| !p.trim().is_empty())
-            .map(|part| {
-                let bad = || {
-                    format!(
-                        "fault `{part}` is not LINK:FROM-TO (LINK urg, gp9 or ticks, seconds) \
-                         or gpsfix:FROM-TO=METRES"
-                    )
-                };
-                let (link, span) = part.trim().split_once(':').ok_or_else(bad)?;
-                let link = match link {
-                    "urg" => FaultLink::Urg,
-                    "gp9" => FaultLink::Gp9,
-                    "gpsfix" => FaultLink::GpsFix,
-                    "ticks" => FaultLink::WheelTicks,
-                    _ => return Err(bad()),
-                };
-                let (span, value) = match (link, span.split_once('=')) {
-                    (FaultLink::GpsFix, Some((span, v))) => {
-                        let v: f64 = v.trim().parse().map_err(|_| bad())?;
-                        (span, v)
-                    }
-                    (FaultLink::GpsFix, None) => return Err(bad()),
-                    (_, Some(_)) => return Err(bad()),
-                    (_, None) => (span, 0.0),
-                };
-                let (a, b) = span.split_once('-').ok_or_else(bad)?;
-                let from_s: f64 = a.trim().parse().map_err(|_| bad())?;
-                let to_s: f64 = b.trim().parse().map_err(|_| bad())?;
-                if !(from_s.is_finite() && to_s.is_finite() && 0.0 <= from_s && from_s < to_s) {
-                    return Err(bad());
-                }
-                Ok(Outage {
-                    link,
-                    from_s,
-                    to_s,
-                    value,
-                })
-            })
-            .collect()
-    }
-
-    fn active(&self, link: FaultLink, now_us: u64) -> bool {
-        let t = now_us as f64 * 1e-6;
-        self.link == link && t >= self.from_s && t < self.to_s
     }
 }
 
@@ -367,6 +357,22 @@ pub struct MissionResult {
     pub base_ready_s: Option<f64>,
     /// When the firmware began the mission (its start pose and first route), simulated seconds.
     pub mission_start_s: Option<f64>,
+    /// Faults injected (`--faults`): bytes flipped or dropped, bursts, duplicates, lost frames,
+    /// fault windows begun.
+    pub faults_injected: u64,
+    /// Device resets injected (`urg-reset`, `gp9-reset`).
+    pub device_resets: u64,
+    /// Times the firmware's drivers resynchronised with a device: URG reconnects and SCIP 1.1
+    /// switches, GP9 restarts.
+    pub resyncs: u64,
+    /// Times the controller stopped for missing or stale data (entries into a fault phase other
+    /// than a base fault).
+    pub stops_for_data_loss: u64,
+    /// Scans the URG measured that the firmware did not take (lost, damaged or refused).
+    pub dropped_scans: u64,
+    /// Damaged packets the firmware's drivers dropped: URG checksum, framing and length errors,
+    /// GP9 checksum and header errors.
+    pub bad_packets: u64,
 }
 
 /// The fine grid geometry for a world: the thesis's 1 cm cells where the world fits in 10 m,
@@ -515,6 +521,12 @@ struct Devices {
     gp9: Gp9Emulator,
     gp9_port: DevicePort,
     base: RigBase,
+    faults: Injector,
+    /// The GP9's heading when a heading freeze began, NED radians.
+    frozen_yaw: Option<f64>,
+    /// URG scans measured (the device's count, against the firmware's).
+    scans_measured: u64,
+    home: GeoPoint,
     noise: Noise,
     scratch: Vec<u8>,
 }
@@ -561,6 +573,10 @@ fn simulate<P: Planner>(
             },
             base_tap,
         ),
+        faults: Injector::new(&spec.faults, spec.seed),
+        frozen_yaw: None,
+        scans_measured: 0,
+        home,
         noise,
         scratch: Vec::with_capacity(4096),
     };
@@ -597,12 +613,19 @@ fn simulate<P: Planner>(
         gps_goal: None,
         base_ready_s: None,
         mission_start_s: None,
+        faults_injected: 0,
+        device_resets: 0,
+        resyncs: 0,
+        stops_for_data_loss: 0,
+        dropped_scans: 0,
+        bad_packets: 0,
     };
     let mut pose_errors = PoseErrorTracker::new();
     let max_us = (spec.max_sim_time_s * 1e6) as u64;
     let mut now_us = 0u64;
     let mut fault_since: Option<u64> = None;
     let mut wrong_ticks = crate::noise::Rng::new(spec.seed ^ 0x7469_636b);
+    let mut last_phase: Option<Phase> = None;
     // ROTA_TRACE traces once per simulated second, ROTA_TRACE=MICROSECONDS that often; read once,
     // not every cycle.
     let trace_every_us: Option<u64> = std::env::var("ROTA_TRACE").ok().map(|v| {
@@ -618,26 +641,49 @@ fn simulate<P: Planner>(
         if let Some(c) = &clock {
             c.store(now_us, Ordering::Relaxed);
         }
-        let urg_cut = spec.faults.iter().any(|f| f.active(FaultLink::Urg, now_us));
-        let gp9_cut = spec.faults.iter().any(|f| f.active(FaultLink::Gp9, now_us));
         let wrong_fix = spec
             .faults
             .iter()
             .find(|f| f.active(FaultLink::GpsFix, now_us))
             .map(|f| f.value);
-        if spec
-            .faults
-            .iter()
-            .any(|f| f.active(FaultLink::WheelTicks, now_us))
-        {
+        if dev.faults.active(FaultLink::WheelTicks, now_us) {
             let r = wrong_ticks.next_u64();
             dev.base
                 .sim_mut()
                 .corrupt_next_status((r % 4) as usize, (r >> 32) as i32);
         }
-        serve_devices(
-            &mut dev, world, pose, now_us, dt, urg_cut, gp9_cut, wrong_fix,
-        );
+        for edge in dev.faults.edges(now_us) {
+            match edge {
+                Edge::End(FaultLink::Reset(Serial::Urg)) => {
+                    // Back on, as a URG-04LX powers up in SCIP 1.1 (scip.md): the driver has
+                    // to bring it to SCIP 2.0 and streaming again.
+                    dev.urg = UrgEmulator::new(UrgEmulatorConfig {
+                        scip1_at_power_up: true,
+                        ..UrgEmulatorConfig::default()
+                    });
+                }
+                Edge::End(FaultLink::Reset(Serial::Gp9)) => {
+                    dev.gp9 = Gp9Emulator::new(Gp9EmulatorConfig {
+                        home: dev.home,
+                        ..Default::default()
+                    });
+                }
+                Edge::Begin(FaultLink::HeadingFreeze) => dev.frozen_yaw = None,
+                e => dev.base.fault_edge(e),
+            }
+        }
+        if let Some(p) = spec
+            .faults
+            .iter()
+            .find(|f| f.active(FaultLink::Frames, now_us))
+            .map(|f| f.value)
+        {
+            if wrong_ticks.uniform() < p {
+                dev.base.lose_frame();
+                dev.faults.injected += 1;
+            }
+        }
+        serve_devices(&mut dev, world, pose, now_us, dt, wrong_fix);
         let t0 = std::time::Instant::now();
         let report = controller.poll(
             Instant::from_micros(now_us),
@@ -662,8 +708,14 @@ fn simulate<P: Planner>(
         }
         let long_outage = spec.faults.iter().any(|f| {
             let t = now_us as f64 * 1e-6;
-            matches!(f.link, FaultLink::Urg | FaultLink::Gp9) && t >= f.from_s + 0.26 && t < f.to_s
+            f.link.is_data_loss() && t >= f.from_s + 0.26 && t < f.to_s
         });
+        if let Phase::Fault(r) = report.phase {
+            if r != FaultReason::Base && !matches!(last_phase, Some(Phase::Fault(_))) {
+                result.stops_for_data_loss += 1;
+            }
+        }
+        last_phase = Some(report.phase);
         if long_outage {
             let c = report.command;
             let speed = ((c.vx_m_s as f64).powi(2) + (c.vy_m_s as f64).powi(2)).sqrt()
@@ -821,6 +873,18 @@ fn simulate<P: Planner>(
         .offset()
         .and_then(|f| map_quality(world, f, &result.map_occupied));
     result.gps_goal = pose_errors.offset().map(|f| gps_goal(f, spec.goal));
+    result.faults_injected = dev.faults.injected;
+    result.device_resets = dev.faults.resets;
+    let (u, g) = (controller.urg().faults(), controller.gp9().faults());
+    result.resyncs = u64::from(u.reconnects) + u64::from(u.scip1_switches) + u64::from(g.restarts);
+    result.bad_packets = u64::from(u.checksum)
+        + u64::from(u.framing)
+        + u64::from(u.bad_length)
+        + u64::from(g.bad_checksums)
+        + u64::from(g.invalid_headers);
+    result.dropped_scans = dev
+        .scans_measured
+        .saturating_sub(u64::from(controller.scans()));
     let mut markers = Vec::new();
     controller.planner().markers(&mut |m| {
         markers.push(((m.position.x as f64, m.position.y as f64), m.kind));
@@ -842,8 +906,6 @@ fn serve_devices(
     pose: Pose,
     now_us: u64,
     dt: f64,
-    urg_cut: bool,
-    gp9_cut: bool,
     wrong_fix: Option<f64>,
 ) {
     dev.scratch.clear();
@@ -853,15 +915,16 @@ fn serve_devices(
     }
     let sensor = sensor_pose(pose);
     let noise = &mut dev.noise;
+    let scans = &mut dev.scans_measured;
     dev.urg
         .poll(now_us, &mut |ranges: &mut [u16; DEVICE_STEPS]| {
             measure_scan(world, sensor, noise, ranges);
+            *scans += 1;
         });
     dev.scratch.clear();
     dev.urg.drain_output(&mut dev.scratch);
-    if !urg_cut {
-        dev.urg_port.write(&dev.scratch);
-    }
+    dev.faults.serial(Serial::Urg, now_us, &mut dev.scratch);
+    dev.urg_port.write(&dev.scratch);
 
     dev.scratch.clear();
     dev.gp9_port.read_all(&mut dev.scratch);
@@ -871,25 +934,29 @@ fn serve_devices(
     let (en, ee) = dev.noise.gps_error(dt);
     let (vx, vy, _) = dev.base.sim().body_velocity();
     let (s, c) = pose.theta.sin_cos();
+    let no_fix = dev.faults.active(FaultLink::NoFix, now_us);
+    let mut yaw = wrap(PI / 2.0 - pose.theta + dev.noise.heading_error());
+    if dev.faults.active(FaultLink::HeadingFreeze, now_us) {
+        yaw = *dev.frozen_yaw.get_or_insert(yaw);
+    }
     let reading = Gp9Reading {
         north_m: wrong_fix.unwrap_or(pose.y + en),
         east_m: wrong_fix.unwrap_or(pose.x + ee),
         up_m: 0.0,
         roll_rad: 0.0,
         pitch_rad: 0.0,
-        yaw_ned_rad: wrap(PI / 2.0 - pose.theta + dev.noise.heading_error()),
+        yaw_ned_rad: yaw,
         vel_north_m_s: s * vx + c * vy,
         vel_east_m_s: c * vx - s * vy,
-        gps_status: 3,
-        sats_used: 8,
+        gps_status: if no_fix { 0 } else { 3 },
+        sats_used: if no_fix { 0 } else { 8 },
         hdop: 1.2,
     };
     dev.gp9.poll(now_us, &reading);
     dev.scratch.clear();
     dev.gp9.drain_output(&mut dev.scratch);
-    if !gp9_cut {
-        dev.gp9_port.write(&dev.scratch);
-    }
+    dev.faults.serial(Serial::Gp9, now_us, &mut dev.scratch);
+    dev.gp9_port.write(&dev.scratch);
 }
 
 /// The scanner's true pose in the world.

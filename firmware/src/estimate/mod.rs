@@ -49,6 +49,15 @@ const MAX_INFLATED_POSITION_VAR_M2: f32 = 0.25 * 0.25;
 const HEADING_LOCKOUT_FIXES: u16 = 25;
 /// Largest spread of those headings' disagreement with the estimate, radians (2°).
 const HEADING_LOCKOUT_SPREAD_RAD: f32 = 0.035;
+
+/// An AHRS heading that stays within this of where it was while the wheels turned the robot by
+/// more than [`FROZEN_TURN_RAD`] is frozen (a stuck register, a hung filter): a live AHRS
+/// follows the turn, and its noise moves it by more than this between fixes anyway. Radians
+/// (0.05°).
+const FROZEN_STILL_RAD: f32 = 0.000_9;
+/// See [`FROZEN_STILL_RAD`]: the turn, by the wheel odometry, radians (3°; odometry's turn error
+/// is a few percent of that).
+const FROZEN_TURN_RAD: f32 = 0.052;
 /// Scan matches refused by the gate in a row after which the filter admits it is less sure
 /// (inflates its covariance) rather than ignore the map for ever.
 const MATCH_REJECTS_BEFORE_INFLATE: u16 = 5;
@@ -134,6 +143,9 @@ pub struct Estimator {
     match_rejects_in_a_row: u16,
     /// Impossible headings in a row: how many, and the least and most disagreement, radians.
     heading_refused: Option<(u16, f32, f32)>,
+    /// Where the AHRS heading last moved: that heading and the wheel odometry's heading then,
+    /// radians (for the frozen-AHRS check).
+    ahrs_moved: Option<(f32, f32)>,
     /// How far the newest AHRS heading was from the estimate after it was taken, radians.
     ahrs_offset: Option<f32>,
     last_match: Option<MatchResult>,
@@ -155,6 +167,7 @@ impl Estimator {
             init_odometry_turn: 0.0,
             match_rejects_in_a_row: 0,
             heading_refused: None,
+            ahrs_moved: None,
             ahrs_offset: None,
             last_match: None,
             stats: EstimatorStats {
@@ -311,6 +324,10 @@ impl Estimator {
             self.init_heading = self.init_heading + Point2::new(libm::cosf(h), libm::sinf(h));
             return true;
         }
+        if self.ahrs_frozen(heading) {
+            self.stats.heading_rejects = self.stats.heading_rejects.saturating_add(1);
+            return false;
+        }
         let innovation = wrap_angle(heading - self.x.z);
         // The AHRS is the only absolute heading there is: a statistical gate would lock it out
         // for good once a bad match had turned the estimate by a few σ, and the map would be
@@ -324,6 +341,26 @@ impl Estimator {
         self.apply_heading(innovation);
         self.ahrs_offset = Some(wrap_angle(heading - self.x.z));
         true
+    }
+
+    /// True while the AHRS heading stands still although the wheels have turned the robot (see
+    /// [`FROZEN_STILL_RAD`]): its headings are then refused, and odometry and scan matching
+    /// carry the heading until the AHRS moves again.
+    fn ahrs_frozen(&mut self, heading: f32) -> bool {
+        let Some((odometry, _)) = self.last_odometry else {
+            return false;
+        };
+        match self.ahrs_moved {
+            Some((still_at, odometry_then))
+                if wrap_angle(heading - still_at).abs() < FROZEN_STILL_RAD =>
+            {
+                wrap_angle(odometry.theta - odometry_then).abs() > FROZEN_TURN_RAD
+            }
+            _ => {
+                self.ahrs_moved = Some((heading, odometry.theta));
+                false
+            }
+        }
     }
 
     /// The Kalman update for a heading measurement `innovation` radians off the estimate.
@@ -652,6 +689,34 @@ mod tests {
         }
         let x = e.pose().unwrap().position.x;
         assert!(x > 0.0 && x < 0.05, "{x}");
+    }
+
+    #[test]
+    fn a_frozen_ahrs_on_a_turning_robot_is_refused_and_the_wheels_carry_the_turn() {
+        let mut e = ready(0.0, 0.0, 0.0);
+        e.predict(at(0), Pose2::new(0.0, 0.0, 0.0));
+        // The robot turns 1° per 10 ms fix for 90 fixes; the AHRS says 0 throughout.
+        let mut refused = 0;
+        for i in 1..=90u64 {
+            e.predict(at(i * 10), Pose2::new(0.0, 0.0, (i as f32).to_radians()));
+            if !e.correct_heading(0.0) {
+                refused += 1;
+            }
+        }
+        // Taken until the wheels had turned 3°, refused from then on.
+        assert!(refused >= 85, "{refused} refused");
+        let theta = e.pose().unwrap().theta.to_degrees();
+        assert!((80.0..=91.0).contains(&theta), "estimate {theta}°");
+        // The AHRS comes back to life at the true heading: taken again.
+        assert!(e.correct_heading(90f32.to_radians()));
+        // A live AHRS that turns with the wheels is never taken for frozen.
+        let mut e = ready(0.0, 0.0, 0.0);
+        e.predict(at(0), Pose2::new(0.0, 0.0, 0.0));
+        for i in 1..=90u64 {
+            let h = (i as f32).to_radians();
+            e.predict(at(i * 10), Pose2::new(0.0, 0.0, h));
+            assert!(e.correct_heading(h), "fix {i}");
+        }
     }
 
     #[test]
