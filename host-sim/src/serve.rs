@@ -16,6 +16,15 @@
 //!   framing in [`base_socket`] (docs/base-socket.md). The socket threads answer at once, under a
 //!   lock shared with the physics; the simulated controllers' own EtherCAT timeout (youbot.md
 //!   §1.8) stops the wheels when a client goes quiet.
+//! - The same wheel controllers as an EtherCAT segment on a network interface
+//!   (`--base-ethercat IFACE`): one thread with a raw socket answers every EtherCAT frame a
+//!   master sends there with the emulated youBot segment's reply ([`crate::ethercat::raw`]), so
+//!   the `rota` program's master (`--base ethercat:IFACE`) runs against it over a real wire, e.g.
+//!   a veth pair. Needs `CAP_NET_RAW`.
+//!
+//! Both base endpoints reach one [`YoubotSegment`]: the socket clients call its wheels
+//! ([`YoubotSegment::base_mut`]) directly, EtherCAT frames go through its ESCs to the same
+//! wheels, and the physics advances them. A client of either therefore drives the one robot.
 //!
 //! pty handling (platform-notes.md, scip.md §7): the pair from `TTYPort::pair` has a raw slave;
 //! the slave stays open for the whole session so the master never reads EIO while no client has
@@ -27,6 +36,8 @@
 use crate::devices::base::{SimBase, SimBaseConfig};
 use crate::devices::gp9::{Gp9Emulator, Gp9EmulatorConfig, Gp9Reading};
 use crate::devices::urg::{UrgEmulator, UrgEmulatorConfig, DEVICE_STEPS};
+use crate::ethercat::raw::{serve_segment, RawCounters, RawSocket};
+use crate::ethercat::YoubotSegment;
 use crate::noise::{Noise, NoiseModel};
 use crate::runner::{integrate, measure_scan, sensor_pose, wrap, CYCLE_US, DEFAULT_HOME};
 use crate::world::{Pose, World};
@@ -70,6 +81,8 @@ pub struct ServeSpec {
     pub gp9_pty: Option<PathBuf>,
     /// Path of the wheel controllers' Unix socket.
     pub base_socket: Option<PathBuf>,
+    /// Network interface to serve the wheel controllers on as an EtherCAT segment.
+    pub base_ethercat: Option<String>,
     /// Stop by itself after this long (seconds of wall time), if set.
     pub duration_s: Option<f64>,
     /// Print progress to stderr.
@@ -119,12 +132,33 @@ pub struct ServeResult {
     pub final_pose: Pose,
     /// Speed of the true robot at the end, m/s.
     pub final_speed_m_s: f64,
+    /// What the EtherCAT endpoint saw, when `--base-ethercat` was served.
+    pub ethercat: Option<EthercatServed>,
+}
+
+/// What the EtherCAT endpoint saw in a session.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct EthercatServed {
+    /// The interface served.
+    pub iface: String,
+    /// EtherCAT frames received from a master.
+    pub frames: u64,
+    /// Replies sent.
+    pub replies: u64,
+    /// Frames refused (malformed or truncated).
+    pub dropped: u64,
+    /// Receive or send calls the kernel failed.
+    pub io_errors: u64,
+    /// Process-data cycles that reached the wheels (over EtherCAT: the segment's count).
+    pub pd_cycles: u64,
+    /// TMCL requests the wheels took from their mailboxes.
+    pub mailbox_requests: u64,
 }
 
 /// One line per served device, as printed: what it is and where.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Endpoint {
-    /// `urg-pty`, `urg-tcp`, `gp9-pty` or `base-socket`.
+    /// `urg-pty`, `urg-tcp`, `gp9-pty`, `base-socket` or `base-ethercat`.
     pub kind: &'static str,
     /// The path or address clients use.
     pub address: String,
@@ -356,7 +390,7 @@ struct TcpClient {
 /// The state the device loop owns.
 struct Sim<'w> {
     world: &'w World,
-    base: Arc<Mutex<SimBase>>,
+    segment: Arc<Mutex<YoubotSegment>>,
     noise: Noise,
     pose: Pose,
     gps_error: (f64, f64),
@@ -366,9 +400,9 @@ struct Sim<'w> {
     scans: u64,
 }
 
-fn lock(base: &Mutex<SimBase>) -> MutexGuard<'_, SimBase> {
-    // A panicking socket thread leaves the base as it was between two calls: still usable.
-    base.lock().unwrap_or_else(|p| p.into_inner())
+fn lock(segment: &Mutex<YoubotSegment>) -> MutexGuard<'_, YoubotSegment> {
+    // A panicking socket thread leaves the segment as it was between two calls: still usable.
+    segment.lock().unwrap_or_else(|p| p.into_inner())
 }
 
 impl Sim<'_> {
@@ -376,7 +410,8 @@ impl Sim<'_> {
     fn step(&mut self) {
         let dt = CYCLE_US as f64 * 1e-6;
         let (vx, vy, w) = {
-            let mut base = lock(&self.base);
+            let mut segment = lock(&self.segment);
+            let base = segment.base_mut();
             base.advance(dt);
             base.body_velocity()
         };
@@ -420,7 +455,7 @@ impl Sim<'_> {
     }
 
     fn gp9_reading(&mut self) -> Gp9Reading {
-        let (vx, vy, _) = lock(&self.base).body_velocity();
+        let (vx, vy, _) = lock(&self.segment).base().body_velocity();
         let (vx, vy) = if self.collided { (0.0, 0.0) } else { (vx, vy) };
         let (s, c) = self.pose.theta.sin_cos();
         let (en, ee) = self.gps_error;
@@ -443,7 +478,7 @@ impl Sim<'_> {
         if self.collided {
             return 0.0;
         }
-        let (vx, vy, _) = lock(&self.base).body_velocity();
+        let (vx, vy, _) = lock(&self.segment).base().body_velocity();
         (vx * vx + vy * vy).sqrt()
     }
 }
@@ -462,7 +497,7 @@ impl Drop for Cleanup {
 /// Serves the devices of `spec` in `world` until `stop` is set (or `spec.duration_s` passes).
 ///
 /// `ready` is called once per endpoint, in the order URG pty, URG TCP, GP9 pty, base socket,
-/// after all of them are open and before the first byte is served.
+/// base EtherCAT, after all of them are open and before the first byte is served.
 pub fn serve(
     world: &World,
     spec: &ServeSpec,
@@ -473,7 +508,7 @@ pub fn serve(
         .gp9_home()
         .map(|(lat_deg, lon_deg)| GeoPoint { lat_deg, lon_deg })
         .unwrap_or(DEFAULT_HOME);
-    let base = Arc::new(Mutex::new(SimBase::new(SimBaseConfig {
+    let segment = Arc::new(Mutex::new(YoubotSegment::new(SimBaseConfig {
         slip: spec.noise.wheel_slip(),
         grip_bias: spec.noise.wheel_grip_bias(),
         seed: spec.seed,
@@ -549,13 +584,38 @@ pub fn serve(
         }
         None => None,
     };
+    let raw_socket = match &spec.base_ethercat {
+        Some(iface) => {
+            let socket =
+                RawSocket::open(iface).map_err(|e| ServeError(format!("--base-ethercat: {e}")))?;
+            endpoints.push(Endpoint {
+                kind: "base-ethercat",
+                address: iface.clone(),
+                device: None,
+            });
+            Some(socket)
+        }
+        None => None,
+    };
     for e in &endpoints {
         ready(e);
+    }
+    let raw_counters = Arc::new(RawCounters::default());
+    let socket_stop = Arc::new(AtomicBool::new(false));
+    let mut socket_threads = Vec::new();
+    if let Some(socket) = raw_socket {
+        let (segment, stop, counters) =
+            (segment.clone(), socket_stop.clone(), raw_counters.clone());
+        let h = std::thread::Builder::new()
+            .name("base-ethercat".into())
+            .spawn(move || serve_segment(&socket, &segment, &stop, &counters))
+            .map_err(|e| ServeError(format!("--base-ethercat: cannot start its thread: {e}")))?;
+        socket_threads.push(h);
     }
 
     let mut sim = Sim {
         world,
-        base: base.clone(),
+        segment: segment.clone(),
         noise: Noise::new(spec.noise, spec.seed),
         pose: spec.start,
         gps_error: (0.0, 0.0),
@@ -569,8 +629,6 @@ pub fn serve(
         scans: 0,
     };
     let mut tcp_clients: Vec<TcpClient> = Vec::new();
-    let socket_stop = Arc::new(AtomicBool::new(false));
-    let mut socket_threads = Vec::new();
     let mut input = Vec::with_capacity(4096);
     let mut output = Vec::with_capacity(8192);
     let start = Instant::now();
@@ -600,11 +658,11 @@ pub fn serve(
         }
         if let Some(l) = &base_listener {
             while let Ok((stream, _)) = l.accept() {
-                let (base, stop) = (base.clone(), socket_stop.clone());
+                let (segment, stop) = (segment.clone(), socket_stop.clone());
                 socket_threads.retain(|h: &std::thread::JoinHandle<()>| !h.is_finished());
                 if let Ok(h) = std::thread::Builder::new()
                     .name("base-socket".into())
-                    .spawn(move || serve_base_client(stream, &base, &stop))
+                    .spawn(move || serve_base_client(stream, &segment, &stop))
                 {
                     socket_threads.push(h);
                 }
@@ -695,6 +753,19 @@ pub fn serve(
         ((sim.pose.x - gx).powi(2) + (sim.pose.y - gy).powi(2)).sqrt()
     });
     let final_speed_m_s = sim.speed();
+    let ethercat = spec.base_ethercat.as_ref().map(|iface| {
+        let c = lock(&segment).counters();
+        let get = |a: &std::sync::atomic::AtomicU64| a.load(Ordering::Relaxed);
+        EthercatServed {
+            iface: iface.clone(),
+            frames: get(&raw_counters.received),
+            replies: get(&raw_counters.replied),
+            dropped: get(&raw_counters.dropped),
+            io_errors: get(&raw_counters.io_errors),
+            pd_cycles: c.pd_cycles,
+            mailbox_requests: c.mailbox_requests,
+        }
+    });
     let outcome = if sim.collided {
         ServeOutcome::Collision
     } else if spec.goal.is_some()
@@ -715,6 +786,7 @@ pub fn serve(
         final_error_m,
         final_pose: sim.pose,
         final_speed_m_s,
+        ethercat,
     })
 }
 
@@ -747,7 +819,7 @@ fn read_stream<R: Read>(r: &mut R, out: &mut Vec<u8>) -> bool {
 }
 
 /// Answers one base-socket client until it leaves, a frame is unusable, or `stop` is set.
-fn serve_base_client(mut stream: UnixStream, base: &Mutex<SimBase>, stop: &AtomicBool) {
+fn serve_base_client(mut stream: UnixStream, segment: &Mutex<YoubotSegment>, stop: &AtomicBool) {
     // Blocking with a short timeout, so `stop` is seen.
     if stream.set_nonblocking(false).is_err()
         || stream
@@ -773,7 +845,7 @@ fn serve_base_client(mut stream: UnixStream, base: &Mutex<SimBase>, stop: &Atomi
             _ => return,
         }
         reply.clear();
-        answer_request(header[0], body, &mut lock(base), &mut reply);
+        answer_request(header[0], body, lock(segment).base_mut(), &mut reply);
         if stream.write_all(&reply).is_err() {
             return;
         }
@@ -937,10 +1009,10 @@ mod tests {
         .unwrap();
         let world = World::load(&path, &WorldOptions::default()).unwrap();
         let _ = std::fs::remove_dir_all(&dir);
-        let base = Arc::new(Mutex::new(SimBase::new(SimBaseConfig::default())));
+        let segment = Arc::new(Mutex::new(YoubotSegment::new(SimBaseConfig::default())));
         let mut sim = Sim {
             world: &world,
-            base: base.clone(),
+            segment: segment.clone(),
             noise: Noise::new(NoiseModel::None, 0),
             pose: Pose {
                 x: 0.0,
@@ -955,7 +1027,10 @@ mod tests {
         };
         let mut statuses = [[0u8; 16]; 4];
         for _ in 0..2000 {
-            lock(&base).exchange(&forward(3000), &mut statuses).unwrap();
+            lock(&segment)
+                .base_mut()
+                .exchange(&forward(3000), &mut statuses)
+                .unwrap();
             sim.step();
             if sim.collided {
                 break;
@@ -972,7 +1047,10 @@ mod tests {
         assert_eq!(sim.min_clearance_m, 0.0);
         let frozen = sim.pose;
         for _ in 0..50 {
-            lock(&base).exchange(&forward(3000), &mut statuses).unwrap();
+            lock(&segment)
+                .base_mut()
+                .exchange(&forward(3000), &mut statuses)
+                .unwrap();
             sim.step();
         }
         assert_eq!((sim.pose.x, sim.pose.y), (frozen.x, frozen.y));

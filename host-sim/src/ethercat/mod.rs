@@ -21,6 +21,7 @@
 pub mod esc;
 pub mod frame;
 pub mod inproc;
+pub mod raw;
 pub mod segment;
 pub mod sii;
 pub mod wire;
