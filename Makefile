@@ -3,7 +3,7 @@ CARGO ?= cargo
 NOSTD_RUSTFLAGS = -C link-arg=-nostartfiles -C link-arg=-static -C link-arg=-nostdlib
 FUZZ_SECONDS ?= 20
 
-.PHONY: all build test unit lint fmt check-nostd fuzz-build fuzz-smoke bench noise-bench mission mission-thesis urg-maps rota clients
+.PHONY: soak soak-ci all build test unit lint fmt check-nostd fuzz-build fuzz-smoke bench noise-bench mission mission-thesis urg-maps rota clients
 
 all: build
 
@@ -25,7 +25,7 @@ urg-maps:
 
 ## Everything CI checks: lint, the no_std link probe, every test, the fuzz targets' build, the
 ## real third-party clients against the emulated devices, and the static rota binaries.
-test: lint check-nostd unit fuzz-build clients rota
+test: lint check-nostd unit fuzz-build clients rota soak-ci
 
 unit:
 	$(CARGO) test --workspace --release
@@ -81,3 +81,13 @@ NOISE ?= datasheet
 PLANNER ?= clearway
 noise-bench:
 	scripts/noise-bench.sh $(SEEDS) $(NOISE) $(PLANNER)
+
+## 1000 seeded missions on the generated worlds, datasheet noise and a random fault mix each,
+## two at a time: writes RELIABILITY.md (and RELIABILITY.jsonl, every mission's JSON and command).
+SOAK ?= 1000
+soak:
+	python3 scripts/soak.py $(SOAK) --out RELIABILITY.md
+
+## The short soak CI runs: 40 missions, fails on any contact or panic (write-up in out/).
+soak-ci:
+	python3 scripts/soak.py 40 --out out/soak-ci.md --check
