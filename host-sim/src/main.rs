@@ -32,6 +32,11 @@ USAGE:
                [--goal-metres] [--capture PATH] [--picture PATH.png|.svg] [--json] [--quiet]
                (--base ethercat: the rota program's EtherCAT master drives an emulated
                EtherCAT segment of the youBot's wheel controllers, in process)
+               --faults: comma-separated KIND:FROM-TO[=VALUE], simulated seconds. KIND:
+               urg, gp9 (silent); urg-/gp9-flip, -drop (=rate per byte), -garbage, -dup
+               (=rate per cycle), -delay (=max ms), -reset (off, then power-on state);
+               gpsfix (=metres), nofix, heading-freeze; ticks, overcurrent, i2t, latch,
+               wheel-silent, frames (=rate), safeop
   rota-sim replay CAPTURE
   rota-sim map LOG [--picture PATH.png] [--json]
   rota-sim generate --kind KIND --seed N [--walled-in] [--out PATH]
