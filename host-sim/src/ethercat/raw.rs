@@ -216,7 +216,7 @@ impl RawSocket {
         Ok(Some(Received {
             len: n.min(buf.len()),
             truncated: n > buf.len(),
-            outgoing: from.sll_pkttype == libc::PACKET_OUTGOING as u8,
+            outgoing: from.sll_pkttype == libc::PACKET_OUTGOING,
         }))
     }
 
