@@ -111,7 +111,9 @@ impl BaseBus {
     }
 }
 
-/// The simulated base behind one of the two [`BaseBus`]es.
+/// The simulated base behind one of the two [`BaseBus`]es. One per mission, so the direct
+/// variant's half kilobyte inline is no waste; the segment (tens of kB) is boxed.
+#[allow(clippy::large_enum_variant)]
 enum RigBase {
     Direct(TappedBase<SimBase>, BusFaults),
     EtherCat(Box<TappedBase<LockstepBase<YoubotSegment>>>),
@@ -182,14 +184,22 @@ impl RigBase {
                 Self::Direct(_, f) => f.wheel_silent = on,
                 Self::EtherCat(b) => b.wire_mut().set_silent(wheel_device(2), on),
             },
-            (FaultLink::SafeOp, on) => match self {
-                Self::Direct(_, f) => f.safe_op = on,
-                // A real SubDevice that drops to SAFE-OP stays there until the master asks
-                // for OP again; Rota's master does not (youbot_driver neither).
-                Self::EtherCat(b) if on => b.wire_mut().force_safe_op(wheel_device(1), 0x001B),
-                Self::EtherCat(_) => {}
-            },
+            // On the bus the segment is pushed back to SAFE-OP every cycle of the window (see
+            // `hold_faults`): the master's request for OP only succeeds once it is over.
+            (FaultLink::SafeOp, on) => {
+                if let Self::Direct(_, f) = self {
+                    f.safe_op = on
+                }
+            }
             _ => {}
+        }
+    }
+
+    /// Faults that last for their whole window on the bus: a SubDevice that keeps dropping to
+    /// SAFE-OP (Rota's master asks it back to OP at once, so one drop would last one cycle).
+    fn hold_faults(&mut self, safe_op: bool) {
+        if let (Self::EtherCat(b), true) = (self, safe_op) {
+            b.wire_mut().force_safe_op(wheel_device(1), 0x001B);
         }
     }
 
@@ -683,6 +693,8 @@ fn simulate<P: Planner>(
                 dev.faults.injected += 1;
             }
         }
+        let safe_op = dev.faults.active(FaultLink::SafeOp, now_us);
+        dev.base.hold_faults(safe_op);
         serve_devices(&mut dev, world, pose, now_us, dt, wrong_fix);
         let t0 = std::time::Instant::now();
         let report = controller.poll(

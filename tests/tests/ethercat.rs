@@ -146,7 +146,7 @@ fn a_wheel_that_stops_answering_stops_the_base_within_one_cycle() {
 }
 
 #[test]
-fn a_drop_to_safe_op_stops_the_base_within_one_cycle() {
+fn a_drop_to_safe_op_stops_the_base_within_one_cycle_and_the_master_brings_it_back() {
     let (mut base, mut link, mut t) = ready();
     // AL status code 0x001B: sync manager watchdog.
     link.wire_mut().force_safe_op(wheel_device(1), 0x001B);
@@ -164,8 +164,16 @@ fn a_drop_to_safe_op_stops_the_base_within_one_cycle() {
         })),
         "{states:?}"
     );
-    // The wheels get no new setpoints; the firmware's commands are zero meanwhile.
-    assert!(matches!(base.state(), BaseState::Fault(_)));
+    // The master asks the SubDevice back to OP (acknowledging its error): the base drives
+    // again by itself.
+    let states = drive(
+        &mut base,
+        &mut link,
+        &mut t,
+        20,
+        BodyVelocity::new(0.3, 0.0, 0.0),
+    );
+    assert_eq!(states.last(), Some(&BaseState::Ready), "{states:?}");
 }
 
 #[test]

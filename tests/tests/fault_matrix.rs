@@ -121,12 +121,12 @@ fn all_faults_together_with_datasheet_noise_never_touch() {
 #[test]
 fn base_faults_over_the_ethercat_bus() {
     // The same faults through the rota program's EtherCAT master and the emulated segment (a
-    // SAFE-OP drop is left out: on that bus it lasts until the master asks for OP again, which
-    // Rota's does not, so the mission ends as a lasting fault; tests/ethercat.rs covers it).
+    // SAFE-OP drop lasts until the master asks the SubDevice back to OP, which it does).
     let w = world("thesis-simple.toml");
     for f in [
         "wheel-silent:3-4",
-        "frames:2-12=0.05",
+        "safeop:3-4",
+        "frames:2-4=0.05",
         "latch:3-3.1",
         "overcurrent:3-4",
         "i2t:3-3.1",

@@ -234,6 +234,7 @@ impl YoubotBus {
             .iter()
             .position(|s| *s != SubDeviceState::Op)
         {
+            self.request_op(&r.subdevice_states).await;
             return Err(EthercatError::NotOperational {
                 subdevice: i,
                 state: format!("{:?}", r.subdevice_states[i]),
@@ -250,6 +251,23 @@ impl YoubotBus {
             }
         }
         Ok(())
+    }
+
+    /// Asks every SubDevice not in OP to go back to OP, acknowledging its error (AL control
+    /// 0x0120: state 8 = OP, bit 4 = error acknowledge). A wheel that dropped to SAFE-OP (its
+    /// sync-manager watchdog after a stalled master, say) is back on the next cycles; meanwhile
+    /// the base is stopped by the firmware. Failures are left to the next cycle's check.
+    async fn request_op(&self, states: &[SubDeviceState]) {
+        const AL_CONTROL: u16 = 0x0120;
+        const OP_WITH_ACK: u16 = 0x0008 | 0x0010;
+        for (i, state) in states.iter().enumerate() {
+            if *state == SubDeviceState::Op {
+                continue;
+            }
+            if let Ok(sd) = self.group.subdevice(self.maindevice, i) {
+                let _ = sd.register_write(AL_CONTROL, OP_WITH_ACK).await;
+            }
+        }
     }
 
     /// One raw TMCL transaction with wheel `wheel` (0..4): the 8 request bytes written over the

@@ -31,18 +31,37 @@ const BRING_UP_TIMEOUT: Duration = Duration::from_secs(30);
 
 type Storage = PduStorage<MAX_FRAMES, MAX_PDU_DATA>;
 
-/// A MainDevice with storage of its own. Both are leaked: ethercrab's storage must outlive every
-/// frame, and a process brings a bus up once (tests a few times: 30 kB each).
-fn main_device(
-) -> Result<(&'static MainDevice<'static>, PduTx<'static>, PduRx<'static>), EthercatError> {
-    let storage: &'static Storage = Box::leak(Box::new(Storage::new()));
-    let (tx, rx, pdu_loop) = storage.try_split().map_err(|()| EthercatError::Stopped)?;
-    let timeouts = Timeouts {
-        // youbot_driver waits 500 µs for a frame; a PC's NIC and scheduler need more slack.
+/// Timeouts on a real bus: youbot_driver waits 500 µs for a frame; a PC's NIC and scheduler need
+/// more slack.
+fn bus_timeouts() -> Timeouts {
+    Timeouts {
         pdu: Duration::from_millis(10),
         wait_loop_delay: Duration::from_millis(1),
         ..Timeouts::default()
-    };
+    }
+}
+
+/// Timeouts in process: the segment answers before anything can time out, so a timeout there
+/// comes from a frame the segment was told to lose, or from the host stalling a thread (a loaded
+/// CI machine). Long enough that a stall never fails a simulation (a lost frame is resent once),
+/// short enough that lost frames cost little wall time: 100 ms per lost frame.
+fn in_process_timeouts() -> Timeouts {
+    Timeouts {
+        pdu: Duration::from_millis(100),
+        eeprom: Duration::from_secs(2),
+        state_transition: Duration::from_secs(10),
+        wait_loop_delay: Duration::from_millis(1),
+        ..Timeouts::default()
+    }
+}
+
+/// A MainDevice with storage of its own. Both are leaked: ethercrab's storage must outlive every
+/// frame, and a process brings a bus up once (tests a few times: 30 kB each).
+fn main_device(
+    timeouts: Timeouts,
+) -> Result<(&'static MainDevice<'static>, PduTx<'static>, PduRx<'static>), EthercatError> {
+    let storage: &'static Storage = Box::leak(Box::new(Storage::new()));
+    let (tx, rx, pdu_loop) = storage.try_split().map_err(|()| EthercatError::Stopped)?;
     let config = MainDeviceConfig {
         // A lost frame is sent again once before it counts (ethercrab PR #102).
         retry_behaviour: RetryBehaviour::Count(1),
@@ -77,7 +96,7 @@ pub struct LockstepBase<W: FrameWire> {
 impl<W: FrameWire> LockstepBase<W> {
     /// Brings the segment behind `wire` up to OP.
     pub fn bring_up(wire: W, settings: &EthercatSettings) -> Result<Self, EthercatError> {
-        let (md, mut tx, mut rx) = main_device()?;
+        let (md, mut tx, mut rx) = main_device(in_process_timeouts())?;
         let mut wire = wire;
         // DC is not used: a constant clock keeps the frames deterministic.
         let bus = future::block_on(future::or(
@@ -341,7 +360,11 @@ fn bus_thread(
     shared: &Shared,
     up: std::sync::mpsc::Sender<Result<super::SegmentInfo, EthercatError>>,
 ) {
-    let (md, mut tx, mut rx) = match main_device() {
+    let timeouts = match transport {
+        Transport::Interface(_) => bus_timeouts(),
+        Transport::InProcess(_) => in_process_timeouts(),
+    };
+    let (md, mut tx, mut rx) = match main_device(timeouts) {
         Ok(x) => x,
         Err(e) => {
             let _ = up.send(Err(e));
