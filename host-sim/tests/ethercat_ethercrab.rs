@@ -23,7 +23,9 @@ use ethercrab::{
 };
 use futures_lite::future;
 use rota_host_sim::devices::base::SimBaseConfig;
-use rota_host_sim::ethercat::sii::{DeviceSpec, PRODUCT_KR_845, PRODUCT_TMCM_1632, VENDOR_TRINAMIC};
+use rota_host_sim::ethercat::sii::{
+    DeviceSpec, PRODUCT_KR_845, PRODUCT_TMCM_1632, VENDOR_TRINAMIC,
+};
 use rota_host_sim::ethercat::{wheel_device, EscConfig, InProcessLink, YoubotSegment};
 use rota_protocol::youbot::{
     ControllerMode, FirmwareVersion, Opcode, StatusFlags, TmclReplyRepr, TmclRequestRepr,
@@ -177,7 +179,10 @@ fn ethercrab_brings_the_segment_to_op_and_drives_the_wheels() {
         {
             let sd = group.iter(&md).nth(1).expect("wheel 0");
             let mut head = [0u8; 128];
-            let n = sd.eeprom_read_raw(&md, 0, &mut head).await.expect("SII read");
+            let n = sd
+                .eeprom_read_raw(&md, 0, &mut head)
+                .await
+                .expect("SII read");
             assert_eq!(n, 128);
             assert_eq!(&head[..], &DeviceSpec::tmcm_1632(0).image()[..128]);
         }
@@ -217,7 +222,12 @@ fn ethercrab_brings_the_segment_to_op_and_drives_the_wheels() {
                 Some((ControllerMode::Velocity, 100))
             );
         }
-        let ticks_before = segment.borrow().base().wheel_status(0).unwrap().position_ticks;
+        let ticks_before = segment
+            .borrow()
+            .base()
+            .wheel_status(0)
+            .unwrap()
+            .position_ticks;
         let mut expected = Vec::new();
         for _ in 0..50 {
             segment.borrow_mut().base_mut().advance(0.01);
@@ -239,7 +249,12 @@ fn ethercrab_brings_the_segment_to_op_and_drives_the_wheels() {
                 "target velocity in the tail"
             );
         }
-        let ticks_after = segment.borrow().base().wheel_status(0).unwrap().position_ticks;
+        let ticks_after = segment
+            .borrow()
+            .base()
+            .wheel_status(0)
+            .unwrap()
+            .position_ticks;
         // 0.5 s at up to 100 rpm, 4000 ticks/rev: a few thousand ticks.
         assert!(
             ticks_after - ticks_before > 2000,
@@ -268,7 +283,7 @@ fn ethercrab_brings_the_segment_to_op_and_drives_the_wheels() {
         // GGP 90 (EtherCAT timeout) through ethercrab's Command API with runtime lengths.
         let sd = group.subdevice(&md, wheel_device(3)).unwrap();
         let addr = sd.configured_address();
-        let mut req = vec![0u8; MBX];
+        let mut req = [0u8; MBX];
         let mut ggp = TmclRequestRepr::drive(Opcode::Ggp, 90, 0);
         ggp.module = 0;
         req[..8].copy_from_slice(&ggp.to_bytes());
@@ -317,7 +332,10 @@ fn plain_into_op_works_when_the_escs_do_not_wait() {
         op_waits_for_outputs: false,
         ..EscConfig::default()
     };
-    let segment = RefCell::new(YoubotSegment::with_esc_config(SimBaseConfig::default(), esc));
+    let segment = RefCell::new(YoubotSegment::with_esc_config(
+        SimBaseConfig::default(),
+        esc,
+    ));
     let (tx, rx, pdu_loop) = storage().try_split().expect("split");
     let md = MainDevice::new(pdu_loop, timeouts(), config());
     run_with(&segment, InProcessLink::new(tx, rx), async {
@@ -378,9 +396,7 @@ fn a_safe_op_drop_is_visible_and_stops_the_outputs() {
             segment.borrow().base().wheel_command(1),
             Some((ControllerMode::Velocity, 100))
         );
-        segment
-            .borrow_mut()
-            .force_safe_op_watchdog(wheel_device(1));
+        segment.borrow_mut().force_safe_op_watchdog(wheel_device(1));
         let r = group.tx_rx(&md).await.expect("cycle");
         assert_eq!(r.subdevice_states[wheel_device(1)], SubDeviceState::SafeOp);
         assert!(!r.all_op());

@@ -30,7 +30,11 @@ fn address() -> impl Strategy<Value = u32> {
 }
 
 fn datagram() -> impl Strategy<Value = (u8, u32, Vec<u8>)> {
-    (0u8..=16, address(), prop::collection::vec(any::<u8>(), 0..48))
+    (
+        0u8..=16,
+        address(),
+        prop::collection::vec(any::<u8>(), 0..48),
+    )
 }
 
 proptest! {

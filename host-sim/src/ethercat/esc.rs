@@ -188,7 +188,9 @@ impl SmRegs {
         self.control & 0x0C == 0x04
     }
     fn contains(&self, a: u32) -> bool {
-        self.enabled && a >= u32::from(self.start) && a < u32::from(self.start) + u32::from(self.len)
+        self.enabled
+            && a >= u32::from(self.start)
+            && a < u32::from(self.start) + u32::from(self.len)
     }
     fn last(&self) -> u32 {
         u32::from(self.start) + u32::from(self.len).saturating_sub(1)
@@ -392,7 +394,9 @@ impl Esc {
     }
 
     fn sm_at(&self, a: u32) -> Option<(usize, SmRegs)> {
-        (0..CHANNELS).map(|n| (n, self.sm(n))).find(|(_, s)| s.contains(a))
+        (0..CHANNELS)
+            .map(|n| (n, self.sm(n)))
+            .find(|(_, s)| s.contains(a))
     }
 
     fn refresh_sm_status(&mut self) {
@@ -737,7 +741,9 @@ impl Esc {
         let (n, _) = self.spec.sm(SmUsage::Outputs)?;
         let s = self.sm(n);
         let start = (u32::from(s.start).checked_sub(RAM_START)?) as usize;
-        self.ram.get(start..start + usize::from(s.len)).map(<[u8]>::to_vec)
+        self.ram
+            .get(start..start + usize::from(s.len))
+            .map(<[u8]>::to_vec)
     }
 
     /// Application side: writes `bytes` into the inputs area the SII declares (the PDI writes
@@ -796,8 +802,7 @@ impl Esc {
 
     fn addressed(&self, adp: u16) -> bool {
         let alias_enabled = self.regs[usize::from(reg::DL_CONTROL) + 3] & 0x01 != 0;
-        adp == self.station_address()
-            || (alias_enabled && adp == self.get16(reg::STATION_ALIAS))
+        adp == self.station_address() || (alias_enabled && adp == self.get16(reg::STATION_ALIAS))
     }
 
     fn access(&mut self, cmd: Command, ado: u16, data: &mut [u8], broadcast: bool) -> u16 {
@@ -948,15 +953,29 @@ mod tests {
         );
         assert_eq!(wkc, 1);
         let ctl = esc.peek(reg::SII_CONTROL, 2);
-        assert_eq!(ctl, vec![0x40, 0x00], "not busy, 8-byte reads, command cleared");
+        assert_eq!(
+            ctl,
+            vec![0x40, 0x00],
+            "not busy, 8-byte reads, command cleared"
+        );
         assert_eq!(esc.peek(reg::SII_DATA, 8), esc.sii()[16..24].to_vec());
         // While the PDI owns the EEPROM, commands are ignored.
         run(&mut esc, Command::Bwr, 0x0500_0000, &[0x01]);
-        run(&mut esc, Command::Bwr, 0x0502_0000, &[0x00, 0x01, 0x00, 0x00, 0x00, 0x00]);
+        run(
+            &mut esc,
+            Command::Bwr,
+            0x0502_0000,
+            &[0x00, 0x01, 0x00, 0x00, 0x00, 0x00],
+        );
         assert_eq!(esc.peek(reg::SII_DATA, 8), esc.sii()[16..24].to_vec());
         // Beyond the image: blank EEPROM.
         run(&mut esc, Command::Bwr, 0x0500_0000, &[0x00]);
-        run(&mut esc, Command::Bwr, 0x0502_0000, &[0x00, 0x01, 0xFF, 0xFF, 0x00, 0x00]);
+        run(
+            &mut esc,
+            Command::Bwr,
+            0x0502_0000,
+            &[0x00, 0x01, 0xFF, 0xFF, 0x00, 0x00],
+        );
         assert_eq!(esc.peek(reg::SII_DATA, 8), vec![0xFF; 8]);
     }
 
@@ -974,7 +993,9 @@ mod tests {
             esc,
             Command::Bwr,
             0x0800_0000,
-            &[0x00, 0x10, 128, 0, 0x26, 0, 1, 0, 0x80, 0x10, 128, 0, 0x22, 0, 1, 0],
+            &[
+                0x00, 0x10, 128, 0, 0x26, 0, 1, 0, 0x80, 0x10, 128, 0, 0x22, 0, 1, 0,
+            ],
         );
     }
 
@@ -996,22 +1017,39 @@ mod tests {
         run(&mut esc, Command::Bwr, 0x0120_0000, &[al::PRE_OP, 0]);
         assert!(esc.al_status().error);
         // Acknowledged.
-        run(&mut esc, Command::Bwr, 0x0120_0000, &[al::PRE_OP | al::ERROR, 0]);
+        run(
+            &mut esc,
+            Command::Bwr,
+            0x0120_0000,
+            &[al::PRE_OP | al::ERROR, 0],
+        );
         assert_eq!(esc.al_status().state, al::PRE_OP);
         assert!(!esc.al_status().error);
         // PRE-OP → OP is not allowed.
         run(&mut esc, Command::Bwr, 0x0120_0000, &[al::OP, 0]);
         assert_eq!(esc.al_status().code, al_code::INVALID_STATE_CHANGE);
-        run(&mut esc, Command::Bwr, 0x0120_0000, &[al::PRE_OP | al::ERROR, 0]);
+        run(
+            &mut esc,
+            Command::Bwr,
+            0x0120_0000,
+            &[al::PRE_OP | al::ERROR, 0],
+        );
         // SAFE-OP needs the process-data SMs.
         run(&mut esc, Command::Bwr, 0x0120_0000, &[al::SAFE_OP, 0]);
         assert_eq!(esc.al_status().code, al_code::INVALID_OUTPUT_CONFIG);
-        run(&mut esc, Command::Bwr, 0x0120_0000, &[al::PRE_OP | al::ERROR, 0]);
+        run(
+            &mut esc,
+            Command::Bwr,
+            0x0120_0000,
+            &[al::PRE_OP | al::ERROR, 0],
+        );
         run(
             &mut esc,
             Command::Bwr,
             0x0810_0000,
-            &[0x00, 0x11, 5, 0, 0x64, 0, 1, 0, 0x80, 0x11, 32, 0, 0x20, 0, 1, 0],
+            &[
+                0x00, 0x11, 5, 0, 0x64, 0, 1, 0, 0x80, 0x11, 32, 0, 0x20, 0, 1, 0,
+            ],
         );
         run(&mut esc, Command::Bwr, 0x0120_0000, &[al::SAFE_OP, 0]);
         assert_eq!(esc.al_status().state, al::SAFE_OP);
@@ -1028,11 +1066,21 @@ mod tests {
         run(&mut esc, Command::Bwr, 0x0120_0000, &[al::BOOT, 0]);
         assert_eq!(esc.al_status().code, al_code::BOOTSTRAP_NOT_SUPPORTED);
         assert_eq!(esc.al_status().state, al::OP);
-        run(&mut esc, Command::Bwr, 0x0120_0000, &[al::OP | al::ERROR, 0]);
+        run(
+            &mut esc,
+            Command::Bwr,
+            0x0120_0000,
+            &[al::OP | al::ERROR, 0],
+        );
         run(&mut esc, Command::Bwr, 0x0120_0000, &[0x07, 0]);
         assert_eq!(esc.al_status().code, al_code::UNKNOWN_STATE);
         // Reset (INIT + ack) always works.
-        run(&mut esc, Command::Bwr, 0x0120_0000, &[al::INIT | al::ERROR, 0]);
+        run(
+            &mut esc,
+            Command::Bwr,
+            0x0120_0000,
+            &[al::INIT | al::ERROR, 0],
+        );
         assert_eq!(
             esc.al_status(),
             AlStatus {
@@ -1091,7 +1139,9 @@ mod tests {
             &mut esc,
             Command::Bwr,
             0x0810_0000,
-            &[0x00, 0x11, 5, 0, 0x64, 0, 1, 0, 0x80, 0x11, 32, 0, 0x20, 0, 1, 0],
+            &[
+                0x00, 0x11, 5, 0, 0x64, 0, 1, 0, 0x80, 0x11, 32, 0, 0x20, 0, 1, 0,
+            ],
         );
         // FMMU0: logical 0x100..0x105 → 0x1100 write; FMMU1: logical 0x0..0x20 ← 0x1180 read.
         let mut fmmus = vec![0u8; 32];

@@ -232,7 +232,8 @@ impl<T: AsRef<[u8]>> EthercatFrame<T> {
         if b.len() < ETHERNET_HEADER_LEN + ECAT_HEADER_LEN {
             return Err(FrameError::TooShort { len: b.len() });
         }
-        let ethertype = u16::from_be_bytes([b[field::ETHERTYPE.start], b[field::ETHERTYPE.start + 1]]);
+        let ethertype =
+            u16::from_be_bytes([b[field::ETHERTYPE.start], b[field::ETHERTYPE.start + 1]]);
         if ethertype != ETHERTYPE_ETHERCAT {
             return Err(FrameError::NotEthercat { ethertype });
         }
@@ -361,10 +362,11 @@ impl Iterator for DatagramOffsets<'_> {
         let header = self.payload.get(start..start + DATAGRAM_HEADER_LEN)?;
         let flags = le16(header, field::FLAGS.start);
         let end = start + DATAGRAM_HEADER_LEN + usize::from(flags & LEN_MASK) + WKC_LEN;
+        // Past the end once the chain is over: the next `get` finds nothing.
         self.offset = if flags & MORE_FOLLOWS != 0 {
             end
         } else {
-            usize::MAX
+            self.payload.len()
         };
         if end > self.payload.len() {
             return None;
@@ -388,7 +390,11 @@ impl<'a> Iterator for Datagrams<'a> {
         let flags = le16(header, field::FLAGS.start);
         let end = start + DATAGRAM_HEADER_LEN + usize::from(flags & LEN_MASK) + WKC_LEN;
         let d = Datagram::new_checked(self.payload.get(start..end)?).ok()?;
-        self.offset = if d.more_follows() { end } else { usize::MAX };
+        self.offset = if d.more_follows() {
+            end
+        } else {
+            self.payload.len()
+        };
         Some(d)
     }
 }
@@ -564,7 +570,10 @@ mod tests {
         assert_eq!(ds[1].ado(), 0x0130);
         assert_eq!(ds[1].data(), &[0, 0]);
         assert_eq!(ds[1].wkc(), 3);
-        assert_eq!(frame.datagram_offsets().collect::<Vec<_>>(), vec![16, 16 + 13]);
+        assert_eq!(
+            frame.datagram_offsets().collect::<Vec<_>>(),
+            vec![16, 16 + 13]
+        );
     }
 
     #[test]

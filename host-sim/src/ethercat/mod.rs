@@ -25,4 +25,6 @@ pub mod sii;
 pub use esc::{AlStatus, Esc, EscConfig};
 pub use frame::FrameError;
 pub use inproc::{InProcessLink, SegmentCell};
-pub use segment::{wheel_device, Delivery, SegmentCounters, YoubotSegment, DEVICES, POWER_BOARD, WHEELS};
+pub use segment::{
+    wheel_device, Delivery, SegmentCounters, YoubotSegment, DEVICES, POWER_BOARD, WHEELS,
+};

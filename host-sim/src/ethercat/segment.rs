@@ -222,7 +222,11 @@ impl YoubotSegment {
         Ok(Delivery::Replied)
     }
 
-    fn inputs_bytes(&self, wheel: usize, status: &[u8; 16]) -> [u8; WHEEL_STATUS_YOUBOT_DRIVER_LEN] {
+    fn inputs_bytes(
+        &self,
+        wheel: usize,
+        status: &[u8; 16],
+    ) -> [u8; WHEEL_STATUS_YOUBOT_DRIVER_LEN] {
         let mut b = [0u8; WHEEL_STATUS_YOUBOT_DRIVER_LEN];
         b[..16].copy_from_slice(status);
         let (mode, setpoint) = self
@@ -276,7 +280,9 @@ impl YoubotSegment {
             let n = req.len().min(8);
             tmcl[..n].copy_from_slice(&req[..n]);
             if let Ok(reply) = self.base.mailbox(w, &tmcl) {
-                self.nodes[wheel_device(w)].esc.pdi_put_mailbox_reply(&reply);
+                self.nodes[wheel_device(w)]
+                    .esc
+                    .pdi_put_mailbox_reply(&reply);
             }
         }
         // Process data.
@@ -311,5 +317,117 @@ impl YoubotSegment {
             self.nodes[wheel_device(w)].esc.pdi_write_inputs(&bytes);
         }
         self.inputs_time_s = Some(self.base.time_s());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::frame::{emit_datagram, emit_frame, Command};
+    use super::*;
+
+    fn frame(dgs: &[(Command, u32, Vec<u8>)]) -> Vec<u8> {
+        let mut chain = Vec::new();
+        for (i, (c, a, d)) in dgs.iter().enumerate() {
+            emit_datagram(&mut chain, *c, i as u8, *a, d, i + 1 < dgs.len(), 0);
+        }
+        emit_frame([0x10; 6], &chain)
+    }
+
+    fn datagrams(reply: &[u8]) -> Vec<(u16, Vec<u8>, u16)> {
+        EthercatFrame::new_checked(reply)
+            .unwrap()
+            .datagrams()
+            .map(|d| (d.adp(), d.data().to_vec(), d.wkc()))
+            .collect()
+    }
+
+    #[test]
+    fn the_ring_counts_and_addresses_every_device_in_order() {
+        let mut seg = YoubotSegment::new(SimBaseConfig::default());
+        let mut reply = Vec::new();
+        let f = frame(&[
+            (Command::Brd, 0, vec![0]),
+            // APWR station addresses 0x1000 + position, one datagram per position.
+            (Command::Apwr, 0x0010_0000, vec![0x00, 0x10]),
+            (Command::Apwr, 0x0010_FFFF, vec![0x01, 0x10]),
+            (Command::Apwr, 0x0010_FFFC, vec![0x04, 0x10]),
+        ]);
+        assert_eq!(seg.process_frame(&f, &mut reply), Ok(Delivery::Replied));
+        let d = datagrams(&reply);
+        assert_eq!(d[0].2, 5, "BRD: every device");
+        assert_eq!(d[0].0, 5, "ADP incremented by each device");
+        assert_eq!((d[1].0, d[1].2), (5, 1));
+        assert_eq!((d[2].0, d[2].2), (4, 1));
+        assert_eq!((d[3].0, d[3].2), (1, 1));
+        let addrs: Vec<u16> = (0..DEVICES)
+            .map(|i| seg.esc(i).unwrap().station_address())
+            .collect();
+        assert_eq!(addrs, vec![0x1000, 0x1001, 0, 0, 0x1004]);
+        // The reply comes from "the first ESC": U/L bit set, same length, same frame otherwise.
+        assert_eq!(reply[6], 0x12);
+        assert_eq!(reply.len(), f.len());
+        assert_eq!(seg.counters().frames, 1);
+    }
+
+    #[test]
+    fn broadcast_al_status_reads_or_together() {
+        let mut seg = YoubotSegment::new(SimBaseConfig::default());
+        let mut reply = Vec::new();
+        seg.force_safe_op(wheel_device(3), 0x001B);
+        let f = frame(&[(Command::Brd, 0x0130_0000, vec![0, 0])]);
+        seg.process_frame(&f, &mut reply).unwrap();
+        let d = datagrams(&reply);
+        assert_eq!(d[0].1, vec![al::INIT | al::SAFE_OP | al::ERROR, 0]);
+        assert_eq!(d[0].2, 5);
+    }
+
+    #[test]
+    fn faults_silence_lose_and_count_bad_frames() {
+        let mut seg = YoubotSegment::new(SimBaseConfig::default());
+        let mut reply = Vec::new();
+        let f = frame(&[(Command::Brd, 0, vec![0])]);
+        seg.set_silent(wheel_device(0), true);
+        seg.process_frame(&f, &mut reply).unwrap();
+        assert_eq!(datagrams(&reply)[0].2, 4);
+        seg.set_silent(wheel_device(0), false);
+        seg.lose_frames(2);
+        assert_eq!(seg.process_frame(&f, &mut reply), Ok(Delivery::Lost));
+        assert!(reply.is_empty());
+        assert_eq!(seg.process_frame(&f, &mut reply), Ok(Delivery::Lost));
+        assert_eq!(seg.process_frame(&f, &mut reply), Ok(Delivery::Replied));
+        assert_eq!(datagrams(&reply)[0].2, 5);
+        assert!(seg.process_frame(&f[..10], &mut reply).is_err());
+        let c = seg.counters();
+        assert_eq!((c.frames, c.lost_frames, c.bad_frames), (4, 2, 1));
+    }
+
+    #[test]
+    fn inputs_follow_simulated_time_without_cycles() {
+        let mut seg = YoubotSegment::new(SimBaseConfig {
+            start_initialised: true,
+            ..SimBaseConfig::default()
+        });
+        let mut reply = Vec::new();
+        let read = |seg: &mut YoubotSegment, reply: &mut Vec<u8>| {
+            // FPRD at configured address 0 (never set): position read instead, wheel 0 = pos 1.
+            let f = frame(&[(Command::Aprd, 0x1180_FFFF, vec![0; 32])]);
+            seg.process_frame(&f, reply).unwrap();
+            datagrams(reply)[0].1.clone()
+        };
+        let before = read(&mut seg, &mut reply);
+        assert_eq!(
+            WheelStatusRepr::from_bytes(&before).unwrap(),
+            seg.base().wheel_status(0).unwrap()
+        );
+        seg.base_mut().inject_fault(0, 1 << 3);
+        // Time has not moved: SM3 still shows the old status.
+        assert_eq!(read(&mut seg, &mut reply), before);
+        seg.base_mut().advance(0.001);
+        let after = read(&mut seg, &mut reply);
+        assert_eq!(
+            WheelStatusRepr::from_bytes(&after).unwrap(),
+            seg.base().wheel_status(0).unwrap()
+        );
+        assert_ne!(after, before);
     }
 }

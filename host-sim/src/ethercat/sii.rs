@@ -452,7 +452,11 @@ mod tests {
         // A hand-computed case: one 0x00 byte. 0xFF shifted through poly 0x07 eight times.
         let mut c = 0xFFu8;
         for _ in 0..8 {
-            c = if c & 0x80 != 0 { (c << 1) ^ 0x07 } else { c << 1 };
+            c = if c & 0x80 != 0 {
+                (c << 1) ^ 0x07
+            } else {
+                c << 1
+            };
         }
         assert_eq!(SII_CRC.checksum(&[0x00]), c);
     }
@@ -467,7 +471,12 @@ mod tests {
         assert_eq!(dword(&img, 0x0A), 1632);
         assert_eq!(dword(&img, 0x0E), 0x1632_0003);
         assert_eq!(
-            [word(&img, 0x18), word(&img, 0x19), word(&img, 0x1A), word(&img, 0x1B)],
+            [
+                word(&img, 0x18),
+                word(&img, 0x19),
+                word(&img, 0x1A),
+                word(&img, 0x1B)
+            ],
             [0x1000, 128, 0x1080, 128]
         );
         assert_eq!(word(&img, 0x1C) & 0x04, 0, "no CoE");
@@ -508,7 +517,10 @@ mod tests {
         assert_eq!(&cats[0].data[2..11], b"TMCM-1632");
         // General: order and name point at string 1, no CoE details.
         assert_eq!(cats[1].data.len(), 32);
-        assert_eq!((cats[1].data[2], cats[1].data[3], cats[1].data[5]), (1, 1, 0));
+        assert_eq!(
+            (cats[1].data[2], cats[1].data[3], cats[1].data[5]),
+            (1, 1, 0)
+        );
         // SyncManagers: 4 × 8 bytes.
         let sm = cats[3].data;
         assert_eq!(sm.len(), 32);
