@@ -484,3 +484,56 @@ fn the_link_also_runs_on_its_own_thread() {
     pump.join().expect("pump thread").expect("pump result");
     assert!(segment.lock().unwrap().counters().frames > 100);
 }
+
+#[test]
+fn init_works_with_a_4_byte_sii_window_and_a_slow_eeprom() {
+    let esc = EscConfig {
+        sii_8_byte_reads: false,
+        sii_busy_polls: 3,
+        ..EscConfig::default()
+    };
+    let segment = RefCell::new(YoubotSegment::with_esc_config(
+        SimBaseConfig::default(),
+        esc,
+    ));
+    let (tx, rx, pdu_loop) = storage().try_split().expect("split");
+    let md = MainDevice::new(pdu_loop, timeouts(), config());
+    run_with(&segment, InProcessLink::new(tx, rx), async {
+        let (group, _) = bring_up(&md).await;
+        let names: Vec<String> = group.iter(&md).map(|sd| sd.name().to_string()).collect();
+        assert_eq!(names[0], "KR-845");
+        assert_eq!(names[4], "TMCM-1632");
+        let sd = group.subdevice(&md, wheel_device(0)).unwrap();
+        assert_eq!(sd.io_raw().inputs().len(), 32);
+    });
+}
+
+#[test]
+fn a_corrupt_sii_checksum_is_flagged_but_ethercrab_carries_on() {
+    let segment = RefCell::new(YoubotSegment::new(SimBaseConfig::default()));
+    {
+        let mut seg = segment.borrow_mut();
+        let esc = seg.esc_mut(wheel_device(1)).unwrap();
+        let mut image = esc.sii().to_vec();
+        image[14] ^= 0x5A;
+        esc.set_sii(image);
+    }
+    let (tx, rx, pdu_loop) = storage().try_split().expect("split");
+    let md = MainDevice::new(pdu_loop, timeouts(), config());
+    run_with(&segment, InProcessLink::new(tx, rx), async {
+        // ethercrab "clears" SII errors by writing SII control and trusting the FPWR echo, so a
+        // checksum error does not stop it; the bit stays visible to anyone who reads it.
+        let group = md
+            .init_single_group::<MAX_SUBDEVICES, MAX_PDI>(|| 0)
+            .await
+            .expect("init despite the checksum error");
+        for (i, sd) in group.iter(&md).enumerate() {
+            let ctl: u16 = sd.register_read(0x0502u16).await.expect("SII control");
+            assert_eq!(
+                ctl & 0x0800 != 0,
+                i == wheel_device(1),
+                "checksum-error bit on device {i}"
+            );
+        }
+    });
+}

@@ -146,6 +146,11 @@ pub struct EscConfig {
     /// SAFE-OP → OP waits until process-data outputs have been written once (as the SOEM
     /// youBot bring-up provides them before requesting OP); otherwise it is immediate.
     pub op_waits_for_outputs: bool,
+    /// The SII data window is 8 bytes (SII control bit 6 set); otherwise 4.
+    pub sii_8_byte_reads: bool,
+    /// After an SII command, how many EtherCAT reads of SII control (0x0503) still see the busy
+    /// bit (15); 0 = never busy.
+    pub sii_busy_polls: u8,
 }
 
 impl Default for EscConfig {
@@ -157,6 +162,8 @@ impl Default for EscConfig {
             ram_kb: 8,
             ports_open: [true, false, false, false],
             op_waits_for_outputs: true,
+            sii_8_byte_reads: true,
+            sii_busy_polls: 1,
         }
     }
 }
@@ -215,6 +222,8 @@ pub struct Esc {
     outputs_since_safe_op: bool,
     /// OP was requested and waits for outputs.
     op_pending: bool,
+    /// Reads of SII control left that show busy.
+    sii_busy_left: u8,
 }
 
 enum Access {
@@ -239,6 +248,7 @@ impl Esc {
             fresh_outputs: false,
             outputs_since_safe_op: false,
             op_pending: false,
+            sii_busy_left: 0,
         };
         esc.power_on();
         esc
@@ -271,8 +281,11 @@ impl Esc {
         self.set16(reg::WATCHDOG_DIVIDER, 0x09C2);
         self.set16(reg::WATCHDOG_PDI, 0x03E8);
         self.set16(reg::WATCHDOG_SM, 0x03E8);
-        // SII control: 8-byte reads (bit 6).
-        self.set16(reg::SII_CONTROL, 0x0040);
+        // SII control: bit 6 = 8-byte reads.
+        self.set16(
+            reg::SII_CONTROL,
+            if c.sii_8_byte_reads { 0x0040 } else { 0x0000 },
+        );
         self.load_sii_config();
     }
 
@@ -439,7 +452,15 @@ impl Esc {
             if self.is_dc(a) {
                 return None;
             }
-            return self.regs.get(a as usize).copied();
+            let v = self.regs.get(a as usize).copied();
+            if a == u32::from(reg::SII_CONTROL) + 1 && self.sii_busy_left > 0 {
+                self.sii_busy_left -= 1;
+                if self.sii_busy_left == 0 {
+                    let ctl = self.get16(reg::SII_CONTROL);
+                    self.set16(reg::SII_CONTROL, ctl & !0x8000);
+                }
+            }
+            return v;
         }
         let i = (a - RAM_START) as usize;
         let v = *self.ram.get(i)?;
@@ -561,6 +582,11 @@ impl Esc {
         // Commands self-clear; errors from an earlier command are cleared by a new one.
         let mut status = (ctl & 0x0841) & !0x0700;
         let pdi_owns = self.regs[usize::from(reg::SII_CONFIG)] & 0x01 != 0;
+        if self.sii_busy_left > 0 {
+            // Busy: the command bits are dropped, the running command goes on.
+            self.set16(reg::SII_CONTROL, (ctl & !0x0700) | 0x8000);
+            return;
+        }
         if cmd == 0 || pdi_owns {
             self.set16(reg::SII_CONTROL, status | (ctl & 0x2000));
             return;
@@ -573,7 +599,8 @@ impl Esc {
         ]) as usize;
         match cmd {
             0x01 => {
-                for k in 0..8 {
+                let window = if self.config.sii_8_byte_reads { 8 } else { 4 };
+                for k in 0..window {
                     let v = addr
                         .checked_mul(2)
                         .and_then(|b| self.sii.get(b + k).copied())
@@ -599,8 +626,10 @@ impl Esc {
         // A reload may have changed the checksum-error bit.
         let now = self.get16(reg::SII_CONTROL);
         status = (status & !0x0800) | (now & 0x0800);
-        // Write enable is cleared after every command.
-        self.set16(reg::SII_CONTROL, status & !0x0001);
+        // Write enable is cleared after every command; busy while the command "runs".
+        self.sii_busy_left = self.config.sii_busy_polls;
+        let busy = if self.sii_busy_left > 0 { 0x8000 } else { 0 };
+        self.set16(reg::SII_CONTROL, (status & !0x0001) | busy);
     }
 
     fn sm_matches(&self, usage: SmUsage) -> bool {
@@ -952,15 +981,24 @@ mod tests {
             &[0x00, 0x01, 0x08, 0x00, 0x00, 0x00],
         );
         assert_eq!(wkc, 1);
-        let ctl = esc.peek(reg::SII_CONTROL, 2);
         assert_eq!(
-            ctl,
+            esc.peek(reg::SII_CONTROL, 2),
+            vec![0x40, 0x80],
+            "busy, 8-byte reads"
+        );
+        // The first read of SII control still sees busy, the next does not.
+        let (d, _, _) = run(&mut esc, Command::Aprd, 0x0502_0000, &[0; 2]);
+        assert_eq!(d, vec![0x40, 0x80]);
+        let (d, _, _) = run(&mut esc, Command::Aprd, 0x0502_0000, &[0; 2]);
+        assert_eq!(
+            d,
             vec![0x40, 0x00],
             "not busy, 8-byte reads, command cleared"
         );
         assert_eq!(esc.peek(reg::SII_DATA, 8), esc.sii()[16..24].to_vec());
         // While the PDI owns the EEPROM, commands are ignored.
         run(&mut esc, Command::Bwr, 0x0500_0000, &[0x01]);
+        run(&mut esc, Command::Bwr, 0x0504_0000, &[0x00, 0x00]);
         run(
             &mut esc,
             Command::Bwr,
@@ -977,6 +1015,36 @@ mod tests {
             &[0x00, 0x01, 0xFF, 0xFF, 0x00, 0x00],
         );
         assert_eq!(esc.peek(reg::SII_DATA, 8), vec![0xFF; 8]);
+        // A command while busy is dropped.
+        run(
+            &mut esc,
+            Command::Bwr,
+            0x0502_0000,
+            &[0x00, 0x01, 0x08, 0x00, 0x00, 0x00],
+        );
+        assert_eq!(esc.peek(reg::SII_DATA, 8), vec![0xFF; 8]);
+    }
+
+    #[test]
+    fn four_byte_sii_window() {
+        let mut esc = Esc::new(
+            EscConfig {
+                sii_8_byte_reads: false,
+                sii_busy_polls: 0,
+                ..EscConfig::default()
+            },
+            DeviceSpec::tmcm_1632(0),
+        );
+        assert_eq!(esc.peek(reg::SII_CONTROL, 2), vec![0x00, 0x00]);
+        run(
+            &mut esc,
+            Command::Bwr,
+            0x0502_0000,
+            &[0x00, 0x01, 0x08, 0x00, 0x00, 0x00],
+        );
+        let mut want = esc.sii()[16..20].to_vec();
+        want.extend_from_slice(&[0; 4]);
+        assert_eq!(esc.peek(reg::SII_DATA, 8), want);
     }
 
     #[test]
