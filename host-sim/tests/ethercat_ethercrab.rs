@@ -537,3 +537,60 @@ fn a_corrupt_sii_checksum_is_flagged_but_ethercrab_carries_on() {
         }
     });
 }
+
+#[test]
+fn the_power_board_and_the_wheels_can_be_separate_groups() {
+    #[derive(Default)]
+    struct Groups {
+        power: SubDeviceGroup<1, 8>,
+        wheels: SubDeviceGroup<4, MAX_PDI>,
+    }
+    let segment = RefCell::new(YoubotSegment::new(SimBaseConfig::default()));
+    let (tx, rx, pdu_loop) = storage().try_split().expect("split");
+    let md = MainDevice::new(pdu_loop, timeouts(), config());
+    run_with(&segment, InProcessLink::new(tx, rx), async {
+        let Groups { power, wheels } = md
+            .init::<MAX_SUBDEVICES, _>(
+                || 0,
+                Groups::default(),
+                |g: &Groups, sd| match sd.name() {
+                    "KR-845" => Ok(&g.power),
+                    "TMCM-1632" => Ok(&g.wheels),
+                    _ => Err(Error::UnknownSubDevice),
+                },
+            )
+            .await
+            .expect("init");
+        assert_eq!((power.len(), wheels.len()), (1, 4));
+        let power = power.into_op(&md).await.expect("KR-845 to OP");
+        let wheels = wheels.into_safe_op(&md).await.expect("wheels to SAFE-OP");
+        let wheels = wheels.request_into_op(&md).await.expect("request OP");
+        let mut all_op = false;
+        for _ in 0..5 {
+            let r = wheels.tx_rx(&md).await.expect("wheels cycle");
+            assert_eq!(r.working_counter, 12);
+            if r.all_op() {
+                all_op = true;
+                break;
+            }
+        }
+        assert!(all_op);
+        let r = power.tx_rx(&md).await.expect("power cycle");
+        assert!(r.all_op());
+        assert_eq!(r.working_counter, 0, "no process data on the KR-845");
+        // Wheel 0 is the group's first SubDevice now.
+        let sd = wheels.subdevice(&md, 0).unwrap();
+        sd.io_raw_mut().outputs().copy_from_slice(
+            &WheelCommandRepr {
+                setpoint: -50,
+                mode: ControllerMode::Velocity,
+            }
+            .to_bytes(),
+        );
+        wheels.tx_rx(&md).await.expect("cycle");
+        assert_eq!(
+            segment.borrow().base().wheel_command(0),
+            Some((ControllerMode::Velocity, -50))
+        );
+    });
+}
