@@ -594,3 +594,101 @@ fn the_power_board_and_the_wheels_can_be_separate_groups() {
         );
     });
 }
+
+#[test]
+fn a_stall_trips_the_sm_watchdog_and_the_youbot_recovery_brings_the_wheels_back() {
+    let esc = EscConfig {
+        sm_watchdog: true,
+        ..EscConfig::default()
+    };
+    let segment = RefCell::new(YoubotSegment::with_esc_config(
+        SimBaseConfig {
+            start_initialised: true,
+            ..SimBaseConfig::default()
+        },
+        esc,
+    ));
+    let (tx, rx, pdu_loop) = storage().try_split().expect("split");
+    let md = MainDevice::new(pdu_loop, timeouts(), config());
+    run_with(&segment, InProcessLink::new(tx, rx), async {
+        let (group, _) = bring_up(&md).await;
+        let go = WheelCommandRepr {
+            setpoint: 200,
+            mode: ControllerMode::Velocity,
+        };
+        for w in 0..4 {
+            wheel_outputs(&group, &md, w, go);
+        }
+        for _ in 0..5 {
+            segment.borrow_mut().base_mut().advance(0.01);
+            let r = group.tx_rx(&md).await.expect("cycle");
+            assert!(r.all_op());
+        }
+        // The master stalls for 200 ms of simulated time: past the 100 ms SM watchdog and
+        // SimBase's 100 ms EtherCAT timeout (parameter 90).
+        segment.borrow_mut().base_mut().advance(0.2);
+        let r = group.tx_rx(&md).await.expect("cycle");
+        assert_eq!(
+            r.subdevice_states[0],
+            SubDeviceState::Op,
+            "the KR-845 has no watchdog"
+        );
+        for w in 0..4 {
+            assert_eq!(r.subdevice_states[wheel_device(w)], SubDeviceState::SafeOp);
+            let sd = group.subdevice(&md, wheel_device(w)).unwrap();
+            match sd.status().await {
+                Err(Error::SubDevice(AlStatusCode::SyncManagerWatchdog)) => {}
+                other => panic!("wheel {w}: expected the SM watchdog code, got {other:?}"),
+            }
+            // The next outputs re-armed the watchdog; its counter keeps the expiry.
+            let expiries: u8 = sd.register_read(0x0442u16).await.unwrap();
+            assert_eq!(expiries, 1, "SM watchdog counter");
+        }
+        // Recovery with public ethercrab calls only: acknowledge (SAFE-OP + error ack), request
+        // OP, cycle until OP, and only then clear the TMCM's EtherCAT-timeout flag with SAP 158
+        // over the mailbox: cleared earlier, it latches again while no outputs are applied.
+        for w in 0..4 {
+            let sd = group.subdevice(&md, wheel_device(w)).unwrap();
+            sd.register_write(0x0120u16, 0x0014u16).await.expect("ack");
+            sd.register_write(0x0120u16, 0x0008u16)
+                .await
+                .expect("request OP");
+        }
+        let mut back = false;
+        for _ in 0..5 {
+            segment.borrow_mut().base_mut().advance(0.01);
+            if group.tx_rx(&md).await.expect("cycle").all_op() {
+                back = true;
+                break;
+            }
+        }
+        assert!(back, "all wheels back in OP");
+        let latched = WheelStatusRepr::from_bytes(&wheel_inputs(&group, &md, 0)).unwrap();
+        assert!(latched.flags.contains(StatusFlags::ETHERCAT_TIMEOUT));
+        for w in 0..4 {
+            let reply =
+                tmcl_via_registers(&group, &md, w, TmclRequestRepr::drive(Opcode::Sap, 158, 0))
+                    .await;
+            assert_eq!(
+                TmclReplyRepr::from_bytes(&reply).unwrap().status,
+                TmclStatus::Ok
+            );
+        }
+        for _ in 0..20 {
+            segment.borrow_mut().base_mut().advance(0.01);
+            group.tx_rx(&md).await.expect("cycle");
+        }
+        for w in 0..4 {
+            let st = WheelStatusRepr::from_bytes(&wheel_inputs(&group, &md, w)).unwrap();
+            assert!(
+                !st.flags.contains(StatusFlags::ETHERCAT_TIMEOUT),
+                "wheel {w}"
+            );
+            assert!(
+                st.velocity_rpm > 150,
+                "wheel {w} turns again: {} rpm",
+                st.velocity_rpm
+            );
+        }
+    });
+}

@@ -77,6 +77,10 @@ pub mod reg {
     pub const WATCHDOG_PDI: u16 = 0x0410;
     /// SM watchdog time (u16).
     pub const WATCHDOG_SM: u16 = 0x0420;
+    /// Process-data watchdog status (u16): bit 0 = 0 when expired.
+    pub const WATCHDOG_STATUS: u16 = 0x0440;
+    /// Process-data watchdog counter (u8): expiries.
+    pub const WATCHDOG_COUNTER: u16 = 0x0442;
     /// SII configuration / ownership (u16).
     pub const SII_CONFIG: u16 = 0x0500;
     /// SII control/status (u16).
@@ -151,6 +155,11 @@ pub struct EscConfig {
     /// After an SII command, how many EtherCAT reads of SII control (0x0503) still see the busy
     /// bit (15); 0 = never busy.
     pub sii_busy_polls: u8,
+    /// The SyncManager watchdog is enforced: a device in OP whose outputs SM (with its
+    /// watchdog bit, control bit 6) has not been written for the time registers 0x0400/0x0420
+    /// give (100 ms by default) drops to SAFE-OP with 0x001B. Off by default: whether a TMCM
+    /// does this is not known.
+    pub sm_watchdog: bool,
 }
 
 impl Default for EscConfig {
@@ -164,6 +173,7 @@ impl Default for EscConfig {
             op_waits_for_outputs: true,
             sii_8_byte_reads: true,
             sii_busy_polls: 1,
+            sm_watchdog: false,
         }
     }
 }
@@ -281,6 +291,8 @@ impl Esc {
         self.set16(reg::WATCHDOG_DIVIDER, 0x09C2);
         self.set16(reg::WATCHDOG_PDI, 0x03E8);
         self.set16(reg::WATCHDOG_SM, 0x03E8);
+        // Process-data watchdog status: 1 = active or disabled (not expired).
+        self.set16(reg::WATCHDOG_STATUS, 0x0001);
         // SII control: bit 6 = 8-byte reads.
         self.set16(
             reg::SII_CONTROL,
@@ -386,6 +398,36 @@ impl Esc {
         if state == al::INIT {
             self.full = [false; CHANNELS];
             self.refresh_sm_status();
+        }
+    }
+
+    /// The SyncManager watchdog time the registers give: (divider 0x0400 + 2) × 40 ns × the SM
+    /// watchdog 0x0420, seconds; `None` when it is 0 (disabled), when the device has no outputs
+    /// SM, or when that SM does not enable its watchdog.
+    pub fn sm_watchdog_s(&self) -> Option<f64> {
+        let (n, _) = self.spec.sm(SmUsage::Outputs)?;
+        if self.sm(n).control & 0x40 == 0 {
+            return None;
+        }
+        let div = f64::from(self.get16(reg::WATCHDOG_DIVIDER));
+        let wd = self.get16(reg::WATCHDOG_SM);
+        (wd != 0).then(|| (div + 2.0) * 40e-9 * f64::from(wd))
+    }
+
+    /// Whether [`EscConfig::sm_watchdog`] is on.
+    pub fn enforces_sm_watchdog(&self) -> bool {
+        self.config.sm_watchdog
+    }
+
+    /// The SM watchdog expired: status bit cleared, counter incremented, and the application
+    /// drops to SAFE-OP with 0x001B (if it was in OP).
+    pub fn expire_sm_watchdog(&mut self) {
+        let status = self.get16(reg::WATCHDOG_STATUS);
+        self.set16(reg::WATCHDOG_STATUS, status & !0x0001);
+        let c = &mut self.regs[usize::from(reg::WATCHDOG_COUNTER)];
+        *c = c.saturating_add(1);
+        if self.al_status().state == al::OP {
+            self.force_al_state(al::SAFE_OP, al_code::SM_WATCHDOG);
         }
     }
 
@@ -514,6 +556,7 @@ impl Esc {
             self.ram[i] = v;
             if a == s.last() {
                 self.fresh_outputs = true;
+                self.regs[usize::from(reg::WATCHDOG_STATUS)] |= 0x01;
                 if self.al_status().state >= al::SAFE_OP {
                     self.outputs_since_safe_op = true;
                 }

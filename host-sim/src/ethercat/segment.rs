@@ -88,6 +88,8 @@ pub struct YoubotSegment {
     lose_next: u32,
     /// SimBase time when SM3 was last written, seconds.
     inputs_time_s: Option<f64>,
+    /// SimBase time when each wheel's outputs were last written completely, seconds.
+    outputs_time_s: [Option<f64>; WHEELS],
 }
 
 impl YoubotSegment {
@@ -123,6 +125,7 @@ impl YoubotSegment {
             counters: SegmentCounters::default(),
             lose_next: 0,
             inputs_time_s: None,
+            outputs_time_s: [None; WHEELS],
         }
     }
 
@@ -200,6 +203,7 @@ impl YoubotSegment {
             self.counters.lost_frames += 1;
             return Ok(Delivery::Lost);
         }
+        self.check_sm_watchdogs();
         self.refresh_inputs_if_time_moved();
         reply.extend_from_slice(frame);
         // Checked above; the copy is the same bytes.
@@ -261,6 +265,24 @@ impl YoubotSegment {
         self.inputs_time_s = Some(now);
     }
 
+    /// Before a frame: a wheel in OP whose outputs are older than its SM watchdog time (in
+    /// simulated time) expires, when its ESC enforces the watchdog.
+    fn check_sm_watchdogs(&mut self) {
+        let now = self.base.time_s();
+        for w in 0..WHEELS {
+            let esc = &mut self.nodes[wheel_device(w)].esc;
+            if !esc.enforces_sm_watchdog() || esc.al_status().state != al::OP {
+                continue;
+            }
+            let (Some(wd), Some(last)) = (esc.sm_watchdog_s(), self.outputs_time_s[w]) else {
+                continue;
+            };
+            if now - last > wd {
+                esc.expire_sm_watchdog();
+            }
+        }
+    }
+
     fn run_applications(&mut self) {
         for n in &mut self.nodes {
             n.esc.pdi_poll();
@@ -299,6 +321,7 @@ impl YoubotSegment {
             let Some(out) = node.esc.pdi_take_outputs() else {
                 continue;
             };
+            self.outputs_time_s[w] = Some(self.base.time_s());
             let s = node.esc.al_status();
             if s.state == al::OP && !s.error && out.len() >= WHEEL_COMMAND_LEN {
                 cmd.copy_from_slice(&out[..WHEEL_COMMAND_LEN]);
