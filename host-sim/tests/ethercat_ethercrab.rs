@@ -692,3 +692,39 @@ fn a_stall_trips_the_sm_watchdog_and_the_youbot_recovery_brings_the_wheels_back(
         }
     });
 }
+
+#[test]
+fn a_cut_cable_leaves_ethercrab_with_fewer_subdevices() {
+    let segment = RefCell::new(YoubotSegment::new(SimBaseConfig::default()));
+    segment.borrow_mut().cut_cable_after(Some(wheel_device(1)));
+    let (tx, rx, pdu_loop) = storage().try_split().expect("split");
+    let md = MainDevice::new(pdu_loop, timeouts(), config());
+    run_with(&segment, InProcessLink::new(tx, rx), async {
+        let group = md
+            .init_single_group::<MAX_SUBDEVICES, MAX_PDI>(|| 0)
+            .await
+            .expect("init");
+        // A youBot backend must refuse this: two wheels are missing.
+        assert_eq!(group.len(), 3);
+        assert_eq!(md.num_subdevices(), 3);
+    });
+}
+
+#[test]
+fn a_cable_cut_while_cycling_shortens_the_working_counter() {
+    let segment = RefCell::new(YoubotSegment::new(SimBaseConfig::default()));
+    let (tx, rx, pdu_loop) = storage().try_split().expect("split");
+    let md = MainDevice::new(pdu_loop, timeouts(), config());
+    run_with(&segment, InProcessLink::new(tx, rx), async {
+        let (group, _) = bring_up(&md).await;
+        segment.borrow_mut().cut_cable_after(Some(wheel_device(1)));
+        let r = group.tx_rx(&md).await.expect("cycle");
+        assert_eq!(r.working_counter, 6, "two TMCMs left");
+        assert_eq!(r.subdevice_states[wheel_device(2)], SubDeviceState::None);
+        assert_eq!(r.subdevice_states[wheel_device(3)], SubDeviceState::None);
+        segment.borrow_mut().cut_cable_after(None);
+        let r = group.tx_rx(&md).await.expect("cycle");
+        assert_eq!(r.working_counter, 12);
+        assert!(r.all_op());
+    });
+}

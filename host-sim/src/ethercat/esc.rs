@@ -276,16 +276,7 @@ impl Esc {
         self.regs[usize::from(reg::PORT_DESCRIPTOR)] = 0x0F;
         // Features: no FMMU bit operations beyond bytes, no DC (bit 2 clear).
         self.set16(reg::FEATURES, 0x0000);
-        let mut dl = 0x0003u16; // PDI operational, PDI watchdog reloaded
-        for (p, open) in c.ports_open.iter().enumerate() {
-            if *open {
-                dl |= 1 << (4 + p); // link
-                dl |= 1 << (9 + 2 * p); // communication established
-            } else {
-                dl |= 1 << (8 + 2 * p); // loop closed
-            }
-        }
-        self.set16(reg::DL_STATUS, dl);
+        self.update_dl_status();
         self.set16(reg::AL_CONTROL, u16::from(al::INIT));
         self.set16(reg::AL_STATUS, u16::from(al::INIT));
         self.set16(reg::WATCHDOG_DIVIDER, 0x09C2);
@@ -299,6 +290,28 @@ impl Esc {
             if c.sii_8_byte_reads { 0x0040 } else { 0x0000 },
         );
         self.load_sii_config();
+    }
+
+    fn update_dl_status(&mut self) {
+        let mut dl = 0x0003u16; // PDI operational, PDI watchdog reloaded
+        for (p, open) in self.config.ports_open.iter().enumerate() {
+            if *open {
+                dl |= 1 << (4 + p); // link
+                dl |= 1 << (9 + 2 * p); // communication established
+            } else {
+                dl |= 1 << (8 + 2 * p); // loop closed
+            }
+        }
+        self.set16(reg::DL_STATUS, dl);
+    }
+
+    /// Opens or closes port `port` (0..4): DL status shows its link and loop state. Out-of-range
+    /// ports are ignored.
+    pub fn set_port_open(&mut self, port: usize, open: bool) {
+        if let Some(p) = self.config.ports_open.get_mut(port) {
+            *p = open;
+            self.update_dl_status();
+        }
     }
 
     /// Loads the ESC configuration area from the SII (alias, PDI control), or flags a checksum

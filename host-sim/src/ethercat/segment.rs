@@ -90,6 +90,8 @@ pub struct YoubotSegment {
     inputs_time_s: Option<f64>,
     /// SimBase time when each wheel's outputs were last written completely, seconds.
     outputs_time_s: [Option<f64>; WHEELS],
+    /// The cable is cut after this device: frames turn back there.
+    cut_after: Option<usize>,
 }
 
 impl YoubotSegment {
@@ -126,6 +128,7 @@ impl YoubotSegment {
             lose_next: 0,
             inputs_time_s: None,
             outputs_time_s: [None; WHEELS],
+            cut_after: None,
         }
     }
 
@@ -176,6 +179,22 @@ impl YoubotSegment {
         self.force_safe_op(device, al_code::SM_WATCHDOG);
     }
 
+    /// Fault: the cable after device `device` is cut (`Some`) or mended (`None`). Frames turn
+    /// back at that device, whose port 1 closes (DL status shows no link), so devices after it
+    /// are gone from the bus: a master counts fewer SubDevices ("not enough EtherCAT slaves",
+    /// youbot.md §5), and running cycles lose their working counters.
+    pub fn cut_cable_after(&mut self, device: Option<usize>) {
+        if let Some(old) = self.cut_after.take() {
+            if let Some(n) = self.nodes.get_mut(old) {
+                n.esc.set_port_open(1, old + 1 < DEVICES);
+            }
+        }
+        if let Some(d) = device.filter(|&d| d < DEVICES) {
+            self.nodes[d].esc.set_port_open(1, false);
+            self.cut_after = Some(d);
+        }
+    }
+
     /// Fault: the next `n` well-formed frames are lost before reaching the first device.
     pub fn lose_frames(&mut self, n: u32) {
         self.lose_next = self.lose_next.saturating_add(n);
@@ -215,7 +234,8 @@ impl YoubotSegment {
         let mut src = out.src_mac();
         src[0] |= 0x02;
         out.set_src_mac(src);
-        for node in self.nodes.iter_mut().filter(|n| !n.silent) {
+        let reached = self.cut_after.map_or(DEVICES, |c| c + 1);
+        for node in self.nodes.iter_mut().take(reached).filter(|n| !n.silent) {
             for &off in &offsets {
                 if let Some(mut dg) = out.datagram_at_mut(off) {
                     node.esc.process(&mut dg);
@@ -422,6 +442,27 @@ mod tests {
         assert!(seg.process_frame(&f[..10], &mut reply).is_err());
         let c = seg.counters();
         assert_eq!((c.frames, c.lost_frames, c.bad_frames), (4, 2, 1));
+    }
+
+    #[test]
+    fn a_cut_cable_hides_the_devices_behind_it() {
+        let mut seg = YoubotSegment::new(SimBaseConfig::default());
+        let mut reply = Vec::new();
+        let f = frame(&[
+            (Command::Brd, 0, vec![0]),
+            (Command::Aprd, 0x0110_FFFE, vec![0, 0]),
+        ]);
+        seg.cut_cable_after(Some(wheel_device(1)));
+        seg.process_frame(&f, &mut reply).unwrap();
+        let d = datagrams(&reply);
+        assert_eq!(d[0].2, 3, "KR-845 and two wheels");
+        // Position 2 (wheel 1): port 0 link only now.
+        assert_eq!(d[1].1[0] & 0xF0, 0x10);
+        seg.cut_cable_after(None);
+        seg.process_frame(&f, &mut reply).unwrap();
+        let d = datagrams(&reply);
+        assert_eq!(d[0].2, 5);
+        assert_eq!(d[1].1[0] & 0xF0, 0x30, "ports 0 and 1 again");
     }
 
     #[test]
