@@ -47,12 +47,31 @@ fn storage() -> &'static Storage {
     Box::leak(Box::new(Storage::new()))
 }
 
+/// Generous wall-clock timeouts: every frame is answered within the poll that sends it, so
+/// these only fire for a frame that is really lost, or when a loaded machine stalls the test
+/// thread (ethercrab's default EEPROM timeout, 10 ms, is short enough for that to happen).
 fn timeouts() -> Timeouts {
     Timeouts {
-        // Only a lost frame waits this long; everything else is answered in the same poll.
-        pdu: Duration::from_millis(20),
-        state_transition: Duration::from_millis(500),
+        pdu: Duration::from_secs(2),
+        eeprom: Duration::from_secs(2),
+        state_transition: Duration::from_secs(5),
         ..Timeouts::default()
+    }
+}
+
+/// [`timeouts`] with a short PDU timeout, for tests that lose frames on purpose.
+fn lossy_timeouts() -> Timeouts {
+    Timeouts {
+        pdu: Duration::from_millis(100),
+        ..timeouts()
+    }
+}
+
+/// [`timeouts`] with a short state-transition timeout, for tests that expect one.
+fn impatient_timeouts() -> Timeouts {
+    Timeouts {
+        state_transition: Duration::from_millis(300),
+        ..timeouts()
     }
 }
 
@@ -312,7 +331,7 @@ fn ethercrab_brings_the_segment_to_op_and_drives_the_wheels() {
 fn plain_into_op_times_out_when_the_wheels_wait_for_outputs() {
     let segment = RefCell::new(YoubotSegment::new(SimBaseConfig::default()));
     let (tx, rx, pdu_loop) = storage().try_split().expect("split");
-    let md = MainDevice::new(pdu_loop, timeouts(), config());
+    let md = MainDevice::new(pdu_loop, impatient_timeouts(), config());
     run_with(&segment, InProcessLink::new(tx, rx), async {
         let group = md
             .init_single_group::<MAX_SUBDEVICES, MAX_PDI>(|| 0)
@@ -427,7 +446,7 @@ fn a_safe_op_drop_is_visible_and_stops_the_outputs() {
 fn a_lost_frame_is_an_ethercrab_timeout_and_the_next_cycle_works() {
     let segment = RefCell::new(YoubotSegment::new(SimBaseConfig::default()));
     let (tx, rx, pdu_loop) = storage().try_split().expect("split");
-    let md = MainDevice::new(pdu_loop, timeouts(), config());
+    let md = MainDevice::new(pdu_loop, lossy_timeouts(), config());
     run_with(&segment, InProcessLink::new(tx, rx), async {
         let (group, _) = bring_up(&md).await;
         segment.borrow_mut().lose_frames(1);
