@@ -153,7 +153,9 @@ pub struct EscConfig {
     /// The SII data window is 8 bytes (SII control bit 6 set); otherwise 4.
     pub sii_8_byte_reads: bool,
     /// After an SII command, how many EtherCAT reads of SII control (0x0503) still see the busy
-    /// bit (15); 0 = never busy.
+    /// bit (15); 0 (the default) = never busy. A real EEPROM is busy for some µs; a master that
+    /// polls only once per bus cycle then sees it, and ethercrab's 10 ms default EEPROM timeout
+    /// covers only a few such polls.
     pub sii_busy_polls: u8,
     /// The SyncManager watchdog is enforced: a device in OP whose outputs SM (with its
     /// watchdog bit, control bit 6) has not been written for the time registers 0x0400/0x0420
@@ -172,7 +174,7 @@ impl Default for EscConfig {
             ports_open: [true, false, false, false],
             op_waits_for_outputs: true,
             sii_8_byte_reads: true,
-            sii_busy_polls: 1,
+            sii_busy_polls: 0,
             sm_watchdog: false,
         }
     }
@@ -970,7 +972,13 @@ mod tests {
     use super::*;
 
     fn tmcm() -> Esc {
-        Esc::new(EscConfig::default(), DeviceSpec::tmcm_1632(0))
+        Esc::new(
+            EscConfig {
+                sii_busy_polls: 1,
+                ..EscConfig::default()
+            },
+            DeviceSpec::tmcm_1632(0),
+        )
     }
 
     /// Runs one datagram through `esc`; returns (data, wkc, adp after).
