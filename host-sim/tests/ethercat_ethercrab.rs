@@ -47,12 +47,31 @@ fn storage() -> &'static Storage {
     Box::leak(Box::new(Storage::new()))
 }
 
+/// Generous wall-clock timeouts: every frame is answered within the poll that sends it, so
+/// these only fire for a frame that is really lost, or when a loaded machine stalls the test
+/// thread (ethercrab's default EEPROM timeout, 10 ms, is short enough for that to happen).
 fn timeouts() -> Timeouts {
     Timeouts {
-        // Only a lost frame waits this long; everything else is answered in the same poll.
-        pdu: Duration::from_millis(20),
-        state_transition: Duration::from_millis(500),
+        pdu: Duration::from_secs(2),
+        eeprom: Duration::from_secs(2),
+        state_transition: Duration::from_secs(5),
         ..Timeouts::default()
+    }
+}
+
+/// [`timeouts`] with a short PDU timeout, for tests that lose frames on purpose.
+fn lossy_timeouts() -> Timeouts {
+    Timeouts {
+        pdu: Duration::from_millis(100),
+        ..timeouts()
+    }
+}
+
+/// [`timeouts`] with a short state-transition timeout, for tests that expect one.
+fn impatient_timeouts() -> Timeouts {
+    Timeouts {
+        state_transition: Duration::from_millis(300),
+        ..timeouts()
     }
 }
 
@@ -283,7 +302,7 @@ fn ethercrab_brings_the_segment_to_op_and_drives_the_wheels() {
         // GGP 90 (EtherCAT timeout) through ethercrab's Command API with runtime lengths.
         let sd = group.subdevice(&md, wheel_device(3)).unwrap();
         let addr = sd.configured_address();
-        let mut req = vec![0u8; MBX];
+        let mut req = [0u8; MBX];
         let mut ggp = TmclRequestRepr::drive(Opcode::Ggp, 90, 0);
         ggp.module = 0;
         req[..8].copy_from_slice(&ggp.to_bytes());
@@ -312,7 +331,7 @@ fn ethercrab_brings_the_segment_to_op_and_drives_the_wheels() {
 fn plain_into_op_times_out_when_the_wheels_wait_for_outputs() {
     let segment = RefCell::new(YoubotSegment::new(SimBaseConfig::default()));
     let (tx, rx, pdu_loop) = storage().try_split().expect("split");
-    let md = MainDevice::new(pdu_loop, timeouts(), config());
+    let md = MainDevice::new(pdu_loop, impatient_timeouts(), config());
     run_with(&segment, InProcessLink::new(tx, rx), async {
         let group = md
             .init_single_group::<MAX_SUBDEVICES, MAX_PDI>(|| 0)
@@ -427,7 +446,7 @@ fn a_safe_op_drop_is_visible_and_stops_the_outputs() {
 fn a_lost_frame_is_an_ethercrab_timeout_and_the_next_cycle_works() {
     let segment = RefCell::new(YoubotSegment::new(SimBaseConfig::default()));
     let (tx, rx, pdu_loop) = storage().try_split().expect("split");
-    let md = MainDevice::new(pdu_loop, timeouts(), config());
+    let md = MainDevice::new(pdu_loop, lossy_timeouts(), config());
     run_with(&segment, InProcessLink::new(tx, rx), async {
         let (group, _) = bring_up(&md).await;
         segment.borrow_mut().lose_frames(1);
@@ -483,4 +502,248 @@ fn the_link_also_runs_on_its_own_thread() {
     let _pdu_loop = unsafe { md.release_all() };
     pump.join().expect("pump thread").expect("pump result");
     assert!(segment.lock().unwrap().counters().frames > 100);
+}
+
+#[test]
+fn init_works_with_a_4_byte_sii_window_and_a_slow_eeprom() {
+    let esc = EscConfig {
+        sii_8_byte_reads: false,
+        sii_busy_polls: 3,
+        ..EscConfig::default()
+    };
+    let segment = RefCell::new(YoubotSegment::with_esc_config(
+        SimBaseConfig::default(),
+        esc,
+    ));
+    let (tx, rx, pdu_loop) = storage().try_split().expect("split");
+    let md = MainDevice::new(pdu_loop, timeouts(), config());
+    run_with(&segment, InProcessLink::new(tx, rx), async {
+        let (group, _) = bring_up(&md).await;
+        let names: Vec<String> = group.iter(&md).map(|sd| sd.name().to_string()).collect();
+        assert_eq!(names[0], "KR-845");
+        assert_eq!(names[4], "TMCM-1632");
+        let sd = group.subdevice(&md, wheel_device(0)).unwrap();
+        assert_eq!(sd.io_raw().inputs().len(), 32);
+    });
+}
+
+#[test]
+fn a_corrupt_sii_checksum_is_flagged_but_ethercrab_carries_on() {
+    let segment = RefCell::new(YoubotSegment::new(SimBaseConfig::default()));
+    {
+        let mut seg = segment.borrow_mut();
+        let esc = seg.esc_mut(wheel_device(1)).unwrap();
+        let mut image = esc.sii().to_vec();
+        image[14] ^= 0x5A;
+        esc.set_sii(image);
+    }
+    let (tx, rx, pdu_loop) = storage().try_split().expect("split");
+    let md = MainDevice::new(pdu_loop, timeouts(), config());
+    run_with(&segment, InProcessLink::new(tx, rx), async {
+        // ethercrab "clears" SII errors by writing SII control and trusting the FPWR echo, so a
+        // checksum error does not stop it; the bit stays visible to anyone who reads it.
+        let group = md
+            .init_single_group::<MAX_SUBDEVICES, MAX_PDI>(|| 0)
+            .await
+            .expect("init despite the checksum error");
+        for (i, sd) in group.iter(&md).enumerate() {
+            let ctl: u16 = sd.register_read(0x0502u16).await.expect("SII control");
+            assert_eq!(
+                ctl & 0x0800 != 0,
+                i == wheel_device(1),
+                "checksum-error bit on device {i}"
+            );
+        }
+    });
+}
+
+#[test]
+fn the_power_board_and_the_wheels_can_be_separate_groups() {
+    #[derive(Default)]
+    struct Groups {
+        power: SubDeviceGroup<1, 8>,
+        wheels: SubDeviceGroup<4, MAX_PDI>,
+    }
+    let segment = RefCell::new(YoubotSegment::new(SimBaseConfig::default()));
+    let (tx, rx, pdu_loop) = storage().try_split().expect("split");
+    let md = MainDevice::new(pdu_loop, timeouts(), config());
+    run_with(&segment, InProcessLink::new(tx, rx), async {
+        let Groups { power, wheels } = md
+            .init::<MAX_SUBDEVICES, _>(
+                || 0,
+                Groups::default(),
+                |g: &Groups, sd| match sd.name() {
+                    "KR-845" => Ok(&g.power),
+                    "TMCM-1632" => Ok(&g.wheels),
+                    _ => Err(Error::UnknownSubDevice),
+                },
+            )
+            .await
+            .expect("init");
+        assert_eq!((power.len(), wheels.len()), (1, 4));
+        let power = power.into_op(&md).await.expect("KR-845 to OP");
+        let wheels = wheels.into_safe_op(&md).await.expect("wheels to SAFE-OP");
+        let wheels = wheels.request_into_op(&md).await.expect("request OP");
+        let mut all_op = false;
+        for _ in 0..5 {
+            let r = wheels.tx_rx(&md).await.expect("wheels cycle");
+            assert_eq!(r.working_counter, 12);
+            if r.all_op() {
+                all_op = true;
+                break;
+            }
+        }
+        assert!(all_op);
+        let r = power.tx_rx(&md).await.expect("power cycle");
+        assert!(r.all_op());
+        assert_eq!(r.working_counter, 0, "no process data on the KR-845");
+        // Wheel 0 is the group's first SubDevice now.
+        let sd = wheels.subdevice(&md, 0).unwrap();
+        sd.io_raw_mut().outputs().copy_from_slice(
+            &WheelCommandRepr {
+                setpoint: -50,
+                mode: ControllerMode::Velocity,
+            }
+            .to_bytes(),
+        );
+        wheels.tx_rx(&md).await.expect("cycle");
+        assert_eq!(
+            segment.borrow().base().wheel_command(0),
+            Some((ControllerMode::Velocity, -50))
+        );
+    });
+}
+
+#[test]
+fn a_stall_trips_the_sm_watchdog_and_the_youbot_recovery_brings_the_wheels_back() {
+    let esc = EscConfig {
+        sm_watchdog: true,
+        ..EscConfig::default()
+    };
+    let segment = RefCell::new(YoubotSegment::with_esc_config(
+        SimBaseConfig {
+            start_initialised: true,
+            ..SimBaseConfig::default()
+        },
+        esc,
+    ));
+    let (tx, rx, pdu_loop) = storage().try_split().expect("split");
+    let md = MainDevice::new(pdu_loop, timeouts(), config());
+    run_with(&segment, InProcessLink::new(tx, rx), async {
+        let (group, _) = bring_up(&md).await;
+        let go = WheelCommandRepr {
+            setpoint: 200,
+            mode: ControllerMode::Velocity,
+        };
+        for w in 0..4 {
+            wheel_outputs(&group, &md, w, go);
+        }
+        for _ in 0..5 {
+            segment.borrow_mut().base_mut().advance(0.01);
+            let r = group.tx_rx(&md).await.expect("cycle");
+            assert!(r.all_op());
+        }
+        // The master stalls for 200 ms of simulated time: past the 100 ms SM watchdog and
+        // SimBase's 100 ms EtherCAT timeout (parameter 90).
+        segment.borrow_mut().base_mut().advance(0.2);
+        let r = group.tx_rx(&md).await.expect("cycle");
+        assert_eq!(
+            r.subdevice_states[0],
+            SubDeviceState::Op,
+            "the KR-845 has no watchdog"
+        );
+        for w in 0..4 {
+            assert_eq!(r.subdevice_states[wheel_device(w)], SubDeviceState::SafeOp);
+            let sd = group.subdevice(&md, wheel_device(w)).unwrap();
+            match sd.status().await {
+                Err(Error::SubDevice(AlStatusCode::SyncManagerWatchdog)) => {}
+                other => panic!("wheel {w}: expected the SM watchdog code, got {other:?}"),
+            }
+            // The next outputs re-armed the watchdog; its counter keeps the expiry.
+            let expiries: u8 = sd.register_read(0x0442u16).await.unwrap();
+            assert_eq!(expiries, 1, "SM watchdog counter");
+        }
+        // Recovery with public ethercrab calls only: acknowledge (SAFE-OP + error ack), request
+        // OP, cycle until OP, and only then clear the TMCM's EtherCAT-timeout flag with SAP 158
+        // over the mailbox: cleared earlier, it latches again while no outputs are applied.
+        for w in 0..4 {
+            let sd = group.subdevice(&md, wheel_device(w)).unwrap();
+            sd.register_write(0x0120u16, 0x0014u16).await.expect("ack");
+            sd.register_write(0x0120u16, 0x0008u16)
+                .await
+                .expect("request OP");
+        }
+        let mut back = false;
+        for _ in 0..5 {
+            segment.borrow_mut().base_mut().advance(0.01);
+            if group.tx_rx(&md).await.expect("cycle").all_op() {
+                back = true;
+                break;
+            }
+        }
+        assert!(back, "all wheels back in OP");
+        let latched = WheelStatusRepr::from_bytes(&wheel_inputs(&group, &md, 0)).unwrap();
+        assert!(latched.flags.contains(StatusFlags::ETHERCAT_TIMEOUT));
+        for w in 0..4 {
+            let reply =
+                tmcl_via_registers(&group, &md, w, TmclRequestRepr::drive(Opcode::Sap, 158, 0))
+                    .await;
+            assert_eq!(
+                TmclReplyRepr::from_bytes(&reply).unwrap().status,
+                TmclStatus::Ok
+            );
+        }
+        for _ in 0..20 {
+            segment.borrow_mut().base_mut().advance(0.01);
+            group.tx_rx(&md).await.expect("cycle");
+        }
+        for w in 0..4 {
+            let st = WheelStatusRepr::from_bytes(&wheel_inputs(&group, &md, w)).unwrap();
+            assert!(
+                !st.flags.contains(StatusFlags::ETHERCAT_TIMEOUT),
+                "wheel {w}"
+            );
+            assert!(
+                st.velocity_rpm > 150,
+                "wheel {w} turns again: {} rpm",
+                st.velocity_rpm
+            );
+        }
+    });
+}
+
+#[test]
+fn a_cut_cable_leaves_ethercrab_with_fewer_subdevices() {
+    let segment = RefCell::new(YoubotSegment::new(SimBaseConfig::default()));
+    segment.borrow_mut().cut_cable_after(Some(wheel_device(1)));
+    let (tx, rx, pdu_loop) = storage().try_split().expect("split");
+    let md = MainDevice::new(pdu_loop, timeouts(), config());
+    run_with(&segment, InProcessLink::new(tx, rx), async {
+        let group = md
+            .init_single_group::<MAX_SUBDEVICES, MAX_PDI>(|| 0)
+            .await
+            .expect("init");
+        // A youBot backend must refuse this: two wheels are missing.
+        assert_eq!(group.len(), 3);
+        assert_eq!(md.num_subdevices(), 3);
+    });
+}
+
+#[test]
+fn a_cable_cut_while_cycling_shortens_the_working_counter() {
+    let segment = RefCell::new(YoubotSegment::new(SimBaseConfig::default()));
+    let (tx, rx, pdu_loop) = storage().try_split().expect("split");
+    let md = MainDevice::new(pdu_loop, timeouts(), config());
+    run_with(&segment, InProcessLink::new(tx, rx), async {
+        let (group, _) = bring_up(&md).await;
+        segment.borrow_mut().cut_cable_after(Some(wheel_device(1)));
+        let r = group.tx_rx(&md).await.expect("cycle");
+        assert_eq!(r.working_counter, 6, "two TMCMs left");
+        assert_eq!(r.subdevice_states[wheel_device(2)], SubDeviceState::None);
+        assert_eq!(r.subdevice_states[wheel_device(3)], SubDeviceState::None);
+        segment.borrow_mut().cut_cable_after(None);
+        let r = group.tx_rx(&md).await.expect("cycle");
+        assert_eq!(r.working_counter, 12);
+        assert!(r.all_op());
+    });
 }

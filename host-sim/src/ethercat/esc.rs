@@ -77,6 +77,10 @@ pub mod reg {
     pub const WATCHDOG_PDI: u16 = 0x0410;
     /// SM watchdog time (u16).
     pub const WATCHDOG_SM: u16 = 0x0420;
+    /// Process-data watchdog status (u16): bit 0 = 0 when expired.
+    pub const WATCHDOG_STATUS: u16 = 0x0440;
+    /// Process-data watchdog counter (u8): expiries.
+    pub const WATCHDOG_COUNTER: u16 = 0x0442;
     /// SII configuration / ownership (u16).
     pub const SII_CONFIG: u16 = 0x0500;
     /// SII control/status (u16).
@@ -146,6 +150,18 @@ pub struct EscConfig {
     /// SAFE-OP → OP waits until process-data outputs have been written once (as the SOEM
     /// youBot bring-up provides them before requesting OP); otherwise it is immediate.
     pub op_waits_for_outputs: bool,
+    /// The SII data window is 8 bytes (SII control bit 6 set); otherwise 4.
+    pub sii_8_byte_reads: bool,
+    /// After an SII command, how many EtherCAT reads of SII control (0x0503) still see the busy
+    /// bit (15); 0 (the default) = never busy. A real EEPROM is busy for some µs; a master that
+    /// polls only once per bus cycle then sees it, and ethercrab's 10 ms default EEPROM timeout
+    /// covers only a few such polls.
+    pub sii_busy_polls: u8,
+    /// The SyncManager watchdog is enforced: a device in OP whose outputs SM (with its
+    /// watchdog bit, control bit 6) has not been written for the time registers 0x0400/0x0420
+    /// give (100 ms by default) drops to SAFE-OP with 0x001B. Off by default: whether a TMCM
+    /// does this is not known.
+    pub sm_watchdog: bool,
 }
 
 impl Default for EscConfig {
@@ -157,6 +173,9 @@ impl Default for EscConfig {
             ram_kb: 8,
             ports_open: [true, false, false, false],
             op_waits_for_outputs: true,
+            sii_8_byte_reads: true,
+            sii_busy_polls: 0,
+            sm_watchdog: false,
         }
     }
 }
@@ -215,6 +234,8 @@ pub struct Esc {
     outputs_since_safe_op: bool,
     /// OP was requested and waits for outputs.
     op_pending: bool,
+    /// Reads of SII control left that show busy.
+    sii_busy_left: u8,
 }
 
 enum Access {
@@ -239,6 +260,7 @@ impl Esc {
             fresh_outputs: false,
             outputs_since_safe_op: false,
             op_pending: false,
+            sii_busy_left: 0,
         };
         esc.power_on();
         esc
@@ -256,8 +278,25 @@ impl Esc {
         self.regs[usize::from(reg::PORT_DESCRIPTOR)] = 0x0F;
         // Features: no FMMU bit operations beyond bytes, no DC (bit 2 clear).
         self.set16(reg::FEATURES, 0x0000);
+        self.update_dl_status();
+        self.set16(reg::AL_CONTROL, u16::from(al::INIT));
+        self.set16(reg::AL_STATUS, u16::from(al::INIT));
+        self.set16(reg::WATCHDOG_DIVIDER, 0x09C2);
+        self.set16(reg::WATCHDOG_PDI, 0x03E8);
+        self.set16(reg::WATCHDOG_SM, 0x03E8);
+        // Process-data watchdog status: 1 = active or disabled (not expired).
+        self.set16(reg::WATCHDOG_STATUS, 0x0001);
+        // SII control: bit 6 = 8-byte reads.
+        self.set16(
+            reg::SII_CONTROL,
+            if c.sii_8_byte_reads { 0x0040 } else { 0x0000 },
+        );
+        self.load_sii_config();
+    }
+
+    fn update_dl_status(&mut self) {
         let mut dl = 0x0003u16; // PDI operational, PDI watchdog reloaded
-        for (p, open) in c.ports_open.iter().enumerate() {
+        for (p, open) in self.config.ports_open.iter().enumerate() {
             if *open {
                 dl |= 1 << (4 + p); // link
                 dl |= 1 << (9 + 2 * p); // communication established
@@ -266,14 +305,15 @@ impl Esc {
             }
         }
         self.set16(reg::DL_STATUS, dl);
-        self.set16(reg::AL_CONTROL, u16::from(al::INIT));
-        self.set16(reg::AL_STATUS, u16::from(al::INIT));
-        self.set16(reg::WATCHDOG_DIVIDER, 0x09C2);
-        self.set16(reg::WATCHDOG_PDI, 0x03E8);
-        self.set16(reg::WATCHDOG_SM, 0x03E8);
-        // SII control: 8-byte reads (bit 6).
-        self.set16(reg::SII_CONTROL, 0x0040);
-        self.load_sii_config();
+    }
+
+    /// Opens or closes port `port` (0..4): DL status shows its link and loop state. Out-of-range
+    /// ports are ignored.
+    pub fn set_port_open(&mut self, port: usize, open: bool) {
+        if let Some(p) = self.config.ports_open.get_mut(port) {
+            *p = open;
+            self.update_dl_status();
+        }
     }
 
     /// Loads the ESC configuration area from the SII (alias, PDI control), or flags a checksum
@@ -376,6 +416,36 @@ impl Esc {
         }
     }
 
+    /// The SyncManager watchdog time the registers give: (divider 0x0400 + 2) × 40 ns × the SM
+    /// watchdog 0x0420, seconds; `None` when it is 0 (disabled), when the device has no outputs
+    /// SM, or when that SM does not enable its watchdog.
+    pub fn sm_watchdog_s(&self) -> Option<f64> {
+        let (n, _) = self.spec.sm(SmUsage::Outputs)?;
+        if self.sm(n).control & 0x40 == 0 {
+            return None;
+        }
+        let div = f64::from(self.get16(reg::WATCHDOG_DIVIDER));
+        let wd = self.get16(reg::WATCHDOG_SM);
+        (wd != 0).then(|| (div + 2.0) * 40e-9 * f64::from(wd))
+    }
+
+    /// Whether [`EscConfig::sm_watchdog`] is on.
+    pub fn enforces_sm_watchdog(&self) -> bool {
+        self.config.sm_watchdog
+    }
+
+    /// The SM watchdog expired: status bit cleared, counter incremented, and the application
+    /// drops to SAFE-OP with 0x001B (if it was in OP).
+    pub fn expire_sm_watchdog(&mut self) {
+        let status = self.get16(reg::WATCHDOG_STATUS);
+        self.set16(reg::WATCHDOG_STATUS, status & !0x0001);
+        let c = &mut self.regs[usize::from(reg::WATCHDOG_COUNTER)];
+        *c = c.saturating_add(1);
+        if self.al_status().state == al::OP {
+            self.force_al_state(al::SAFE_OP, al_code::SM_WATCHDOG);
+        }
+    }
+
     /// The application drops the device to `state` with the error bit and `code` set (e.g.
     /// SAFE-OP with 0x001B, SyncManager watchdog), as a TMCM would on its own.
     pub fn force_al_state(&mut self, state: u8, code: u16) {
@@ -439,7 +509,15 @@ impl Esc {
             if self.is_dc(a) {
                 return None;
             }
-            return self.regs.get(a as usize).copied();
+            let v = self.regs.get(a as usize).copied();
+            if a == u32::from(reg::SII_CONTROL) + 1 && self.sii_busy_left > 0 {
+                self.sii_busy_left -= 1;
+                if self.sii_busy_left == 0 {
+                    let ctl = self.get16(reg::SII_CONTROL);
+                    self.set16(reg::SII_CONTROL, ctl & !0x8000);
+                }
+            }
+            return v;
         }
         let i = (a - RAM_START) as usize;
         let v = *self.ram.get(i)?;
@@ -493,6 +571,7 @@ impl Esc {
             self.ram[i] = v;
             if a == s.last() {
                 self.fresh_outputs = true;
+                self.regs[usize::from(reg::WATCHDOG_STATUS)] |= 0x01;
                 if self.al_status().state >= al::SAFE_OP {
                     self.outputs_since_safe_op = true;
                 }
@@ -561,6 +640,11 @@ impl Esc {
         // Commands self-clear; errors from an earlier command are cleared by a new one.
         let mut status = (ctl & 0x0841) & !0x0700;
         let pdi_owns = self.regs[usize::from(reg::SII_CONFIG)] & 0x01 != 0;
+        if self.sii_busy_left > 0 {
+            // Busy: the command bits are dropped, the running command goes on.
+            self.set16(reg::SII_CONTROL, (ctl & !0x0700) | 0x8000);
+            return;
+        }
         if cmd == 0 || pdi_owns {
             self.set16(reg::SII_CONTROL, status | (ctl & 0x2000));
             return;
@@ -573,7 +657,8 @@ impl Esc {
         ]) as usize;
         match cmd {
             0x01 => {
-                for k in 0..8 {
+                let window = if self.config.sii_8_byte_reads { 8 } else { 4 };
+                for k in 0..window {
                     let v = addr
                         .checked_mul(2)
                         .and_then(|b| self.sii.get(b + k).copied())
@@ -599,8 +684,10 @@ impl Esc {
         // A reload may have changed the checksum-error bit.
         let now = self.get16(reg::SII_CONTROL);
         status = (status & !0x0800) | (now & 0x0800);
-        // Write enable is cleared after every command.
-        self.set16(reg::SII_CONTROL, status & !0x0001);
+        // Write enable is cleared after every command; busy while the command "runs".
+        self.sii_busy_left = self.config.sii_busy_polls;
+        let busy = if self.sii_busy_left > 0 { 0x8000 } else { 0 };
+        self.set16(reg::SII_CONTROL, (status & !0x0001) | busy);
     }
 
     fn sm_matches(&self, usage: SmUsage) -> bool {
@@ -885,7 +972,13 @@ mod tests {
     use super::*;
 
     fn tmcm() -> Esc {
-        Esc::new(EscConfig::default(), DeviceSpec::tmcm_1632(0))
+        Esc::new(
+            EscConfig {
+                sii_busy_polls: 1,
+                ..EscConfig::default()
+            },
+            DeviceSpec::tmcm_1632(0),
+        )
     }
 
     /// Runs one datagram through `esc`; returns (data, wkc, adp after).
@@ -952,15 +1045,24 @@ mod tests {
             &[0x00, 0x01, 0x08, 0x00, 0x00, 0x00],
         );
         assert_eq!(wkc, 1);
-        let ctl = esc.peek(reg::SII_CONTROL, 2);
         assert_eq!(
-            ctl,
+            esc.peek(reg::SII_CONTROL, 2),
+            vec![0x40, 0x80],
+            "busy, 8-byte reads"
+        );
+        // The first read of SII control still sees busy, the next does not.
+        let (d, _, _) = run(&mut esc, Command::Aprd, 0x0502_0000, &[0; 2]);
+        assert_eq!(d, vec![0x40, 0x80]);
+        let (d, _, _) = run(&mut esc, Command::Aprd, 0x0502_0000, &[0; 2]);
+        assert_eq!(
+            d,
             vec![0x40, 0x00],
             "not busy, 8-byte reads, command cleared"
         );
         assert_eq!(esc.peek(reg::SII_DATA, 8), esc.sii()[16..24].to_vec());
         // While the PDI owns the EEPROM, commands are ignored.
         run(&mut esc, Command::Bwr, 0x0500_0000, &[0x01]);
+        run(&mut esc, Command::Bwr, 0x0504_0000, &[0x00, 0x00]);
         run(
             &mut esc,
             Command::Bwr,
@@ -977,6 +1079,36 @@ mod tests {
             &[0x00, 0x01, 0xFF, 0xFF, 0x00, 0x00],
         );
         assert_eq!(esc.peek(reg::SII_DATA, 8), vec![0xFF; 8]);
+        // A command while busy is dropped.
+        run(
+            &mut esc,
+            Command::Bwr,
+            0x0502_0000,
+            &[0x00, 0x01, 0x08, 0x00, 0x00, 0x00],
+        );
+        assert_eq!(esc.peek(reg::SII_DATA, 8), vec![0xFF; 8]);
+    }
+
+    #[test]
+    fn four_byte_sii_window() {
+        let mut esc = Esc::new(
+            EscConfig {
+                sii_8_byte_reads: false,
+                sii_busy_polls: 0,
+                ..EscConfig::default()
+            },
+            DeviceSpec::tmcm_1632(0),
+        );
+        assert_eq!(esc.peek(reg::SII_CONTROL, 2), vec![0x00, 0x00]);
+        run(
+            &mut esc,
+            Command::Bwr,
+            0x0502_0000,
+            &[0x00, 0x01, 0x08, 0x00, 0x00, 0x00],
+        );
+        let mut want = esc.sii()[16..20].to_vec();
+        want.extend_from_slice(&[0; 4]);
+        assert_eq!(esc.peek(reg::SII_DATA, 8), want);
     }
 
     #[test]

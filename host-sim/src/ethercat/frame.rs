@@ -362,10 +362,11 @@ impl Iterator for DatagramOffsets<'_> {
         let header = self.payload.get(start..start + DATAGRAM_HEADER_LEN)?;
         let flags = le16(header, field::FLAGS.start);
         let end = start + DATAGRAM_HEADER_LEN + usize::from(flags & LEN_MASK) + WKC_LEN;
+        // Past the end once the chain is over: the next `get` finds nothing.
         self.offset = if flags & MORE_FOLLOWS != 0 {
             end
         } else {
-            usize::MAX
+            self.payload.len()
         };
         if end > self.payload.len() {
             return None;
@@ -389,7 +390,11 @@ impl<'a> Iterator for Datagrams<'a> {
         let flags = le16(header, field::FLAGS.start);
         let end = start + DATAGRAM_HEADER_LEN + usize::from(flags & LEN_MASK) + WKC_LEN;
         let d = Datagram::new_checked(self.payload.get(start..end)?).ok()?;
-        self.offset = if d.more_follows() { end } else { usize::MAX };
+        self.offset = if d.more_follows() {
+            end
+        } else {
+            self.payload.len()
+        };
         Some(d)
     }
 }

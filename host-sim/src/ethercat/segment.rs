@@ -88,6 +88,10 @@ pub struct YoubotSegment {
     lose_next: u32,
     /// SimBase time when SM3 was last written, seconds.
     inputs_time_s: Option<f64>,
+    /// SimBase time when each wheel's outputs were last written completely, seconds.
+    outputs_time_s: [Option<f64>; WHEELS],
+    /// The cable is cut after this device: frames turn back there.
+    cut_after: Option<usize>,
 }
 
 impl YoubotSegment {
@@ -123,6 +127,8 @@ impl YoubotSegment {
             counters: SegmentCounters::default(),
             lose_next: 0,
             inputs_time_s: None,
+            outputs_time_s: [None; WHEELS],
+            cut_after: None,
         }
     }
 
@@ -173,6 +179,22 @@ impl YoubotSegment {
         self.force_safe_op(device, al_code::SM_WATCHDOG);
     }
 
+    /// Fault: the cable after device `device` is cut (`Some`) or mended (`None`). Frames turn
+    /// back at that device, whose port 1 closes (DL status shows no link), so devices after it
+    /// are gone from the bus: a master counts fewer SubDevices ("not enough EtherCAT slaves",
+    /// youbot.md §5), and running cycles lose their working counters.
+    pub fn cut_cable_after(&mut self, device: Option<usize>) {
+        if let Some(old) = self.cut_after.take() {
+            if let Some(n) = self.nodes.get_mut(old) {
+                n.esc.set_port_open(1, old + 1 < DEVICES);
+            }
+        }
+        if let Some(d) = device.filter(|&d| d < DEVICES) {
+            self.nodes[d].esc.set_port_open(1, false);
+            self.cut_after = Some(d);
+        }
+    }
+
     /// Fault: the next `n` well-formed frames are lost before reaching the first device.
     pub fn lose_frames(&mut self, n: u32) {
         self.lose_next = self.lose_next.saturating_add(n);
@@ -200,6 +222,7 @@ impl YoubotSegment {
             self.counters.lost_frames += 1;
             return Ok(Delivery::Lost);
         }
+        self.check_sm_watchdogs();
         self.refresh_inputs_if_time_moved();
         reply.extend_from_slice(frame);
         // Checked above; the copy is the same bytes.
@@ -211,7 +234,8 @@ impl YoubotSegment {
         let mut src = out.src_mac();
         src[0] |= 0x02;
         out.set_src_mac(src);
-        for node in self.nodes.iter_mut().filter(|n| !n.silent) {
+        let reached = self.cut_after.map_or(DEVICES, |c| c + 1);
+        for node in self.nodes.iter_mut().take(reached).filter(|n| !n.silent) {
             for &off in &offsets {
                 if let Some(mut dg) = out.datagram_at_mut(off) {
                     node.esc.process(&mut dg);
@@ -261,6 +285,24 @@ impl YoubotSegment {
         self.inputs_time_s = Some(now);
     }
 
+    /// Before a frame: a wheel in OP whose outputs are older than its SM watchdog time (in
+    /// simulated time) expires, when its ESC enforces the watchdog.
+    fn check_sm_watchdogs(&mut self) {
+        let now = self.base.time_s();
+        for w in 0..WHEELS {
+            let esc = &mut self.nodes[wheel_device(w)].esc;
+            if !esc.enforces_sm_watchdog() || esc.al_status().state != al::OP {
+                continue;
+            }
+            let (Some(wd), Some(last)) = (esc.sm_watchdog_s(), self.outputs_time_s[w]) else {
+                continue;
+            };
+            if now - last > wd {
+                esc.expire_sm_watchdog();
+            }
+        }
+    }
+
     fn run_applications(&mut self) {
         for n in &mut self.nodes {
             n.esc.pdi_poll();
@@ -299,6 +341,7 @@ impl YoubotSegment {
             let Some(out) = node.esc.pdi_take_outputs() else {
                 continue;
             };
+            self.outputs_time_s[w] = Some(self.base.time_s());
             let s = node.esc.al_status();
             if s.state == al::OP && !s.error && out.len() >= WHEEL_COMMAND_LEN {
                 cmd.copy_from_slice(&out[..WHEEL_COMMAND_LEN]);
@@ -317,5 +360,138 @@ impl YoubotSegment {
             self.nodes[wheel_device(w)].esc.pdi_write_inputs(&bytes);
         }
         self.inputs_time_s = Some(self.base.time_s());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::frame::{emit_datagram, emit_frame, Command};
+    use super::*;
+
+    fn frame(dgs: &[(Command, u32, Vec<u8>)]) -> Vec<u8> {
+        let mut chain = Vec::new();
+        for (i, (c, a, d)) in dgs.iter().enumerate() {
+            emit_datagram(&mut chain, *c, i as u8, *a, d, i + 1 < dgs.len(), 0);
+        }
+        emit_frame([0x10; 6], &chain)
+    }
+
+    fn datagrams(reply: &[u8]) -> Vec<(u16, Vec<u8>, u16)> {
+        EthercatFrame::new_checked(reply)
+            .unwrap()
+            .datagrams()
+            .map(|d| (d.adp(), d.data().to_vec(), d.wkc()))
+            .collect()
+    }
+
+    #[test]
+    fn the_ring_counts_and_addresses_every_device_in_order() {
+        let mut seg = YoubotSegment::new(SimBaseConfig::default());
+        let mut reply = Vec::new();
+        let f = frame(&[
+            (Command::Brd, 0, vec![0]),
+            // APWR station addresses 0x1000 + position, one datagram per position.
+            (Command::Apwr, 0x0010_0000, vec![0x00, 0x10]),
+            (Command::Apwr, 0x0010_FFFF, vec![0x01, 0x10]),
+            (Command::Apwr, 0x0010_FFFC, vec![0x04, 0x10]),
+        ]);
+        assert_eq!(seg.process_frame(&f, &mut reply), Ok(Delivery::Replied));
+        let d = datagrams(&reply);
+        assert_eq!(d[0].2, 5, "BRD: every device");
+        assert_eq!(d[0].0, 5, "ADP incremented by each device");
+        assert_eq!((d[1].0, d[1].2), (5, 1));
+        assert_eq!((d[2].0, d[2].2), (4, 1));
+        assert_eq!((d[3].0, d[3].2), (1, 1));
+        let addrs: Vec<u16> = (0..DEVICES)
+            .map(|i| seg.esc(i).unwrap().station_address())
+            .collect();
+        assert_eq!(addrs, vec![0x1000, 0x1001, 0, 0, 0x1004]);
+        // The reply comes from "the first ESC": U/L bit set, same length, same frame otherwise.
+        assert_eq!(reply[6], 0x12);
+        assert_eq!(reply.len(), f.len());
+        assert_eq!(seg.counters().frames, 1);
+    }
+
+    #[test]
+    fn broadcast_al_status_reads_or_together() {
+        let mut seg = YoubotSegment::new(SimBaseConfig::default());
+        let mut reply = Vec::new();
+        seg.force_safe_op(wheel_device(3), 0x001B);
+        let f = frame(&[(Command::Brd, 0x0130_0000, vec![0, 0])]);
+        seg.process_frame(&f, &mut reply).unwrap();
+        let d = datagrams(&reply);
+        assert_eq!(d[0].1, vec![al::INIT | al::SAFE_OP | al::ERROR, 0]);
+        assert_eq!(d[0].2, 5);
+    }
+
+    #[test]
+    fn faults_silence_lose_and_count_bad_frames() {
+        let mut seg = YoubotSegment::new(SimBaseConfig::default());
+        let mut reply = Vec::new();
+        let f = frame(&[(Command::Brd, 0, vec![0])]);
+        seg.set_silent(wheel_device(0), true);
+        seg.process_frame(&f, &mut reply).unwrap();
+        assert_eq!(datagrams(&reply)[0].2, 4);
+        seg.set_silent(wheel_device(0), false);
+        seg.lose_frames(2);
+        assert_eq!(seg.process_frame(&f, &mut reply), Ok(Delivery::Lost));
+        assert!(reply.is_empty());
+        assert_eq!(seg.process_frame(&f, &mut reply), Ok(Delivery::Lost));
+        assert_eq!(seg.process_frame(&f, &mut reply), Ok(Delivery::Replied));
+        assert_eq!(datagrams(&reply)[0].2, 5);
+        assert!(seg.process_frame(&f[..10], &mut reply).is_err());
+        let c = seg.counters();
+        assert_eq!((c.frames, c.lost_frames, c.bad_frames), (4, 2, 1));
+    }
+
+    #[test]
+    fn a_cut_cable_hides_the_devices_behind_it() {
+        let mut seg = YoubotSegment::new(SimBaseConfig::default());
+        let mut reply = Vec::new();
+        let f = frame(&[
+            (Command::Brd, 0, vec![0]),
+            (Command::Aprd, 0x0110_FFFE, vec![0, 0]),
+        ]);
+        seg.cut_cable_after(Some(wheel_device(1)));
+        seg.process_frame(&f, &mut reply).unwrap();
+        let d = datagrams(&reply);
+        assert_eq!(d[0].2, 3, "KR-845 and two wheels");
+        // Position 2 (wheel 1): port 0 link only now.
+        assert_eq!(d[1].1[0] & 0xF0, 0x10);
+        seg.cut_cable_after(None);
+        seg.process_frame(&f, &mut reply).unwrap();
+        let d = datagrams(&reply);
+        assert_eq!(d[0].2, 5);
+        assert_eq!(d[1].1[0] & 0xF0, 0x30, "ports 0 and 1 again");
+    }
+
+    #[test]
+    fn inputs_follow_simulated_time_without_cycles() {
+        let mut seg = YoubotSegment::new(SimBaseConfig {
+            start_initialised: true,
+            ..SimBaseConfig::default()
+        });
+        let mut reply = Vec::new();
+        let read = |seg: &mut YoubotSegment, reply: &mut Vec<u8>| {
+            // FPRD at configured address 0 (never set): position read instead, wheel 0 = pos 1.
+            let f = frame(&[(Command::Aprd, 0x1180_FFFF, vec![0; 32])]);
+            seg.process_frame(&f, reply).unwrap();
+            datagrams(reply)[0].1.clone()
+        };
+        let before = read(&mut seg, &mut reply);
+        assert_eq!(
+            WheelStatusRepr::from_bytes(&before).unwrap(),
+            seg.base().wheel_status(0).unwrap()
+        );
+        seg.base_mut().inject_fault(0, 1 << 3);
+        // Time has not moved: SM3 still shows the old status.
+        assert_eq!(read(&mut seg, &mut reply), before);
+        seg.base_mut().advance(0.001);
+        let after = read(&mut seg, &mut reply);
+        assert_eq!(
+            WheelStatusRepr::from_bytes(&after).unwrap(),
+            seg.base().wheel_status(0).unwrap()
+        );
+        assert_ne!(after, before);
     }
 }
