@@ -51,13 +51,14 @@ USAGE:
                   `gp9-pty LINK -> /dev/pts/N`, `base-socket PATH`, `base-ethercat IFACE`),
                   then, when stopped, the `run --json` summary as its last line (outcome
                   reached|collision|running; with --base-ethercat also `base_ethercat`: iface,
-                  frames, replies, dropped, io_errors, pd_cycles, mailbox_requests)
+                  frames, replies, dropped, io_errors, pd_cycles, mailbox_requests, realtime)
   --base-ethercat IFACE
                   serve the wheel controllers as the youBot's EtherCAT segment on network
                   interface IFACE (raw socket, ethertype 0x88A4; needs CAP_NET_RAW): a master
                   on the other end, e.g. `rota --base ethercat:vethA` over a veth pair
                   (ip link add vethA type veth peer name vethB), brings it up as the robot.
-                  The same wheels as --base-socket
+                  The same wheels as --base-socket. The responder thread asks for SCHED_FIFO
+                  (CAP_SYS_NICE) so replies do not wait for a loaded scheduler (`realtime`)
   --goal-metres   give the firmware the goal in metres instead of latitude/longitude
                   (by default it gets latitude/longitude through the GP9 home, as on the robot)
   --capture PATH  record every byte on every link, with its simulated time, and the run's
@@ -581,6 +582,7 @@ fn cmd_serve(args: &[String]) -> Result<ExitCode, CliError> {
             "replies": e.replies,
             "dropped": e.dropped,
             "io_errors": e.io_errors,
+            "realtime": e.realtime,
             "pd_cycles": e.pd_cycles,
             "mailbox_requests": e.mailbox_requests,
         })),

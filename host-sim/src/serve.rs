@@ -36,7 +36,7 @@
 use crate::devices::base::{SimBase, SimBaseConfig};
 use crate::devices::gp9::{Gp9Emulator, Gp9EmulatorConfig, Gp9Reading};
 use crate::devices::urg::{UrgEmulator, UrgEmulatorConfig, DEVICE_STEPS};
-use crate::ethercat::raw::{serve_segment, RawCounters, RawSocket};
+use crate::ethercat::raw::{run_before_ordinary_threads, serve_segment, RawCounters, RawSocket};
 use crate::ethercat::YoubotSegment;
 use crate::noise::{Noise, NoiseModel};
 use crate::runner::{integrate, measure_scan, sensor_pose, wrap, CYCLE_US, DEFAULT_HOME};
@@ -149,6 +149,9 @@ pub struct EthercatServed {
     pub dropped: u64,
     /// Receive or send calls the kernel failed.
     pub io_errors: u64,
+    /// The responder thread got real-time priority (`SCHED_FIFO`; without it replies wait for
+    /// the scheduler on a loaded host).
+    pub realtime: bool,
     /// Process-data cycles that reached the wheels (over EtherCAT: the segment's count).
     pub pd_cycles: u64,
     /// TMCL requests the wheels took from their mailboxes.
@@ -608,7 +611,11 @@ pub fn serve(
             (segment.clone(), socket_stop.clone(), raw_counters.clone());
         let h = std::thread::Builder::new()
             .name("base-ethercat".into())
-            .spawn(move || serve_segment(&socket, &segment, &stop, &counters))
+            .spawn(move || {
+                let realtime = run_before_ordinary_threads().is_ok();
+                counters.realtime.store(realtime, Ordering::Relaxed);
+                serve_segment(&socket, &segment, &stop, &counters)
+            })
             .map_err(|e| ServeError(format!("--base-ethercat: cannot start its thread: {e}")))?;
         socket_threads.push(h);
     }
@@ -762,6 +769,7 @@ pub fn serve(
             replies: get(&raw_counters.replied),
             dropped: get(&raw_counters.dropped),
             io_errors: get(&raw_counters.io_errors),
+            realtime: raw_counters.realtime.load(Ordering::Relaxed),
             pd_cycles: c.pd_cycles,
             mailbox_requests: c.mailbox_requests,
         }

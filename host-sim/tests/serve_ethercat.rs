@@ -220,7 +220,17 @@ fn rota_cmd(rota: &Path, dir: &Path, iface: &str) -> Command {
 fn rota_log(dir: &Path) -> String {
     let text = std::fs::read_to_string(dir.join("rota.err")).unwrap_or_default();
     let lines: Vec<&str> = text.lines().collect();
-    lines[lines.len().saturating_sub(25)..].join("\n")
+    let tail = lines[lines.len().saturating_sub(25)..].join("\n");
+    if text.contains("Failed to receive frame") {
+        // ethercrab 0.7.1's tx_rx_task returns on a reply whose frame it no longer waits for
+        // (it came after the PDU timeout, 10 ms in rota): the bus is gone for good.
+        format!(
+            "{tail}\nhint: a reply came after rota's PDU timeout (a loaded host?) and ended \
+             ethercrab's transport task; see serve's base_ethercat.realtime"
+        )
+    } else {
+        tail
+    }
 }
 
 /// Waits for `child` at most `limit`; kills it and panics past that.
@@ -244,6 +254,10 @@ fn wait_for(child: &mut Child, limit: Duration, dir: &Path) -> ExitStatus {
 fn check_bus(json: &serde_json::Value, iface: &str) {
     let e = &json["base_ethercat"];
     assert_eq!(e["iface"], iface, "{json}");
+    eprintln!(
+        "serve answered {} frames; its responder ran real-time: {}",
+        e["frames"], e["realtime"]
+    );
     let frames = e["frames"].as_u64().unwrap();
     assert!(frames > 1000, "{json}");
     assert_eq!(e["replies"].as_u64().unwrap(), frames, "{json}");

@@ -261,6 +261,28 @@ pub fn is_reply_or_runt(frame: &[u8]) -> bool {
     frame.len() < 14 || frame.get(6).is_none_or(|b| b & 0x02 != 0)
 }
 
+/// Asks the scheduler to run the calling thread before ordinary ones (`SCHED_FIFO`, priority
+/// [`RESPONDER_PRIORITY`]), as a real ESC answers in hardware time whatever else the host does;
+/// a master's PDU timeout (10 ms in `rota`) then does not depend on the load of a shared
+/// machine. Needs `CAP_SYS_NICE` (root has it); the error says why not otherwise. The thread
+/// only wakes for EtherCAT frames and spends microseconds on each.
+pub fn run_before_ordinary_threads() -> io::Result<()> {
+    let param = libc::sched_param {
+        sched_priority: RESPONDER_PRIORITY,
+    };
+    // SAFETY: `param` is a valid sched_param; pthread_self is always a valid thread.
+    let r = unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) };
+    if r == 0 {
+        Ok(())
+    } else {
+        Err(io::Error::from_raw_os_error(r))
+    }
+}
+
+/// Real-time priority of the responder thread (1..=99; low: above every ordinary thread, below
+/// the kernel's own real-time threads).
+pub const RESPONDER_PRIORITY: i32 = 10;
+
 /// What [`serve_segment`] has done, readable while it runs.
 #[derive(Debug, Default)]
 pub struct RawCounters {
@@ -272,6 +294,8 @@ pub struct RawCounters {
     pub dropped: AtomicU64,
     /// Receive or send calls the kernel failed.
     pub io_errors: AtomicU64,
+    /// The responder thread runs before ordinary threads ([`run_before_ordinary_threads`]).
+    pub realtime: AtomicBool,
 }
 
 /// Answers every frame a master sends on `socket` with `segment`'s reply until `stop` is set.
