@@ -163,19 +163,22 @@ fn gd_with_the_laser_on_is_2134_bytes_of_the_measurement() {
     });
     assert_eq!(b.status(b"BM"), *b"00");
     b.now_us = 830_000;
-    let raw = b.ask(b"GD0044072501");
+    // Not at once: the scan that begins at 900 ms, complete at 1000 ms.
+    assert!(b.exchange(b"GD0044072501\n", 990_000).is_empty());
+    let raw = b.exchange(b"", 1_000_000).remove(0);
     assert_eq!(raw.len(), 2134);
     let reply = Reply::parse(&raw).unwrap();
     assert!(reply.status().is_ok());
     let scan = reply.scan(Encoding::Three).unwrap();
-    assert_eq!(scan.timestamp, 6_968_830);
+    assert_eq!(scan.timestamp, 6_968_900, "stamped with the scan's start");
     let mut v = [0u16; 682];
     assert_eq!(scan.decode_into(&mut v), Ok(682));
     let expected = readings(0);
     assert_eq!(&v[..], &expected[44..=725]);
 
-    // Clustering: smallest valid value of each group; GS caps at 4095.
-    let raw = b.ask(b"GS0099010303");
+    // Clustering: smallest valid value of each group; GS caps at 4095. Asked again at once:
+    // the next scan, one period later.
+    let raw = b.exchange(b"GS0099010303\n", 1_100_000).remove(0);
     let reply = Reply::parse(&raw).unwrap();
     let values: Vec<u32> = reply
         .scan(Encoding::Two)

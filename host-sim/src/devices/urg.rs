@@ -11,8 +11,9 @@
 //! Choices where scip.md leaves a gap: unknown commands get `0E`; too few parameters `0C`,
 //! extra parameters `0F`; a SCIP 1.1 unit answers everything but `SCIP2.0` with the one-character
 //! status `E`; `SCIP2.0` sent in 2.0 mode gets the one-character status `0`; an MD/MS sent while
-//! a stream runs gets `0B` (scip.md §1 "Pipelining"); GD/GS are answered at the next
-//! [`UrgEmulator::poll`] with a fresh measurement.
+//! a stream runs gets `0B` (scip.md §1 "Pipelining"); GD/GS are answered with the next whole scan:
+//! the one that begins at or after the request, when it completes a scan period (100 ms) later,
+//! so 100–200 ms after the request (docs/devices.md).
 
 use std::collections::VecDeque;
 
@@ -83,7 +84,10 @@ pub struct UrgEmulator {
     config: UrgEmulatorConfig,
     splitter: RequestSplitter,
     /// Lines received but not answered yet (behind a GD/GS waiting for a measurement).
-    pending: VecDeque<Vec<u8>>,
+    /// With the simulated time each arrived, µs.
+    pending: VecDeque<(u64, Vec<u8>)>,
+    /// Start of the scan the GD/GS being answered reports, µs.
+    single_scan_start_us: u64,
     out: Vec<u8>,
     scip1: bool,
     laser: bool,
@@ -109,6 +113,7 @@ impl UrgEmulator {
             config,
             splitter: RequestSplitter::new(),
             pending: VecDeque::new(),
+            single_scan_start_us: 0,
             out: Vec::new(),
             laser: false,
             time_adjust: false,
@@ -155,7 +160,7 @@ impl UrgEmulator {
         for &b in bytes {
             if let Ok(Some(line)) = self.splitter.push(b) {
                 let line = line.to_vec();
-                self.pending.push_back(line);
+                self.pending.push_back((self.now_us, line));
             }
         }
         self.run_pending(None);
@@ -183,7 +188,7 @@ impl UrgEmulator {
     }
 
     fn run_pending(&mut self, mut measure: Option<Measure<'_>>) {
-        while let Some(line) = self.pending.front() {
+        while let Some((arrived_us, line)) = self.pending.front() {
             let needs_scan = !self.scip1
                 && !self.time_adjust
                 && self.laser
@@ -195,12 +200,20 @@ impl UrgEmulator {
                     })
                 );
             if needs_scan {
+                // The answer is the next whole scan: the one that begins at or after the
+                // request, complete a scan period later (a URG-04LX answers GD in 100–200 ms;
+                // a client asking again at once gets one scan per period).
+                let start_us = arrived_us.div_ceil(SCAN_PERIOD_US) * SCAN_PERIOD_US;
+                if self.now_us < start_us + SCAN_PERIOD_US {
+                    return;
+                }
+                self.single_scan_start_us = start_us;
                 let Some(m) = measure.as_mut() else {
                     return;
                 };
                 m(&mut self.readings);
             }
-            let Some(line) = self.pending.pop_front() else {
+            let Some((_, line)) = self.pending.pop_front() else {
                 return;
             };
             self.execute(&line);
@@ -322,7 +335,8 @@ impl UrgEmulator {
                     self.status(line, Status::Command(10));
                 } else {
                     let values = self.cluster_values(encoding, range);
-                    let timestamp = self.sensor_time_ms(self.now_us);
+                    // The scan's own start time, as the sensor stamps it.
+                    let timestamp = self.sensor_time_ms(self.single_scan_start_us);
                     self.reply(
                         line,
                         StatusLine::Scip2(Status::Ok),
