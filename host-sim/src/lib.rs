@@ -15,12 +15,14 @@
 //! - [`capture`]: capture files (every byte on every link, `rota-sim run --capture`).
 //! - [`replay`]: replays a capture into the firmware and compares its bytes (`rota-sim replay`).
 //! - [`urglog`]: maps real URG-04LX logs through the firmware's driver and grid (`rota-sim map`).
+//! - [`files`]: reads files named by inputs (worlds, captures) only if regular and bounded.
 #![deny(missing_docs)]
 
 pub mod capture;
 pub mod devices;
 pub mod ethercat;
 pub mod faults;
+pub mod files;
 pub mod link;
 pub mod metrics;
 pub mod noise;

@@ -14,6 +14,7 @@
 mod barn;
 mod collision;
 pub mod generate;
+pub mod limits;
 mod movingai;
 mod scene;
 pub(crate) mod shapes;
@@ -23,6 +24,9 @@ mod vector;
 use std::fmt;
 use std::path::Path;
 
+use crate::files::{read_regular_file, FileError};
+
+pub use limits::LimitError;
 pub(crate) use movingai::GridMap;
 pub(crate) use vector::VectorScene;
 
@@ -91,6 +95,11 @@ pub enum WorldError {
     /// The options are invalid, or the world is not closed (e.g. a `.csv` without cylinders
     /// and without bounds).
     Invalid(String),
+    /// The world exceeds what a world may declare ([`limits`]: bounds, shape count and sizes).
+    Limit(LimitError),
+    /// The path is not a regular file, or the file is larger than
+    /// [`limits::MAX_WORLD_FILE_LEN`] (it was not read).
+    File(FileError),
 }
 
 impl fmt::Display for WorldError {
@@ -106,6 +115,8 @@ impl fmt::Display for WorldError {
                 "unknown world file extension `{e}` (expected .toml, .map or .csv)"
             ),
             WorldError::Invalid(m) => write!(f, "invalid world: {m}"),
+            WorldError::Limit(e) => write!(f, "world beyond the limits: {e}"),
+            WorldError::File(e) => write!(f, "cannot read world: {e}"),
         }
     }
 }
@@ -114,8 +125,16 @@ impl std::error::Error for WorldError {
     fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
         match self {
             WorldError::Io(e) => Some(e),
+            WorldError::Limit(e) => Some(e),
+            WorldError::File(e) => Some(e),
             _ => None,
         }
+    }
+}
+
+impl From<LimitError> for WorldError {
+    fn from(e: LimitError) -> Self {
+        WorldError::Limit(e)
     }
 }
 
@@ -143,6 +162,7 @@ pub struct World {
 
 fn check_bounds(b: [f64; 4]) -> Result<[f64; 4], WorldError> {
     if b.iter().all(|v| v.is_finite()) && b[0] < b[2] && b[1] < b[3] {
+        limits::check_bounds(b)?;
         Ok(b)
     } else {
         Err(WorldError::Invalid(format!(
@@ -152,7 +172,8 @@ fn check_bounds(b: [f64; 4]) -> Result<[f64; 4], WorldError> {
 }
 
 impl World {
-    /// Loads a world file, choosing the format by extension (`.toml`, `.map`, `.csv`).
+    /// Loads a world file, choosing the format by extension (`.toml`, `.map`, `.csv`). Only a
+    /// regular file of at most [`limits::MAX_WORLD_FILE_LEN`] bytes is read.
     pub fn load(path: &Path, options: &WorldOptions) -> Result<World, WorldError> {
         let ext = path
             .extension()
@@ -160,7 +181,10 @@ impl World {
             .unwrap_or("")
             .to_string();
         let format = WorldFormat::from_extension(&ext).ok_or(WorldError::UnknownExtension(ext))?;
-        let bytes = std::fs::read(path)?;
+        let bytes = read_regular_file(path, limits::MAX_WORLD_FILE_LEN).map_err(|e| match e {
+            FileError::Io(kind) => WorldError::Io(kind.into()),
+            other => WorldError::File(other),
+        })?;
         let text = String::from_utf8(bytes).map_err(|e| {
             let offset = e.utf8_error().valid_up_to();
             let line = e.as_bytes()[..offset]
@@ -187,6 +211,8 @@ impl World {
             WorldFormat::Scene => {
                 let s = scene::parse(text)?;
                 let bounds = clip.unwrap_or(s.bounds);
+                limits::check_bounds(bounds)?;
+                limits::check_shapes(&s.shapes, bounds)?;
                 Ok(World {
                     geometry: Geometry::Vector(VectorScene::new(s.shapes, bounds)),
                     start: s.start,
@@ -206,6 +232,7 @@ impl World {
                 if !(b[0] < b[2] && b[1] < b[3]) {
                     return Err(WorldError::Invalid("bounds do not overlap the map".into()));
                 }
+                limits::check_bounds(b)?;
                 Ok(World {
                     geometry: Geometry::Grid(grid),
                     start: None,
@@ -227,6 +254,8 @@ impl World {
                         ))
                     }
                 };
+                limits::check_bounds(bounds)?;
+                limits::check_shapes(&shapes, bounds)?;
                 Ok(World {
                     geometry: Geometry::Vector(VectorScene::new(shapes, bounds)),
                     start: None,

@@ -1,6 +1,7 @@
 //! Vector worlds (`.toml` scenes and `.csv` cylinders): obstacle shapes bucketed in a uniform
 //! grid so a ray or a footprint query only looks at the shapes near it.
 
+use super::limits::{MAX_INDEX_ENTRIES, MAX_SHAPES};
 use super::shapes::{
     box_surface_distance, clip_ray, exit_distance, inside_distance, Aabb, Rect, Shape,
 };
@@ -25,17 +26,41 @@ pub(crate) struct VectorScene {
 }
 
 impl VectorScene {
-    /// Builds the index. `bounds` must be finite with x0 < x1, y0 < y1 (checked by the loaders).
+    /// Builds the index. `bounds` must be finite with x0 < x1, y0 < y1, and there may be at most
+    /// [`MAX_SHAPES`] shapes (both checked by the loaders, [`super::limits`]).
+    ///
+    /// The index holds at most [`MAX_INDEX_ENTRIES`] (bucket, shape) entries whatever the
+    /// shapes: the buckets start at [`MIN_BUCKET_M`] (or coarser, for at most [`MAX_BUCKETS`]
+    /// of them) and double in size until the shapes' entries fit; with one bucket there is
+    /// one entry per shape.
     pub fn new(shapes: Vec<Shape>, bounds: Aabb) -> Self {
+        debug_assert!(shapes.len() <= MAX_SHAPES);
         let w = bounds[2] - bounds[0];
         let h = bounds[3] - bounds[1];
-        let cell = MIN_BUCKET_M.max((w * h / MAX_BUCKETS).sqrt());
-        let nx = ((w / cell).ceil() as usize).max(1);
-        let ny = ((h / cell).ceil() as usize).max(1);
+        let mut cell = MIN_BUCKET_M.max((w * h / MAX_BUCKETS).sqrt());
+        let dims = |cell: f64| {
+            let n = |len: f64| ((len / cell).ceil() as usize).max(1);
+            (n(w), n(h))
+        };
+        let (mut nx, mut ny) = dims(cell);
+        let aabbs: Vec<Aabb> = shapes.iter().map(Shape::aabb).collect();
+        loop {
+            let entries = aabbs
+                .iter()
+                .filter_map(|b| Self::span_of(bounds, cell, nx, ny, b))
+                .fold(0usize, |acc, (i0, j0, i1, j1)| {
+                    acc.saturating_add((i1 - i0 + 1).saturating_mul(j1 - j0 + 1))
+                });
+            if entries <= MAX_INDEX_ENTRIES || (nx == 1 && ny == 1) {
+                break;
+            }
+            cell *= 2.0;
+            (nx, ny) = dims(cell);
+        }
         let mut counts = vec![0u32; nx * ny + 1];
         let mut spans = Vec::with_capacity(shapes.len());
-        for s in &shapes {
-            let span = Self::span_of(bounds, cell, nx, ny, &s.aabb());
+        for b in &aabbs {
+            let span = Self::span_of(bounds, cell, nx, ny, b);
             if let Some((i0, j0, i1, j1)) = span {
                 for j in j0..=j1 {
                     for i in i0..=i1 {
@@ -71,6 +96,12 @@ impl VectorScene {
             offsets,
             items,
         }
+    }
+
+    /// (bucket, shape) entries in the index (at most [`MAX_INDEX_ENTRIES`] for a checked world).
+    #[cfg(test)]
+    pub(crate) fn index_entries(&self) -> usize {
+        self.items.len()
     }
 
     /// Bucket index range (inclusive) covered by a box, or None if it misses the bounds.
@@ -243,5 +274,67 @@ pub(crate) fn axis_setup(o: f64, d: f64, i: i64, cell: f64) -> (i64, f64, f64) {
         (-1, -cell / d, (i as f64 * cell - o) / d)
     } else {
         (0, f64::INFINITY, f64::INFINITY)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::world::shapes::Disc;
+
+    /// `n` cylinders of radius `r`, centres on a regular lattice over `lo..hi` (both axes).
+    fn discs(n: usize, r: f64, lo: f64, hi: f64) -> Vec<Shape> {
+        let side = (n as f64).sqrt().ceil() as usize;
+        (0..n)
+            .map(|k| {
+                let (i, j) = (k % side, k / side);
+                Shape::Disc(Disc {
+                    cx: lo + (i as f64 + 0.5) * (hi - lo) / side as f64,
+                    cy: lo + (j as f64 + 0.5) * (hi - lo) / side as f64,
+                    r,
+                })
+            })
+            .collect()
+    }
+
+    fn brute_raycast(shapes: &[Shape], b: Aabb, o: (f64, f64), d: (f64, f64)) -> f64 {
+        shapes
+            .iter()
+            .filter_map(|s| s.raycast(o.0, o.1, d.0, d.1))
+            .fold(exit_distance(&b, o.0, o.1, d.0, d.1), f64::min)
+    }
+
+    #[test]
+    fn large_shapes_cannot_blow_up_the_index() {
+        // 16384 cylinders of radius 400 m around the middle of 1000 m bounds: each covers most
+        // of the world. At the fine bucket size (1.95 m) they would take 16384 x ~168 000
+        // entries (wrapping the u32 offsets); the index coarsens until it fits.
+        let b = [0.0, 0.0, 1000.0, 1000.0];
+        let shapes = discs(16_384, 400.0, 450.0, 550.0);
+        let scene = VectorScene::new(shapes.clone(), b);
+        assert!(
+            scene.index_entries() <= MAX_INDEX_ENTRIES,
+            "{} entries",
+            scene.index_entries()
+        );
+        assert!(scene.cell > MIN_BUCKET_M, "cell {}", scene.cell);
+        // Still exact: rays from the free corner agree with a brute-force cast.
+        assert!(!scene.is_blocked(1.0, 1.0));
+        for k in 0..16 {
+            let a = k as f64 * 0.1;
+            let (o, d) = ((1.0, 1.0), (a.cos(), a.sin()));
+            let got = scene.raycast(o.0, o.1, d.0, d.1, 2000.0);
+            let want = brute_raycast(&shapes, b, o, d);
+            let got = got.expect("the bounds end every ray");
+            assert!((got - want).abs() < 1e-9, "angle {a}: {got} vs {want}");
+        }
+    }
+
+    #[test]
+    fn small_worlds_keep_the_fine_buckets() {
+        let b = [0.0, 0.0, 1000.0, 1000.0];
+        let scene = VectorScene::new(discs(1000, 0.3, 0.0, 1000.0), b);
+        // 1000 m x 1000 m over at most 262 144 buckets: about 1.95 m each, as before the limit.
+        assert!((scene.cell - (1e6f64 / MAX_BUCKETS).sqrt()).abs() < 1e-9);
     }
 }
