@@ -60,6 +60,7 @@
 //! [`TappedBase`] reports every base transaction to, and the shared simulated clock the runner
 //! sets at the start of each cycle so records carry their cycle's time.
 
+use crate::files::{read_regular_file, FileError};
 use crate::link::{Direction, Tap};
 use crate::noise::NoiseModel;
 use crate::runner::{grid_geometry_for, LinkTaps, MissionSpec, CYCLE_US, DEFAULT_HOME};
@@ -893,6 +894,9 @@ pub enum CaptureError {
         /// Its length, bytes.
         len: u64,
     },
+    /// The path is not a regular file (a FIFO, a device such as `/dev/zero`, a directory); it
+    /// was not read.
+    NotRegularFile,
     /// The file does not start with [`MAGIC`].
     BadMagic,
     /// A format version this reader does not know, or non-zero header flags.
@@ -988,6 +992,7 @@ impl fmt::Display for CaptureError {
         match *self {
             Self::Io(k) => write!(f, "cannot read: {k}"),
             Self::TooLarge { len } => write!(f, "file too large ({len} bytes)"),
+            Self::NotRegularFile => write!(f, "not a regular file (not read)"),
             Self::BadMagic => write!(f, "not a Rota capture (bad magic)"),
             Self::UnsupportedVersion { version, flags } => {
                 write!(f, "unsupported format version {version} (flags {flags:#06x})")
@@ -1133,15 +1138,14 @@ impl<'a> Records<'a> {
     }
 }
 
-/// Reads and checks a capture file (at most [`MAX_FILE_LEN`] bytes).
+/// Reads and checks a capture file: only a regular file of at most [`MAX_FILE_LEN`] bytes is
+/// read (a FIFO or a device is refused without reading, see [`crate::files`]).
 pub fn read_capture_file(path: &Path) -> Result<Capture, CaptureError> {
-    let len = std::fs::metadata(path)
-        .map_err(|e| CaptureError::Io(e.kind()))?
-        .len();
-    if len > MAX_FILE_LEN {
-        return Err(CaptureError::TooLarge { len });
-    }
-    let bytes = std::fs::read(path).map_err(|e| CaptureError::Io(e.kind()))?;
+    let bytes = read_regular_file(path, MAX_FILE_LEN).map_err(|e| match e {
+        FileError::Io(kind) => CaptureError::Io(kind),
+        FileError::NotRegular => CaptureError::NotRegularFile,
+        FileError::TooLarge { len, .. } => CaptureError::TooLarge { len },
+    })?;
     read_capture(&bytes)
 }
 

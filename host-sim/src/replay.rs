@@ -19,8 +19,10 @@
 //! transaction was recorded shows up as a difference in that first byte.
 
 use crate::capture::{base_sub, Capture, CaptureLink, Event, EventKind, WORLD_HASH};
+use crate::files::read_regular_file;
 use crate::link::{ByteLink, DevicePort, Direction, HostPort};
 use crate::runner::{controller_config, firmware_goal, with_planner, PlannerRun, CYCLE_US};
+use crate::world::limits::MAX_WORLD_FILE_LEN;
 use rota_firmware::controller::{Controller, Maps};
 use rota_firmware::drivers::base::{BaseLink, LinkError, LinkErrorKind, STATUS_LEN, WHEELS};
 use rota_firmware::drivers::gp9::GeoPoint;
@@ -136,7 +138,9 @@ impl fmt::Display for ReplayError {
 impl std::error::Error for ReplayError {}
 
 /// Whether the world file named in the capture still has the captured bytes: `None` when the
-/// capture has no hash or the file cannot be read (replay does not need it).
+/// capture has no hash or the file cannot be read (replay does not need it). Only a regular
+/// file of at most [`MAX_WORLD_FILE_LEN`] bytes is read: a capture naming `/dev/zero` or a
+/// FIFO gets `None` at once, without reading it.
 pub fn world_matches(capture: &Capture, base_dir: &Path) -> Option<bool> {
     let want = capture.params.world_hash?;
     let path = Path::new(&capture.params.world_path);
@@ -145,7 +149,7 @@ pub fn world_matches(capture: &Capture, base_dir: &Path) -> Option<bool> {
     } else {
         base_dir.join(path)
     };
-    let bytes = std::fs::read(path).ok()?;
+    let bytes = read_regular_file(&path, MAX_WORLD_FILE_LEN).ok()?;
     Some(WORLD_HASH.checksum(&bytes) == want)
 }
 
