@@ -254,7 +254,12 @@ fn cmd_run(args: &[String]) -> Result<ExitCode, CliError> {
     };
     let capture = match a.value("--capture") {
         Some(p) => {
-            let world_bytes = std::fs::read(&world_path).ok();
+            // Only a regular file of bounded size (as `World::load` read it just before).
+            let world_bytes = rota_host_sim::files::read_regular_file(
+                &world_path,
+                rota_host_sim::world::limits::MAX_WORLD_FILE_LEN,
+            )
+            .ok();
             let params = CaptureParams::for_mission(
                 &world_path,
                 world_bytes.as_deref(),
