@@ -18,7 +18,10 @@ fuzz_target!(|data: &[u8]| {
             if let StatusLine::Scip2(status) = reply.status() {
                 let code = status.code();
                 let line = bytes.split(|&c| c == b'\n').nth(1).unwrap_or(&[]);
-                assert_eq!(line.get(2).copied(), Some(sum(&code)));
+                // Under cargo-fuzz (`cfg(fuzzing)`) any sum is accepted.
+                if !cfg!(fuzzing) {
+                    assert_eq!(line.get(2).copied(), Some(sum(&code)));
+                }
             }
             for line in reply.lines() {
                 assert!(line_sum_ok(line));

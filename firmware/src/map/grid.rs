@@ -156,11 +156,16 @@ impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
         }
     }
 
-    /// Signed cell coordinates of `p`, possibly off the grid.
+    /// Signed cell coordinates of `p`, possibly off the grid. Saturating: a point too far for
+    /// an `i32` (a GP9 fix of 1e30 m, a pose run away) maps to `i32::MAX`/`i32::MIN`, off the
+    /// grid, never to a wrapped coordinate (NaN maps to the grid's centre row or column: the
+    /// callers refuse non-finite points before).
     pub fn cell_coords(&self, p: Point2) -> (i32, i32) {
         let g = &self.geometry;
-        let c = libm::floorf((p.x - g.centre.x) / g.resolution_m + 0.5) as i32 + (W / 2) as i32;
-        let r = libm::floorf((g.centre.y - p.y) / g.resolution_m + 0.5) as i32 + (H / 2) as i32;
+        let c = (libm::floorf((p.x - g.centre.x) / g.resolution_m + 0.5) as i32)
+            .saturating_add((W / 2) as i32);
+        let r = (libm::floorf((g.centre.y - p.y) / g.resolution_m + 0.5) as i32)
+            .saturating_add((H / 2) as i32);
         (c, r)
     }
 
@@ -518,6 +523,27 @@ mod tests {
         assert_eq!(g.cell_at(Point2::new(10.0, 0.0)), None);
         let c = Cell::new(12, 77);
         assert_eq!(g.cell_at(g.cell_centre(c)), Some(c));
+    }
+
+    /// Fuzz regression (controller target, 2026-12-16): a GP9 fix of about 1e30 m reached
+    /// `cell_at` from `Controller::poll` and overflowed `cell_coords`'s add (a panic with
+    /// overflow checks, a wrapped coordinate without).
+    #[test]
+    fn far_points_saturate_off_the_grid() {
+        let g = grid();
+        for (p, want) in [
+            (Point2::new(1e30, 0.0), (i32::MAX, 50)),
+            (Point2::new(-1e30, 0.0), (i32::MIN + 50, 50)),
+            (Point2::new(0.0, -1e30), (50, i32::MAX)),
+            (Point2::new(f32::MAX, f32::MAX), (i32::MAX, i32::MIN + 50)),
+            (Point2::new(f32::INFINITY, 0.0), (i32::MAX, 50)),
+        ] {
+            assert_eq!(g.cell_coords(p), want, "{p:?}");
+            assert_eq!(g.cell_at(p), None, "{p:?}");
+        }
+        // The largest coordinate that does not saturate still maps exactly.
+        let far = (i32::MAX - 50) as f32 * 0.05;
+        assert!(g.cell_coords(Point2::new(far, 0.0)).0 > i32::MAX - 200);
     }
 
     #[test]

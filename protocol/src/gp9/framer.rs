@@ -12,7 +12,7 @@ use nom::number::streaming::{be_u16, be_u8};
 use super::packet::{Error, Packet, PacketRepr};
 use super::packet_type::PacketType;
 use super::registers::Address;
-use super::{checksum, MAX_PACKET_LEN, SYNC};
+use super::{checksum, checksum_accepted, MAX_PACKET_LEN, SYNC};
 
 /// One complete packet with a correct checksum, copied out of the framer's buffer.
 #[derive(Clone, Copy, PartialEq, Eq)]
@@ -229,7 +229,7 @@ impl<const N: usize> Framer<N> {
                 let body = total - 2;
                 let sent = u16::from_be_bytes([bytes[body], bytes[body + 1]]);
                 let computed = checksum(&bytes[..body]);
-                if sent == computed {
+                if checksum_accepted(sent, computed) {
                     let mut frame = Frame {
                         bytes: [0; MAX_PACKET_LEN],
                         len: total as u8,

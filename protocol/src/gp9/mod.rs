@@ -45,3 +45,10 @@ pub fn checksum(bytes: &[u8]) -> u16 {
         .iter()
         .fold(0u16, |acc, &b| acc.wrapping_add(u16::from(b)))
 }
+
+/// Whether a packet whose checksum field says `sent` is accepted where `computed` was summed:
+/// equality, or anything under `cfg(fuzzing)` (cargo-fuzz builds), so a fuzzer reaches the
+/// drivers' state machines behind the check. Normal builds and tests always compare.
+pub(crate) const fn checksum_accepted(sent: u16, computed: u16) -> bool {
+    cfg!(fuzzing) || sent == computed
+}

@@ -6,7 +6,9 @@
 
 use super::packet_type::PacketType;
 use super::registers::Address;
-use super::{checksum, CHECKSUM_LEN, HEADER_LEN, MAX_BATCH_LEN, REGISTER_LEN, SYNC};
+use super::{
+    checksum, checksum_accepted, CHECKSUM_LEN, HEADER_LEN, MAX_BATCH_LEN, REGISTER_LEN, SYNC,
+};
 
 /// Register words of a packet's data section, at most 15.
 pub type RegisterWords = heapless::Vec<u32, MAX_BATCH_LEN>;
@@ -305,7 +307,7 @@ impl PacketRepr {
             return Err(Error::InvalidBatchLength);
         }
         let (sent, computed) = (packet.checksum(), packet.compute_checksum());
-        if sent != computed {
+        if !checksum_accepted(sent, computed) {
             return Err(Error::BadChecksum { sent, computed });
         }
         let mut data = RegisterWords::new();

@@ -17,6 +17,9 @@ pub const fn sum(bytes: &[u8]) -> u8 {
 /// Two forms are accepted, as urg_c does (scip.md §1): the sum of everything before the sum
 /// character, or, for info lines `NAME:value;S`, the sum of everything before the `;`. Real
 /// sensors use the second form on every info line.
+///
+/// Under `cfg(fuzzing)` (cargo-fuzz builds) any sum character is accepted, so a fuzzer reaches
+/// what lies behind the check; the line must still have content before its sum character.
 pub fn line_sum_ok(line: &[u8]) -> bool {
     let Some((&s, body)) = line.split_last() else {
         return false;
@@ -24,13 +27,19 @@ pub fn line_sum_ok(line: &[u8]) -> bool {
     if body.is_empty() {
         return false;
     }
-    if sum(body) == s {
+    if cfg!(fuzzing) || sum(body) == s {
         return true;
     }
     match body.split_last() {
         Some((&b';', info)) => !info.is_empty() && sum(info) == s,
         _ => false,
     }
+}
+
+/// Whether a received sum character `got` is accepted where `expected` was computed: equality,
+/// or anything under `cfg(fuzzing)` (see [`line_sum_ok`]).
+pub(crate) const fn sum_accepted(got: u8, expected: u8) -> bool {
+    cfg!(fuzzing) || got == expected
 }
 
 #[cfg(test)]

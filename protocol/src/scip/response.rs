@@ -7,7 +7,7 @@
 //! \n
 //! ```
 
-use super::checksum::{line_sum_ok, sum};
+use super::checksum::{line_sum_ok, sum, sum_accepted};
 use super::encoding::{decode, encode, Encoding, EncodingError};
 use super::status::{Status, StatusLine};
 use super::{ensure_len, put, EncodeError};
@@ -315,7 +315,7 @@ impl<'a> Reply<'a> {
             [c] => StatusLine::Scip1(c),
             [a, b, s] => {
                 let expected = sum(&[a, b]);
-                if s != expected {
+                if !sum_accepted(s, expected) {
                     return Err(ReplyError::StatusChecksum { got: s, expected });
                 }
                 StatusLine::Scip2(Status::from_code([a, b]))
