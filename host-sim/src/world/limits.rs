@@ -72,16 +72,34 @@ pub enum LimitError {
     },
 }
 
+/// A length for a message: plain up to a million, in exponent form beyond (1e308 has 309
+/// digits).
+struct Num(f64);
+
+impl fmt::Display for Num {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.0.abs() < 1e6 {
+            write!(f, "{}", self.0)
+        } else {
+            write!(f, "{:e}", self.0)
+        }
+    }
+}
+
 impl fmt::Display for LimitError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
+        match *self {
             LimitError::BoundsCoordinate { value } => write!(
                 f,
-                "bounds coordinate {value} m is beyond the limit of ±{MAX_COORD_M} m"
+                "bounds coordinate {} m is beyond the limit of ±{MAX_COORD_M} m",
+                Num(value)
             ),
             LimitError::BoundsArea { width_m, height_m } => write!(
                 f,
-                "bounds of {width_m} x {height_m} m exceed the limit of {MAX_AREA_M2} m²"
+                "bounds of {} x {} m exceed the limit of {} m²",
+                Num(width_m),
+                Num(height_m),
+                Num(MAX_AREA_M2)
             ),
             LimitError::TooManyShapes { count } => write!(
                 f,
@@ -90,7 +108,12 @@ impl fmt::Display for LimitError {
             ),
             LimitError::ShapeCoordinate { kind, index, aabb } => write!(
                 f,
-                "{kind} #{index} spans {aabb:?}: not finite or beyond ±{MAX_COORD_M} m"
+                "{kind} #{index} spans x {} .. {}, y {} .. {} m: not finite or beyond \
+                 ±{MAX_COORD_M} m",
+                Num(aabb[0]),
+                Num(aabb[2]),
+                Num(aabb[1]),
+                Num(aabb[3])
             ),
             LimitError::ShapeTooLarge {
                 kind,
@@ -99,8 +122,10 @@ impl fmt::Display for LimitError {
                 max_m,
             } => write!(
                 f,
-                "{kind} #{index} is {side_m} m across, larger than the bounds allow ({max_m} m: \
-                 their longer side plus {MAX_SHAPE_OVERHANG_M} m)"
+                "{kind} #{index} is {} m across, larger than the bounds allow ({} m: their \
+                 longer side plus {MAX_SHAPE_OVERHANG_M} m)",
+                Num(side_m),
+                Num(max_m)
             ),
         }
     }
@@ -166,6 +191,24 @@ mod tests {
             Err(LimitError::BoundsCoordinate { value: 100_001.0 })
         );
         assert_eq!(check_bounds([-1e5, -1.0, 1e5, 1.0]), Ok(()));
+    }
+
+    #[test]
+    fn messages_stay_short_for_huge_values() {
+        let e = LimitError::BoundsCoordinate { value: -1e308 };
+        assert_eq!(
+            e.to_string(),
+            "bounds coordinate -1e308 m is beyond the limit of ±100000 m"
+        );
+        let e = LimitError::ShapeCoordinate {
+            kind: "cylinder",
+            index: 2,
+            aabb: [1e300, -0.5, f64::INFINITY, 0.5],
+        };
+        assert_eq!(
+            e.to_string(),
+            "cylinder #2 spans x 1e300 .. inf, y -0.5 .. 0.5 m: not finite or beyond ±100000 m"
+        );
     }
 
     #[test]
