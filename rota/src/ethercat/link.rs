@@ -11,6 +11,7 @@
 //!   calling thread until that one transaction is done, with frames through a [`FrameWire`].
 
 use super::bus::YoubotBus;
+use super::raw::{run_before_ordinary_threads, RawSocketError, RawWire};
 use super::wire::{pump, FrameWire};
 use super::EthercatError;
 use crate::config::EthercatSettings;
@@ -390,22 +391,28 @@ fn bus_thread(
     };
     match transport {
         Transport::Interface(iface) => {
-            let task = match ethercrab::std::tx_rx_task(&iface, tx, rx) {
-                Ok(t) => t,
+            // Replies wait half the PDU timeout: a frame that is not back by then is lost, and
+            // ethercrab's retry follows; a reply that comes later still is dropped by the wire.
+            let mut wire = match RawWire::open(&iface, bus_timeouts().pdu / 2) {
+                Ok(w) => w,
                 Err(e) => {
-                    let kind = match e.raw_os_error() {
-                        Some(19) => std::io::ErrorKind::NotFound, // ENODEV
-                        _ => e.kind(),
+                    let kind = match e {
+                        RawSocketError::PermissionDenied(_) => std::io::ErrorKind::PermissionDenied,
+                        RawSocketError::NoSuchInterface(_) | RawSocketError::BadName(_) => {
+                            std::io::ErrorKind::NotFound
+                        }
+                        RawSocketError::Down(_) => std::io::ErrorKind::NetworkDown,
+                        RawSocketError::Os { error, .. } => error.kind(),
                     };
                     let _ = up.send(Err(EthercatError::Interface { iface, kind }));
                     return;
                 }
             };
-            future::block_on(future::or(run, async {
-                if let Err(e) = task.await {
-                    log::error!("EtherCAT transport: {e}");
-                }
-            }));
+            // The bus answers in microseconds; a stall of this thread is what would lose frames.
+            if let Err(e) = run_before_ordinary_threads() {
+                log::debug!("EtherCAT thread at normal priority (no SCHED_FIFO: {e})");
+            }
+            future::block_on(future::or(run, pump(&mut tx, &mut rx, &mut wire)));
         }
         Transport::InProcess(mut wire) => {
             future::block_on(future::or(run, pump(&mut tx, &mut rx, &mut wire)));

@@ -4,6 +4,7 @@
 //!   async and independent of how frames travel;
 //! - [`wire`]: frames through something in this process instead of a network card (an emulated
 //!   segment; no root, deterministic);
+//! - [`raw`]: the network card: a raw socket, each frame matched to its own reply;
 //! - [`link`]: the firmware's [`BaseLink`](rota_firmware::drivers::base::BaseLink) over the bus,
 //!   either cycled by its own thread every 1–4 ms (the robot) or one cycle per `exchange` call
 //!   (lockstep simulation).
@@ -13,6 +14,7 @@
 
 pub mod bus;
 pub mod link;
+pub mod raw;
 pub mod wire;
 
 pub use bus::{SegmentInfo, YoubotBus};
@@ -100,6 +102,9 @@ impl fmt::Display for EthercatError {
                      or give the binary the capability: setcap cap_net_raw=pe rota)"
                 ),
                 std::io::ErrorKind::NotFound => write!(f, "no network interface `{iface}`"),
+                std::io::ErrorKind::NetworkDown => {
+                    write!(f, "network interface `{iface}` is down (ip link set {iface} up)")
+                }
                 k => write!(f, "cannot open network interface `{iface}`: {k}"),
             },
             Self::Bus(e) => write!(f, "EtherCAT: {e}"),
