@@ -266,6 +266,12 @@ impl BaseLink for RigBase {
     }
 }
 
+/// A fault phase that lasts longer than this ends the mission as [`Outcome::Fault`], µs: the
+/// `rota` program's default `fault_exit_s` (10 s), so the simulation gives up when the robot
+/// would. (It was 5 s: a 4 s URG outage plus the driver's 1.2 s to bring the scanner back
+/// ended missions the robot would have finished.)
+pub const FAULT_EXIT_US: u64 = 10_000_000;
+
 /// How a mission ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Outcome {
@@ -791,7 +797,7 @@ fn simulate<P: Planner>(
             }
             Phase::Fault(_) => {
                 let since = *fault_since.get_or_insert(now_us);
-                if now_us - since > 5_000_000 {
+                if now_us - since > FAULT_EXIT_US {
                     result.outcome = Outcome::Fault;
                     break;
                 }
