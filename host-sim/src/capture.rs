@@ -531,7 +531,7 @@ impl<L: BaseLink> BaseLink for TappedBase<L> {
 /// Encodes a link error as a link-error record's payload.
 pub fn encode_link_error(e: LinkErrorKind) -> [u8; LINK_ERROR_LEN] {
     let (code, a, b) = match e {
-        LinkErrorKind::Transport => (1u8, 0u32, 0u32),
+        LinkErrorKind::Transport(()) => (1u8, 0u32, 0u32),
         LinkErrorKind::WorkingCounter { expected, received } => {
             (2, u32::from(expected), u32::from(received))
         }
@@ -553,7 +553,7 @@ pub fn decode_link_error(p: &[u8]) -> Option<LinkErrorKind> {
     let a = u32::from_le_bytes([p[1], p[2], p[3], p[4]]);
     let b = u32::from_le_bytes([p[5], p[6], p[7], p[8]]);
     match (p[0], a, b) {
-        (1, 0, 0) => Some(LinkErrorKind::Transport),
+        (1, 0, 0) => Some(LinkErrorKind::Transport(())),
         (2, a, b) => Some(LinkErrorKind::WorkingCounter {
             expected: u16::try_from(a).ok()?,
             received: u16::try_from(b).ok()?,
@@ -1529,7 +1529,7 @@ mod tests {
     #[test]
     fn link_errors_round_trip() {
         for e in [
-            LinkErrorKind::Transport,
+            LinkErrorKind::Transport(()),
             LinkErrorKind::WorkingCounter {
                 expected: 12,
                 received: 65535,

@@ -431,15 +431,7 @@ impl ReplayBase {
 }
 
 fn to_link_error(k: LinkErrorKind) -> LinkError<RecordedTransportError> {
-    match k {
-        LinkErrorKind::Transport => LinkError::Transport(RecordedTransportError),
-        LinkErrorKind::WorkingCounter { expected, received } => {
-            LinkError::WorkingCounter { expected, received }
-        }
-        LinkErrorKind::NotOperational => LinkError::NotOperational,
-        LinkErrorKind::MailboxTimeout => LinkError::MailboxTimeout,
-        LinkErrorKind::InvalidWheel { wheel } => LinkError::InvalidWheel { wheel },
-    }
+    k.map_transport(|()| RecordedTransportError)
 }
 
 impl BaseLink for ReplayBase {

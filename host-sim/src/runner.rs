@@ -214,15 +214,7 @@ impl RigBase {
 
 /// The direct link cannot fail in transport; its other errors carry over.
 fn widen(e: LinkError<core::convert::Infallible>) -> LinkError<EthercatError> {
-    match e {
-        LinkError::Transport(never) => match never {},
-        LinkError::WorkingCounter { expected, received } => {
-            LinkError::WorkingCounter { expected, received }
-        }
-        LinkError::NotOperational => LinkError::NotOperational,
-        LinkError::MailboxTimeout => LinkError::MailboxTimeout,
-        LinkError::InvalidWheel { wheel } => LinkError::InvalidWheel { wheel },
-    }
+    e.map_transport(|never| match never {})
 }
 
 impl BaseLink for RigBase {

@@ -94,47 +94,35 @@ pub trait BaseLink {
     ) -> Result<[u8; 8], LinkError<Self::Error>>;
 }
 
-/// A [`LinkError`] without the transport's payload, for [`BaseError`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum LinkErrorKind {
-    /// See [`LinkError::Transport`].
-    Transport,
-    /// See [`LinkError::WorkingCounter`].
-    WorkingCounter {
-        /// Expected working counter.
-        expected: u16,
-        /// Received working counter.
-        received: u16,
-    },
-    /// See [`LinkError::NotOperational`].
-    NotOperational,
-    /// See [`LinkError::MailboxTimeout`].
-    MailboxTimeout,
-    /// See [`LinkError::InvalidWheel`].
-    InvalidWheel {
-        /// The index asked for.
-        wheel: usize,
-    },
-}
+/// A [`LinkError`] without the transport's payload, for [`BaseError`] and records of what a link
+/// did (captures).
+pub type LinkErrorKind = LinkError<()>;
 
 impl<E> LinkError<E> {
+    /// The same error with the transport's payload turned by `f`.
+    pub fn map_transport<F>(self, f: impl FnOnce(E) -> F) -> LinkError<F> {
+        match self {
+            LinkError::Transport(e) => LinkError::Transport(f(e)),
+            LinkError::WorkingCounter { expected, received } => {
+                LinkError::WorkingCounter { expected, received }
+            }
+            LinkError::NotOperational => LinkError::NotOperational,
+            LinkError::MailboxTimeout => LinkError::MailboxTimeout,
+            LinkError::InvalidWheel { wheel } => LinkError::InvalidWheel { wheel },
+        }
+    }
+
     /// The error without the transport's payload.
     pub fn kind(&self) -> LinkErrorKind {
         match *self {
-            LinkError::Transport(_) => LinkErrorKind::Transport,
+            LinkError::Transport(_) => LinkError::Transport(()),
             LinkError::WorkingCounter { expected, received } => {
-                LinkErrorKind::WorkingCounter { expected, received }
+                LinkError::WorkingCounter { expected, received }
             }
-            LinkError::NotOperational => LinkErrorKind::NotOperational,
-            LinkError::MailboxTimeout => LinkErrorKind::MailboxTimeout,
-            LinkError::InvalidWheel { wheel } => LinkErrorKind::InvalidWheel { wheel },
+            LinkError::NotOperational => LinkError::NotOperational,
+            LinkError::MailboxTimeout => LinkError::MailboxTimeout,
+            LinkError::InvalidWheel { wheel } => LinkError::InvalidWheel { wheel },
         }
-    }
-}
-
-impl<E> From<LinkError<E>> for LinkErrorKind {
-    fn from(e: LinkError<E>) -> Self {
-        e.kind()
     }
 }
 
@@ -529,7 +517,7 @@ impl YoubotBase {
                         consecutive_errors: self.faults.consecutive_link_errors,
                     });
                 }
-                return Err(BaseError::Link(e.into()));
+                return Err(BaseError::Link(e.kind()));
             }
         }
         result
@@ -549,7 +537,7 @@ impl YoubotBase {
         let sent: u8 = req.opcode.into();
         let reply = link.mailbox(wheel, &req.to_bytes()).map_err(|e| {
             self.faults.mailbox_errors = self.faults.mailbox_errors.saturating_add(1);
-            BaseError::Link(e.into())
+            BaseError::Link(e.kind())
         })?;
         if req.opcode == Opcode::FirmwareVersion {
             return Ok(reply);

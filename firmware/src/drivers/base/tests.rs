@@ -494,7 +494,7 @@ fn link_loss_becomes_a_fault() {
     for t in 0..2 {
         assert_eq!(
             base.poll(ms(30 + t), &mut link),
-            Err(BaseError::Link(LinkErrorKind::Transport))
+            Err(BaseError::Link(LinkErrorKind::Transport(())))
         );
     }
     base.poll(ms(40), &mut link).unwrap();
