@@ -3,7 +3,7 @@ CARGO ?= cargo
 NOSTD_RUSTFLAGS = -C link-arg=-nostartfiles -C link-arg=-static -C link-arg=-nostdlib
 FUZZ_SECONDS ?= 20
 
-.PHONY: soak soak-ci all build test unit lint fmt check-nostd fuzz-build fuzz-smoke bench noise-bench mission mission-thesis urg-maps rota clients
+.PHONY: soak soak-ci fuzz-controller all build test unit lint fmt check-nostd fuzz-build fuzz-smoke bench noise-bench mission mission-thesis urg-maps rota clients
 
 all: build
 
@@ -51,10 +51,20 @@ fuzz-build:
 	cd fuzz && $(CARGO) build --release
 
 ## Runs each fuzz target for FUZZ_SECONDS seconds (needs nightly and `cargo install cargo-fuzz`).
+## `controller` runs without ASan and comparison tracing (14x faster; overflow checks stay on).
 fuzz-smoke:
 	cd fuzz && for t in $$($(CARGO) +nightly fuzz list); do \
-		$(CARGO) +nightly fuzz run $$t -- -max_total_time=$(FUZZ_SECONDS) || exit 1; \
+		case $$t in \
+		controller) flags="-s none --no-trace-compares"; extra="-dict=controller.dict -max_len=4096";; \
+		*) flags=""; extra="";; \
+		esac; \
+		$(CARGO) +nightly fuzz run $$flags $$t -- -max_total_time=$(FUZZ_SECONDS) $$extra || exit 1; \
 	done
+
+## The whole-controller fuzz target for FUZZ_SECONDS (RELIABILITY.md's figures: 600).
+fuzz-controller:
+	cd fuzz && $(CARGO) +nightly fuzz run -s none --no-trace-compares controller -- \
+		-max_total_time=$(FUZZ_SECONDS) -max_len=4096 -dict=controller.dict -print_final_stats=1
 
 ## Criterion benches of the map and planner, then whole missions' per-scan cycle percentiles.
 bench:
