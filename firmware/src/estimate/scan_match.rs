@@ -9,7 +9,13 @@
 //!    principal direction). A wall smeared over several cells by range noise still has its centre
 //!    line there, so the residual is the point's distance to that line along its normal, with
 //!    sub-cell precision. Where the cells form no line (a post, a corner) the residual is the
-//!    vector to the nearest cell;
+//!    vector to the nearest cell. Only the surface the return can have hit counts: the band's
+//!    middle is looked for within the return's own ±3σ and only in the band the nearest cell
+//!    belongs to, and a line that the beam would meet farther than 3σ beyond the return is a
+//!    surface hidden behind it (the far face of a thin wall, mapped from its other side) and is
+//!    not associated. Without this a 10 cm corridor wall pulled the pose 5 cm towards its middle
+//!    each time the robot passed to its other side (`pose_error_m_max` 0.25–0.30 m in the
+//!    generated corridors, 0.09–0.16 m with it);
 //! 3. the 3 x 3 normal equations over all points (Huber-weighted, each return by its own range
 //!    σ) give a pose step, only in the directions the scan constrains; after
 //!    [`MatchConfig::iterations`] steps association is redone from the new pose, up to
@@ -34,6 +40,11 @@ const MAX_POINTS: usize = 400;
 const MAX_FIT_CELLS: i32 = 16;
 /// Largest half-length of the strip across a wall that finds its middle, cells.
 const MAX_BAND_CELLS: i32 = 16;
+/// Half-length of that strip in units of the return's own range σ.
+const BAND_SIGMAS: f32 = 3.0;
+/// How far behind a return (along its beam, in its range σ) the nearest mapped cell may lie and
+/// still be the surface it hit.
+const OCCLUDED_SIGMAS: f32 = 3.0;
 
 /// Matching parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -188,7 +199,7 @@ impl ScanMatcher {
         if points.len() < usize::from(c.min_points) {
             return Err(MatchError::TooFewPoints);
         }
-        let (pose, normal) = self.refine(grid, *guess, &points)?;
+        let (pose, normal) = self.refine(grid, *guess, mount.position, &points)?;
         if (normal.points as f32) < c.min_inlier_share * points.len() as f32 {
             return Err(MatchError::TooFewInliers);
         }
@@ -225,6 +236,7 @@ impl ScanMatcher {
         &self,
         grid: &OccupancyGrid<W, H>,
         start: Pose2,
+        sensor: Point2,
         points: &[(Point2, f32)],
     ) -> Result<(Pose2, Normal), MatchError> {
         let c = &self.config;
@@ -234,7 +246,7 @@ impl ScanMatcher {
         // between, Gauss–Newton iterates on fixed lines, as the lines do not move with the pose.
         let mut assoc: heapless::Vec<Option<Association>, MAX_POINTS> = heapless::Vec::new();
         'rounds: for _ in 0..c.association_rounds.max(1) {
-            self.associate_all(grid, &pose, points, &mut assoc);
+            self.associate_all(grid, &pose, sensor, points, &mut assoc);
             for iteration in 0..c.iterations.max(1) {
                 let normal = normal_equations(c, &pose, points, &assoc);
                 if normal.points < c.min_points {
@@ -261,11 +273,13 @@ impl ScanMatcher {
         last.map(|n| (pose, n)).ok_or(MatchError::TooFewPoints)
     }
 
-    /// Associates every point with the map from `pose` (`None` where no obstacle is near).
+    /// Associates every point with the map from `pose` (`None` where no obstacle is near);
+    /// `sensor` is the scanner's position in the robot frame, metres.
     fn associate_all<const W: usize, const H: usize>(
         &self,
         grid: &OccupancyGrid<W, H>,
         pose: &Pose2,
+        sensor: Point2,
         points: &[(Point2, f32)],
         out: &mut heapless::Vec<Option<Association>, MAX_POINTS>,
     ) {
@@ -273,13 +287,24 @@ impl ScanMatcher {
         let res = grid.resolution_m();
         let radius_cells = libm::ceilf(c.search_radius_m / res) as i32;
         let fit_cells = (libm::ceilf(c.fit_radius_m / res) as i32).clamp(1, MAX_FIT_CELLS);
-        let band_cells = (libm::ceilf(c.band_radius_m / res) as i32).clamp(0, MAX_BAND_CELLS);
         out.clear();
-        for &(local, _) in points {
+        let origin = pose.transform(sensor);
+        for &(local, sigma) in points {
             let p = pose.transform(local);
+            // The strip that finds the middle of a surface's band spans this return's own
+            // range error (a surface's returns scatter ±3σ about it), not more: a wider one
+            // reaches the far face of a thin wall, which the sensor cannot see, and puts the
+            // surface between the two faces (a 10 cm wall seen from both sides moved the pose
+            // 5 cm towards its middle every time the robot passed it).
+            let band_m = (BAND_SIGMAS * sigma).min(c.band_radius_m);
+            let band_cells = (libm::ceilf(band_m / res) as i32).clamp(0, MAX_BAND_CELLS);
             let _ = out.push(associate(
                 grid,
-                p,
+                Beam {
+                    origin,
+                    end: p,
+                    sigma_m: sigma,
+                },
                 radius_cells,
                 c.search_radius_m,
                 fit_cells,
@@ -416,16 +441,29 @@ enum Association {
     Point(Point2),
 }
 
-/// The map feature nearest world point `p`: the line through the occupied cells around the
-/// nearest occupied cell within `radius_cells` (and `radius_m`), or that cell alone.
+/// One return to associate: where the scanner was and where the return ended, world frame
+/// (metres), and the return's range σ (metres).
+#[derive(Clone, Copy)]
+struct Beam {
+    origin: Point2,
+    end: Point2,
+    sigma_m: f32,
+}
+
+/// The map feature nearest the return `beam.end`: the line through the occupied cells around the
+/// nearest occupied cell within `radius_cells` (and `radius_m`), or that cell alone. `None` if
+/// there is none, or if the nearest lies farther along the beam than the return's range error
+/// allows: that is a surface the return's own surface hides (the far face of a thin wall, seen
+/// from the other side), not the one it hit.
 fn associate<const W: usize, const H: usize>(
     grid: &OccupancyGrid<W, H>,
-    p: Point2,
+    beam: Beam,
     radius_cells: i32,
     radius_m: f32,
     fit_cells: i32,
     band_cells: i32,
 ) -> Option<Association> {
+    let p = beam.end;
     let (pc, pr) = grid.cell_coords(p);
     let res = grid.resolution_m();
     // Cell coordinates of a point off the grid may be huge: nothing to find there.
@@ -472,6 +510,11 @@ fn associate<const W: usize, const H: usize>(
     };
     let q = centre_of(bc, br);
     if q.distance(p) > radius_m + res {
+        return None;
+    }
+    let along = beam.end - beam.origin;
+    let length = along.norm();
+    if length > 0.0 && (q - p).dot(along) / length > OCCLUDED_SIGMAS * beam.sigma_m + res {
         return None;
     }
     // Local line fit: centroid and scatter of the occupied cells around q, in cell units
@@ -533,19 +576,39 @@ fn associate<const W: usize, const H: usize>(
     // along a short strip across the wall: `band_cells` either side along the normal, two cells
     // either side along the wall (corners and other walls stay out of it).
     let tangent = Point2::new(-normal.y, normal.x);
-    let (mut sum_w, mut sum_u) = (0.0f32, 0.0f32);
+    // Hits per line of the strip, u = −band..=band cells along the normal.
+    let mut strip = [0.0f32; 2 * MAX_BAND_CELLS as usize + 1];
+    let band_cells = band_cells.clamp(0, MAX_BAND_CELLS);
     for u in -band_cells..=band_cells {
         for v in -2..=2 {
             let d = normal * u as f32 + tangent * v as f32;
             // Grid axes: the column grows east with x, the row grows south against y.
             let col = bc + libm::roundf(d.x) as i32;
             let row = br - libm::roundf(d.y) as i32;
-            let hits = grid.occupied_hits_at(col, row);
-            if hits > 0 {
-                let w = f32::from(hits);
+            strip[(u + MAX_BAND_CELLS) as usize] += f32::from(grid.occupied_hits_at(col, row));
+        }
+    }
+    // Only the band q belongs to: outward from q until two empty lines in a row. The other face
+    // of a thin wall is a band of its own beyond a gap (its inside is never hit), and belongs to
+    // a surface this return cannot see.
+    let (mut sum_w, mut sum_u) = (0.0f32, 0.0f32);
+    for dir in [1i32, -1] {
+        let mut empty = 0;
+        let first: i32 = if dir == 1 { 0 } else { -1 };
+        let mut u = first;
+        while u.abs() <= band_cells {
+            let w = strip[(u + MAX_BAND_CELLS) as usize];
+            if w > 0.0 {
+                empty = 0;
                 sum_w += w;
                 sum_u += w * u as f32;
+            } else {
+                empty += 1;
+                if empty >= 2 {
+                    break;
+                }
             }
+            u += dir;
         }
     }
     let offset = if sum_w > 0.0 {
@@ -553,6 +616,18 @@ fn associate<const W: usize, const H: usize>(
     } else {
         normal.dot(centroid)
     };
+    // Where the beam meets that line, from the return: farther than the return's range error
+    // allows means the line is a surface behind the one the return hit (at a glancing angle the
+    // far face of a thin wall is near the return across the beam, but far along it).
+    let along = beam.end - beam.origin;
+    let length = along.norm();
+    let facing = normal.dot(along);
+    if length > 0.0 && libm::fabsf(facing) > 1e-6 {
+        let t = (offset - normal.dot(p)) / facing * length;
+        if t > OCCLUDED_SIGMAS * beam.sigma_m + res {
+            return None;
+        }
+    }
     Some(Association::Line { normal, offset })
 }
 
@@ -707,5 +782,79 @@ mod tests {
         .expect("matches");
         assert!((m.pose.position.y - 0.02).abs() < 0.005, "{:?}", m.pose);
         assert!(m.covariance[(0, 0)] > 100.0 * m.covariance[(1, 1)]);
+    }
+
+    /// A 6 cm wall whose north face alone is mapped (the robot passed it on that side), a wall
+    /// south of the robot and two end walls: what a scanner south of it sees is the south face.
+    fn thin_wall_seen_from_the_other_side() -> (Box<Grid>, Pose2) {
+        let mut g = Box::new(Grid::new(GridGeometry::default()));
+        g.reset(GridGeometry::default());
+        let north_face = (-150..=150).map(|i| Point2::new(i as f32 * 0.01, 0.56));
+        let south_wall = (-150..=150).map(|i| Point2::new(i as f32 * 0.01, -0.6));
+        let ends = (-60..=50)
+            .map(|i| i as f32 * 0.01)
+            .flat_map(|y| [Point2::new(1.5, y), Point2::new(-1.5, y)]);
+        let from_north = Pose2::new(0.0, 1.2, 0.0);
+        for _ in 0..2 {
+            g.integrate_scan(
+                &from_north,
+                north_face.clone().map(|p| {
+                    let d = p - from_north.position;
+                    ScanRay {
+                        bearing_rad: d.angle(),
+                        range_m: Some(d.norm()),
+                    }
+                }),
+                4.0,
+            );
+            g.integrate_scan(
+                &Pose2::default(),
+                south_wall.clone().chain(ends.clone()).map(|p| ScanRay {
+                    bearing_rad: p.angle(),
+                    range_m: Some(p.norm()),
+                }),
+                4.0,
+            );
+        }
+        (g, Pose2::new(0.0, 0.0, 0.0))
+    }
+
+    #[test]
+    fn the_far_face_of_a_thin_wall_does_not_pull_the_pose() {
+        let (grid, truth) = thin_wall_seen_from_the_other_side();
+        let mount = Pose2::default();
+        // The scanner sees the wall's south face, 6 cm short of the mapped north face.
+        let mut rays: heapless::Vec<ScanRay, 800> = heapless::Vec::new();
+        for i in 0..720 {
+            let a = i as f32 * core::f32::consts::TAU / 720.0;
+            let d = Point2::new(libm::cosf(a), libm::sinf(a));
+            let mut range = f32::INFINITY;
+            if d.y > 1e-6 {
+                range = range.min(0.5 / d.y);
+            }
+            if d.y < -1e-6 {
+                range = range.min(0.6 / -d.y);
+            }
+            if d.x.abs() > 1e-6 {
+                range = range.min(1.5 / d.x.abs());
+            }
+            let _ = rays.push(ScanRay {
+                bearing_rad: a,
+                range_m: Some(range),
+            });
+        }
+        let m = ScanMatcher::new(MatchConfig {
+            stride: 1,
+            ..Default::default()
+        })
+        .match_scan(&grid, &truth, &mount, rays.iter().copied());
+        // Matched on the walls it can see, or refused: never moved towards the hidden face.
+        if let Ok(m) = m {
+            assert!(
+                m.pose.position.distance(truth.position) < 0.01,
+                "{:?}",
+                m.pose
+            );
+        }
     }
 }
