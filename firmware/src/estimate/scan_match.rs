@@ -512,11 +512,7 @@ fn associate<const W: usize, const H: usize>(
     if q.distance(p) > radius_m + res {
         return None;
     }
-    let along = beam.end - beam.origin;
-    let length = along.norm();
-    if length > 0.0 && (q - p).dot(along) / length > OCCLUDED_SIGMAS * beam.sigma_m + res {
-        return None;
-    }
+
     // Local line fit: centroid and scatter of the occupied cells around q, in cell units
     // relative to q (small numbers, no cancellation).
     let (mut n, mut sx, mut sy, mut sxx, mut sxy, mut syy) = (0.0f32, 0.0, 0.0, 0.0, 0.0, 0.0);
@@ -616,15 +612,18 @@ fn associate<const W: usize, const H: usize>(
     } else {
         normal.dot(centroid)
     };
-    // Where the beam meets that line, from the return: farther than the return's range error
-    // allows means the line is a surface behind the one the return hit (at a glancing angle the
-    // far face of a thin wall is near the return across the beam, but far along it).
+    // How far behind the return, across the line, the line lies (seen from the scanner): more
+    // than the return's range error can put it there (its σ along the beam, projected on the
+    // normal) plus two cells for the line's quantisation and the pose's own error means the
+    // line is a surface behind the one the return hit, not that surface.
     let along = beam.end - beam.origin;
     let length = along.norm();
-    let facing = normal.dot(along);
-    if length > 0.0 && libm::fabsf(facing) > 1e-6 {
-        let t = (offset - normal.dot(p)) / facing * length;
-        if t > OCCLUDED_SIGMAS * beam.sigma_m + res {
+    if length > 0.0 {
+        let facing = normal.dot(along) / length;
+        // Signed so that positive is away from the scanner.
+        let behind = (offset - normal.dot(p)) * if facing < 0.0 { -1.0 } else { 1.0 };
+        let allowed = OCCLUDED_SIGMAS * beam.sigma_m * libm::fabsf(facing) + 2.0 * res;
+        if behind > allowed {
             return None;
         }
     }
