@@ -856,4 +856,52 @@ mod tests {
             );
         }
     }
+
+    #[test]
+    fn a_wall_seen_only_at_a_glancing_angle_still_pulls_the_pose() {
+        // One wall of a narrow corridor seen only far along it (incidence 73–79°), from a guess
+        // 1.5 cm off across it, short of it: along the beams that is 5–8 cm, more than the returns' range
+        // error allows, but across the wall it is well within it, so the returns are the near
+        // face's, not a hidden one's.
+        let mut g = Box::new(Grid::new(GridGeometry::default()));
+        g.reset(GridGeometry::default());
+        let walls = || {
+            (-150..=150)
+                .map(|i| i as f32 * 0.01)
+                .flat_map(|x| [Point2::new(x, 0.3), Point2::new(x, -0.3)])
+        };
+        for _ in 0..2 {
+            g.integrate_scan(
+                &Pose2::default(),
+                walls().map(|p| ScanRay {
+                    bearing_rad: p.angle(),
+                    range_m: Some(p.norm()),
+                }),
+                4.0,
+            );
+        }
+        let truth = Point2::new(0.0, 0.015);
+        let rays: heapless::Vec<ScanRay, 700> = walls()
+            .filter(|p| p.y > 0.0 && p.x.abs() > 1.0 && p.x.abs() < 1.5)
+            .map(|p| {
+                let q = p - truth;
+                ScanRay {
+                    bearing_rad: q.angle(),
+                    range_m: Some(q.norm()),
+                }
+            })
+            .collect();
+        let m = ScanMatcher::new(MatchConfig {
+            stride: 1,
+            ..Default::default()
+        })
+        .match_scan(
+            &g,
+            &Pose2::new(0.0, 0.0, 0.0),
+            &Pose2::default(),
+            rays.iter().copied(),
+        )
+        .expect("matches");
+        assert!((m.pose.position.y - 0.015).abs() < 0.005, "{:?}", m.pose);
+    }
 }
