@@ -11,11 +11,12 @@
 //!    sub-cell precision. Where the cells form no line (a post, a corner) the residual is the
 //!    vector to the nearest cell. Only the surface the return can have hit counts: the band's
 //!    middle is looked for within the return's own ±3σ and only in the band the nearest cell
-//!    belongs to, and a line that the beam would meet farther than 3σ beyond the return is a
-//!    surface hidden behind it (the far face of a thin wall, mapped from its other side) and is
-//!    not associated. Without this a 10 cm corridor wall pulled the pose 5 cm towards its middle
-//!    each time the robot passed to its other side (`pose_error_m_max` 0.25–0.30 m in the
-//!    generated corridors, 0.09–0.16 m with it);
+//!    belongs to, and a line lying behind the return (seen from the scanner) by more than its
+//!    3σ projected on the line's normal plus two cells is a surface hidden behind it (the far
+//!    face of a thin wall, mapped from its other side) and is not associated. Without this a
+//!    10 cm corridor wall pulled the pose 5 cm towards its middle each time the robot passed to
+//!    its other side (`pose_error_m_max` 0.23–0.30 m in the generated corridors, 0.09–0.16 m
+//!    with it, seeds 1–3);
 //! 3. the 3 x 3 normal equations over all points (Huber-weighted, each return by its own range
 //!    σ) give a pose step, only in the directions the scan constrains; after
 //!    [`MatchConfig::iterations`] steps association is redone from the new pose, up to
@@ -42,8 +43,8 @@ const MAX_FIT_CELLS: i32 = 16;
 const MAX_BAND_CELLS: i32 = 16;
 /// Half-length of that strip in units of the return's own range σ.
 const BAND_SIGMAS: f32 = 3.0;
-/// How far behind a return (along its beam, in its range σ) the nearest mapped cell may lie and
-/// still be the surface it hit.
+/// How far behind a return, across the mapped line and in the return's range σ (projected on
+/// the line's normal), the line may lie and still be the surface it hit (plus two cells).
 const OCCLUDED_SIGMAS: f32 = 3.0;
 
 /// Matching parameters.
@@ -452,7 +453,7 @@ struct Beam {
 
 /// The map feature nearest the return `beam.end`: the line through the occupied cells around the
 /// nearest occupied cell within `radius_cells` (and `radius_m`), or that cell alone. `None` if
-/// there is none, or if the nearest lies farther along the beam than the return's range error
+/// there is none, or if that line lies farther behind the return than the return's range error
 /// allows: that is a surface the return's own surface hides (the far face of a thin wall, seen
 /// from the other side), not the one it hit.
 fn associate<const W: usize, const H: usize>(
