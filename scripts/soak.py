@@ -184,6 +184,14 @@ def write_up(recs, args, elapsed):
     for k in sorted(kinds):
         m, o, c = kinds[k]
         lines.append(f"| `{k}` | {m} | {pct(o, m)} | {c} |")
+    lines += [
+        "",
+        "Also on reliability: the fault matrix in CI (`tests/tests/fault_matrix.rs`: every fault "
+        "kind alone on the thesis worlds, then all together with datasheet noise, then the base "
+        "faults over the EtherCAT bus), the fuzz targets' figures in "
+        "[RELIABILITY-fuzz.md](RELIABILITY-fuzz.md), and `rota-sim serve` under hostile clients "
+        "(`host-sim/tests/serve_hostile.rs`).",
+    ]
     lines += ["", "## The worst mission", ""]
     if worst:
         lines += [
