@@ -10,12 +10,19 @@
 //! (scip.md §5, §7), and the GP9 keeps broadcasting, which rsl-comm-py needs (gp9.md §4).
 //!
 //! - URG on a pseudo-terminal (`--urg-pty LINK`) and/or TCP (`--urg-tcp ADDR`); every TCP
-//!   connection gets its own emulated sensor, as if each client had its own unit.
+//!   connection gets its own emulated sensor, as if each client had its own unit. The loop
+//!   never waits for a client: it reads at most [`MAX_READ_PER_TICK`] bytes from each per loop,
+//!   and drops a TCP client that lets [`MAX_PENDING`] bytes of output pile up (it does not
+//!   read) or that overflows its sensor's request queue
+//!   ([`MAX_QUEUED_REQUESTS`](crate::devices::urg::MAX_QUEUED_REQUESTS) waiting for a scan: it
+//!   writes GD faster than a URG answers); past [`MAX_TCP_CLIENTS`] a new connection is closed.
 //! - GP9 on a pseudo-terminal (`--gp9-pty LINK`).
 //! - Wheel controllers on a Unix stream socket (`--base-socket PATH`), one thread per client,
 //!   framing in [`base_socket`] (docs/base-socket.md). The socket threads answer at once, under a
 //!   lock shared with the physics; the simulated controllers' own EtherCAT timeout (youbot.md
-//!   §1.8) stops the wheels when a client goes quiet.
+//!   §1.8) stops the wheels when a client goes quiet. At most [`MAX_BASE_CLIENTS`] clients, one
+//!   owner of the wheels at a time, and a client that does not take its reply within
+//!   [`BASE_WRITE_LIMIT`] is dropped. A live server's socket is never replaced.
 //! - The same wheel controllers as an EtherCAT segment on a network interface
 //!   (`--base-ethercat IFACE`): one thread with a raw socket answers every EtherCAT frame a
 //!   master sends there with the emulated youBot segment's reply ([`crate::ethercat::raw`]), so
@@ -55,8 +62,24 @@ use std::time::{Duration, Instant};
 
 /// How often the device loop runs, at most.
 pub const IO_TICK: Duration = Duration::from_millis(2);
-/// Bytes of unsent output kept per client before the queue is dropped (a client not reading).
+/// Bytes of unsent output kept per client: past it a pty's queue is dropped (a serial line
+/// nobody reads), a TCP client is disconnected (a client not reading).
 pub const MAX_PENDING: usize = 64 * 1024;
+/// Bytes read from one client (pty or TCP) per loop at most, so a client writing as fast as it
+/// can does not keep the loop reading.
+pub const MAX_READ_PER_TICK: usize = 16 * 1024;
+/// URG TCP clients served at once; a connection past it is closed at once.
+pub const MAX_TCP_CLIENTS: usize = 128;
+/// Base-socket clients served at once (one thread each); a connection past it gets an
+/// [`ErrorCode::TooManyClients`](base_socket::ErrorCode::TooManyClients) frame and is closed.
+pub const MAX_BASE_CLIENTS: usize = 8;
+/// Connections accepted per listener per loop at most.
+const MAX_ACCEPTS_PER_TICK: usize = 16;
+/// A base-socket reply that cannot be written within this long (the client does not read its
+/// replies) closes the connection.
+pub const BASE_WRITE_LIMIT: Duration = Duration::from_millis(500);
+/// Base-socket threads wait at most this long in one read or write, so they see a stop.
+const BASE_IO_SLICE: Duration = Duration::from_millis(50);
 /// The robot "stands at the goal" within this distance of it, metres.
 pub const GOAL_RADIUS_M: f64 = 0.15;
 /// ... and below this speed, m/s.
@@ -192,7 +215,11 @@ impl core::fmt::Display for Endpoint {
 ///
 /// One reply per request, in order. A request with an unknown type or a wrong length gets an
 /// error reply; a length above [`MAX_PAYLOAD`](base_socket::MAX_PAYLOAD) closes the connection
-/// (the stream cannot be resynchronised).
+/// (the stream cannot be resynchronised). The first connection to send an exchange or mailbox
+/// request owns the wheels until it disconnects; the others' get
+/// [`NotOwner`](base_socket::ErrorCode::NotOwner). A reply the client does not take within
+/// [`BASE_WRITE_LIMIT`] closes the connection; past [`MAX_BASE_CLIENTS`] connections a new one
+/// gets one [`TooManyClients`](base_socket::ErrorCode::TooManyClients) frame and is closed.
 pub mod base_socket {
     /// Request: one process-data cycle.
     pub const EXCHANGE: u8 = 0x01;
@@ -230,6 +257,12 @@ pub mod base_socket {
         MailboxTimeout,
         /// The wheel controllers are not operational.
         NotOperational,
+        /// Another connection owns the wheels (exchange and mailbox requests are refused
+        /// until it disconnects).
+        NotOwner,
+        /// The server has [`MAX_BASE_CLIENTS`](super::MAX_BASE_CLIENTS) connections already;
+        /// sent unasked, then the connection is closed.
+        TooManyClients,
         /// A code this version does not know.
         Unknown(u8),
     }
@@ -243,6 +276,8 @@ pub mod base_socket {
                 Self::InvalidWheel => 3,
                 Self::MailboxTimeout => 4,
                 Self::NotOperational => 5,
+                Self::NotOwner => 6,
+                Self::TooManyClients => 7,
                 Self::Unknown(b) => b,
             }
         }
@@ -255,6 +290,8 @@ pub mod base_socket {
                 3 => Self::InvalidWheel,
                 4 => Self::MailboxTimeout,
                 5 => Self::NotOperational,
+                6 => Self::NotOwner,
+                7 => Self::TooManyClients,
                 other => Self::Unknown(other),
             }
         }
@@ -323,7 +360,7 @@ impl Pty {
 
     fn read_into(&mut self, out: &mut Vec<u8>) {
         let mut buf = [0u8; 1024];
-        loop {
+        while out.len() < MAX_READ_PER_TICK {
             match self.master.read(&mut buf) {
                 Ok(0) => break,
                 Ok(n) => out.extend_from_slice(&buf[..n]),
@@ -507,6 +544,13 @@ pub fn serve(
     stop: &AtomicBool,
     ready: &mut dyn FnMut(&Endpoint),
 ) -> Result<ServeResult, ServeError> {
+    // Checked before anything is opened (from_secs_f64 would panic on 1e300 or NaN).
+    let deadline = match spec.duration_s {
+        Some(d) => Some(Duration::try_from_secs_f64(d).map_err(|_| {
+            ServeError(format!("the duration must be a number of seconds, got {d}"))
+        })?),
+        None => None,
+    };
     let home = world
         .gp9_home()
         .map(|(lat_deg, lon_deg)| GeoPoint { lat_deg, lon_deg })
@@ -606,6 +650,13 @@ pub fn serve(
     let raw_counters = Arc::new(RawCounters::default());
     let socket_stop = Arc::new(AtomicBool::new(false));
     let mut socket_threads = Vec::new();
+    let base_shared = Arc::new(BaseShared {
+        segment: segment.clone(),
+        owner: Mutex::new(None),
+        stop: socket_stop.clone(),
+    });
+    let mut base_threads: Vec<std::thread::JoinHandle<()>> = Vec::new();
+    let mut next_client_id = 0u64;
     if let Some(socket) = raw_socket {
         let (segment, stop, counters) =
             (segment.clone(), socket_stop.clone(), raw_counters.clone());
@@ -641,7 +692,6 @@ pub fn serve(
     let start = Instant::now();
     let mut sim_us = 0u64;
     let mut last_progress = start;
-    let deadline = spec.duration_s.map(Duration::from_secs_f64);
 
     while !stop.load(Ordering::Relaxed) {
         let now = start.elapsed();
@@ -652,8 +702,12 @@ pub fn serve(
 
         // New clients.
         if let Some(l) = &urg_tcp {
-            while let Ok((stream, _)) = l.accept() {
-                if stream.set_nonblocking(true).is_ok() {
+            for _ in 0..MAX_ACCEPTS_PER_TICK {
+                let Ok((stream, _)) = l.accept() else {
+                    break;
+                };
+                // Past the limit the connection is closed at once (dropped here).
+                if tcp_clients.len() < MAX_TCP_CLIENTS && stream.set_nonblocking(true).is_ok() {
                     let _ = stream.set_nodelay(true);
                     tcp_clients.push(TcpClient {
                         stream,
@@ -664,14 +718,22 @@ pub fn serve(
             }
         }
         if let Some(l) = &base_listener {
-            while let Ok((stream, _)) = l.accept() {
-                let (segment, stop) = (segment.clone(), socket_stop.clone());
-                socket_threads.retain(|h: &std::thread::JoinHandle<()>| !h.is_finished());
+            for _ in 0..MAX_ACCEPTS_PER_TICK {
+                let Ok((stream, _)) = l.accept() else {
+                    break;
+                };
+                base_threads.retain(|h: &std::thread::JoinHandle<()>| !h.is_finished());
+                if base_threads.len() >= MAX_BASE_CLIENTS {
+                    refuse_base_client(stream);
+                    continue;
+                }
+                next_client_id += 1;
+                let (id, shared) = (next_client_id, base_shared.clone());
                 if let Ok(h) = std::thread::Builder::new()
                     .name("base-socket".into())
-                    .spawn(move || serve_base_client(stream, &segment, &stop))
+                    .spawn(move || serve_base_client(stream, id, &shared))
                 {
-                    socket_threads.push(h);
+                    base_threads.push(h);
                 }
             }
         }
@@ -686,11 +748,12 @@ pub fn serve(
         }
         tcp_clients.retain_mut(|c| {
             input.clear();
-            let open = read_stream(&mut c.stream, &mut input);
+            let open = read_stream(&mut c.stream, &mut input, MAX_READ_PER_TICK);
             if !input.is_empty() {
                 c.urg.receive(now_us, &input);
             }
-            open
+            // A client that writes requests faster than the sensor answers them is dropped.
+            open && c.urg.overflowed_requests() == 0
         });
         if let Some((pty, gp9)) = gp9_pty.as_mut() {
             input.clear();
@@ -715,8 +778,10 @@ pub fn serve(
         tcp_clients.retain_mut(|c| {
             output.clear();
             sim.poll_urg(&mut c.urg, now_us, &mut output);
-            queue_output(&mut c.pending, &output);
-            flush_pending(&mut c.stream, &mut c.pending)
+            c.pending.extend_from_slice(&output);
+            // Never waited for: what the kernel does not take now waits for the next loop, and
+            // a client that lets MAX_PENDING bytes pile up (it does not read) is dropped.
+            flush_pending(&mut c.stream, &mut c.pending) && c.pending.len() <= MAX_PENDING
         });
         if let Some((pty, gp9)) = gp9_pty.as_mut() {
             let reading = sim.gp9_reading();
@@ -747,7 +812,8 @@ pub fn serve(
         eprintln!();
     }
     socket_stop.store(true, Ordering::Relaxed);
-    for h in socket_threads {
+    // Every socket thread waits at most BASE_IO_SLICE (or RECV_TIMEOUT) before it sees the stop.
+    for h in socket_threads.into_iter().chain(base_threads) {
         let _ = h.join();
     }
     // Links and the socket go before the summary is printed (the caller prints it).
@@ -798,12 +864,24 @@ pub fn serve(
     })
 }
 
+/// Removes a socket file nobody listens on (left by a `serve` that was killed); refuses a path
+/// that is not a socket or that a live server answers on (a connection succeeds).
 fn remove_stale_socket(path: &Path) -> Result<(), ServeError> {
     use std::os::unix::fs::FileTypeExt;
     match std::fs::symlink_metadata(path) {
-        Ok(m) if m.file_type().is_socket() => {
-            std::fs::remove_file(path).map_err(|e| ServeError(format!("{}: {e}", path.display())))
-        }
+        Ok(m) if m.file_type().is_socket() => match UnixStream::connect(path) {
+            Ok(_) => Err(ServeError(format!(
+                "{} is in use: another server answers on it; not replacing it",
+                path.display()
+            ))),
+            // Nobody listens: a stale file.
+            Err(e) if e.kind() == ErrorKind::ConnectionRefused => std::fs::remove_file(path)
+                .map_err(|e| ServeError(format!("{}: {e}", path.display()))),
+            Err(e) => Err(ServeError(format!(
+                "{}: cannot tell whether another server uses it ({e}); not replacing it",
+                path.display()
+            ))),
+        },
         Ok(_) => Err(ServeError(format!(
             "{} exists and is not a socket; not replacing it",
             path.display()
@@ -812,11 +890,13 @@ fn remove_stale_socket(path: &Path) -> Result<(), ServeError> {
     }
 }
 
-/// Reads what a non-blocking stream has; false once the peer closed or failed.
-fn read_stream<R: Read>(r: &mut R, out: &mut Vec<u8>) -> bool {
-    let mut buf = [0u8; 1024];
-    loop {
-        match r.read(&mut buf) {
+/// Reads what a non-blocking stream has, up to `budget` bytes in `out`; false once the peer
+/// closed or failed.
+fn read_stream<R: Read>(r: &mut R, out: &mut Vec<u8>, budget: usize) -> bool {
+    let mut buf = [0u8; 4096];
+    while out.len() < budget {
+        let want = (budget - out.len()).min(buf.len());
+        match r.read(&mut buf[..want]) {
             Ok(0) => return false,
             Ok(n) => out.extend_from_slice(&buf[..n]),
             Err(e) if e.kind() == ErrorKind::Interrupted => continue,
@@ -824,15 +904,79 @@ fn read_stream<R: Read>(r: &mut R, out: &mut Vec<u8>) -> bool {
             Err(_) => return false,
         }
     }
+    true
 }
 
-/// Answers one base-socket client until it leaves, a frame is unusable, or `stop` is set.
-fn serve_base_client(mut stream: UnixStream, segment: &Mutex<YoubotSegment>, stop: &AtomicBool) {
-    // Blocking with a short timeout, so `stop` is seen.
+/// What the base-socket threads share.
+struct BaseShared {
+    segment: Arc<Mutex<YoubotSegment>>,
+    /// The connection that owns the wheels: its id and a handle to see whether it hung up.
+    owner: Mutex<Option<(u64, UnixStream)>>,
+    stop: Arc<AtomicBool>,
+}
+
+impl BaseShared {
+    /// Whether connection `id` may command the wheels; takes them when nobody owns them or
+    /// the owner's client has hung up (its thread may not have noticed yet).
+    fn claim(&self, id: u64, stream: &UnixStream) -> bool {
+        let mut owner = self.owner.lock().unwrap_or_else(|p| p.into_inner());
+        match &*owner {
+            Some((o, _)) if *o == id => return true,
+            Some((_, s)) if !peer_hung_up(s) => return false,
+            _ => {}
+        }
+        *owner = stream.try_clone().ok().map(|s| (id, s));
+        owner.is_some()
+    }
+
+    fn release(&self, id: u64) {
+        let mut owner = self.owner.lock().unwrap_or_else(|p| p.into_inner());
+        if owner.as_ref().is_some_and(|(o, _)| *o == id) {
+            *owner = None;
+        }
+    }
+}
+
+/// Whether the client at the other end of `s` closed its side.
+fn peer_hung_up(s: &UnixStream) -> bool {
+    use std::os::fd::AsRawFd;
+    let mut p = libc::pollfd {
+        fd: s.as_raw_fd(),
+        events: libc::POLLRDHUP,
+        revents: 0,
+    };
+    // SAFETY: one valid pollfd, zero timeout.
+    let n = unsafe { libc::poll(&mut p, 1, 0) };
+    n > 0 && p.revents & (libc::POLLRDHUP | libc::POLLHUP | libc::POLLERR) != 0
+}
+
+/// Tells a connection past [`MAX_BASE_CLIENTS`] why it is closed, without waiting for it.
+fn refuse_base_client(stream: UnixStream) {
+    let mut msg = Vec::with_capacity(4);
+    base_socket::frame(
+        base_socket::ERROR,
+        &[base_socket::ErrorCode::TooManyClients.to_byte()],
+        &mut msg,
+    );
+    if stream.set_nonblocking(true).is_ok() {
+        let _ = (&stream).write(&msg);
+    }
+}
+
+/// Answers one base-socket client until it leaves, a frame is unusable, a reply is not taken
+/// within [`BASE_WRITE_LIMIT`], or `shared.stop` is set.
+fn serve_base_client(stream: UnixStream, id: u64, shared: &BaseShared) {
+    answer_base_client(&stream, id, shared);
+    shared.release(id);
+}
+
+fn answer_base_client(mut stream: &UnixStream, id: u64, shared: &BaseShared) {
+    let stop = &*shared.stop;
+    // Blocking with short timeouts both ways, so `stop` is seen and a client that does not
+    // read cannot hold the thread.
     if stream.set_nonblocking(false).is_err()
-        || stream
-            .set_read_timeout(Some(Duration::from_millis(50)))
-            .is_err()
+        || stream.set_read_timeout(Some(BASE_IO_SLICE)).is_err()
+        || stream.set_write_timeout(Some(BASE_IO_SLICE)).is_err()
     {
         return;
     }
@@ -853,11 +997,48 @@ fn serve_base_client(mut stream: UnixStream, segment: &Mutex<YoubotSegment>, sto
             _ => return,
         }
         reply.clear();
-        answer_request(header[0], body, lock(segment).base_mut(), &mut reply);
-        if stream.write_all(&reply).is_err() {
+        let reaches_wheels = matches!(header[0], base_socket::EXCHANGE | base_socket::MAILBOX);
+        if reaches_wheels && !shared.claim(id, stream) {
+            base_socket::frame(
+                base_socket::ERROR,
+                &[base_socket::ErrorCode::NotOwner.to_byte()],
+                &mut reply,
+            );
+        } else {
+            answer_request(
+                header[0],
+                body,
+                lock(&shared.segment).base_mut(),
+                &mut reply,
+            );
+        }
+        if !write_or_give_up(&mut stream, &reply, stop) {
             return;
         }
     }
+}
+
+/// Writes all of `bytes` unless [`BASE_WRITE_LIMIT`] passes first or `stop` is set; false then
+/// (the stream is out of step and must be closed) and on a write error.
+fn write_or_give_up<W: Write>(w: &mut W, bytes: &[u8], stop: &AtomicBool) -> bool {
+    let give_up = Instant::now() + BASE_WRITE_LIMIT;
+    let mut sent = 0;
+    while sent < bytes.len() {
+        if stop.load(Ordering::Relaxed) || Instant::now() >= give_up {
+            return false;
+        }
+        match w.write(&bytes[sent..]) {
+            Ok(0) => return false,
+            Ok(n) => sent += n,
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted
+                ) => {}
+            Err(_) => return false,
+        }
+    }
+    true
 }
 
 /// Computes the reply to one base-socket request.
@@ -905,7 +1086,7 @@ fn answer_request(kind: u8, body: &[u8], base: &mut SimBase, reply: &mut Vec<u8>
 }
 
 /// `read_exact` that gives up when `stop` is set; Ok(false) on a clean end of stream.
-fn read_exact_or_stop(r: &mut UnixStream, buf: &mut [u8], stop: &AtomicBool) -> io::Result<bool> {
+fn read_exact_or_stop<R: Read>(r: &mut R, buf: &mut [u8], stop: &AtomicBool) -> io::Result<bool> {
     let mut got = 0;
     while got < buf.len() {
         if stop.load(Ordering::Relaxed) {
@@ -1001,6 +1182,39 @@ mod tests {
             w[4] = 2;
         }
         c
+    }
+
+    #[test]
+    fn a_duration_that_is_no_duration_is_an_error_not_a_panic() {
+        use crate::world::WorldOptions;
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../worlds/thesis-simple.toml");
+        let world = World::load(&path, &WorldOptions::default()).unwrap();
+        for d in [1e300, f64::INFINITY, f64::NAN, -1.0] {
+            let spec = ServeSpec {
+                start: Pose {
+                    x: 0.0,
+                    y: 0.0,
+                    theta: 0.0,
+                },
+                goal: None,
+                noise: NoiseModel::None,
+                seed: 0,
+                urg_pty: None,
+                urg_tcp: Some("127.0.0.1:0".parse().unwrap()),
+                gp9_pty: None,
+                base_socket: None,
+                base_ethercat: None,
+                duration_s: Some(d),
+                progress: false,
+            };
+            let mut announced = 0;
+            let r = serve(&world, &spec, &AtomicBool::new(false), &mut |_| {
+                announced += 1
+            });
+            let e = r.expect_err("refused");
+            assert!(e.0.contains("duration"), "{e}");
+            assert_eq!(announced, 0, "refused before anything is served");
+        }
     }
 
     #[test]

@@ -319,3 +319,22 @@ fn same_inputs_same_bytes() {
     assert!(a.len() > 3 * 2137);
     assert_eq!(a, run());
 }
+
+#[test]
+fn requests_past_the_queue_limit_are_dropped_and_counted_but_only_behind_a_scan() {
+    use rota_host_sim::devices::urg::MAX_QUEUED_REQUESTS;
+    let mut b = Bench::new(UrgEmulatorConfig::default());
+    // Laser off: each GD is answered at once (status 10), so none waits and none is lost.
+    let many = b"GD0044072501\n".repeat(100);
+    let replies = b.exchange(&many, 0);
+    assert_eq!(replies.len(), 100);
+    assert_eq!(b.emu.overflowed_requests(), 0);
+    assert_eq!(b.status(b"BM"), *b"00");
+    // Laser on: GDs wait for their scan; past the limit they are dropped.
+    let replies = b.exchange(&many, 300_000);
+    assert_eq!(replies.len(), MAX_QUEUED_REQUESTS);
+    assert_eq!(
+        b.emu.overflowed_requests(),
+        (100 - MAX_QUEUED_REQUESTS) as u64
+    );
+}

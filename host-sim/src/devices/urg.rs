@@ -79,6 +79,11 @@ struct Stream {
     next_start_us: u64,
 }
 
+/// Request lines kept waiting for an answer at most (behind GD/GS waiting for their scan);
+/// more are dropped and counted ([`UrgEmulator::overflowed_requests`]). A host that waits for
+/// each reply, as SCIP clients do, never has more than one or two waiting.
+pub const MAX_QUEUED_REQUESTS: usize = 16;
+
 /// The emulated sensor.
 pub struct UrgEmulator {
     config: UrgEmulatorConfig,
@@ -86,6 +91,8 @@ pub struct UrgEmulator {
     /// Lines received but not answered yet (behind a GD/GS waiting for a measurement).
     /// With the simulated time each arrived, µs.
     pending: VecDeque<(u64, Vec<u8>)>,
+    /// Request lines dropped because [`MAX_QUEUED_REQUESTS`] were already waiting.
+    overflowed: u64,
     /// Start of the scan the GD/GS being answered reports, µs.
     single_scan_start_us: u64,
     out: Vec<u8>,
@@ -113,6 +120,7 @@ impl UrgEmulator {
             config,
             splitter: RequestSplitter::new(),
             pending: VecDeque::new(),
+            overflowed: 0,
             single_scan_start_us: 0,
             out: Vec::new(),
             laser: false,
@@ -125,6 +133,12 @@ impl UrgEmulator {
             readings: [0; DEVICE_STEPS],
             now_us: 0,
         }
+    }
+
+    /// Request lines lost so far because [`MAX_QUEUED_REQUESTS`] were already waiting for an
+    /// answer (a host writing faster than the sensor answers).
+    pub fn overflowed_requests(&self) -> u64 {
+        self.overflowed
     }
 
     /// Whether the laser is lit.
@@ -159,11 +173,18 @@ impl UrgEmulator {
         self.now_us = self.now_us.max(now_us);
         for &b in bytes {
             if let Ok(Some(line)) = self.splitter.push(b) {
+                // A sensor's receive buffer is finite: lines past it are lost (and counted).
+                if self.pending.len() >= MAX_QUEUED_REQUESTS {
+                    self.overflowed += 1;
+                    continue;
+                }
                 let line = line.to_vec();
                 self.pending.push_back((self.now_us, line));
+                // Lines that need no scan are answered at once, so only those behind a GD/GS
+                // count against the limit.
+                self.run_pending(None);
             }
         }
-        self.run_pending(None);
     }
 
     /// Advances to `now_us`: answers waiting GD/GS and sends every MD/MS message due. `measure`
