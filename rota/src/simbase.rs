@@ -25,6 +25,8 @@ const ERROR: u8 = 0xFF;
 const ERR_INVALID_WHEEL: u8 = 3;
 const ERR_MAILBOX_TIMEOUT: u8 = 4;
 const ERR_NOT_OPERATIONAL: u8 = 5;
+const ERR_NOT_OWNER: u8 = 6;
+const ERR_TOO_MANY_CLIENTS: u8 = 7;
 
 /// How long one request may take before the link counts as failed.
 const REPLY_TIMEOUT: Duration = Duration::from_millis(100);
@@ -36,6 +38,10 @@ pub enum SimLinkError {
     Io(io::ErrorKind),
     /// The server replied with an error code this client does not map.
     Server(u8),
+    /// Another client owns the wheels (error 6): this one may not command them.
+    NotOwner,
+    /// The server has all the clients it takes (error 7) and closed this connection.
+    TooManyClients,
     /// The reply had the wrong type or length.
     BadReply {
         /// Type byte received.
@@ -123,6 +129,8 @@ impl SimBaseLink {
                 Some(ERR_MAILBOX_TIMEOUT) => LinkError::MailboxTimeout,
                 Some(ERR_NOT_OPERATIONAL) => LinkError::NotOperational,
                 Some(ERR_INVALID_WHEEL) => LinkError::InvalidWheel { wheel: usize::MAX },
+                Some(ERR_NOT_OWNER) => LinkError::Transport(SimLinkError::NotOwner),
+                Some(ERR_TOO_MANY_CLIENTS) => LinkError::Transport(SimLinkError::TooManyClients),
                 Some(code) => LinkError::Transport(SimLinkError::Server(code)),
                 None => LinkError::Transport(SimLinkError::BadReply {
                     kind: header[0],
