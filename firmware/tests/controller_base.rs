@@ -4,37 +4,13 @@
 
 mod common;
 
-use common::big_stack;
-use embedded_hal_nb::nb;
-use embedded_hal_nb::serial::{ErrorKind, ErrorType, Read, Write};
+use common::{big_stack, Port};
 use rota_firmware::controller::{Controller, ControllerConfig, FaultReason, Goal, Maps, Phase};
 use rota_firmware::drivers::base::{BaseFault, BaseLink, BaseState, LinkError};
 use rota_firmware::geometry::Point2;
 use rota_firmware::map::GridGeometry;
 use rota_firmware::plan::clearway::{ClearwayConfig, ClearwayPlanner};
 use rota_firmware::time::Instant;
-
-/// A serial device that never says anything.
-struct Silent;
-
-impl ErrorType for Silent {
-    type Error = ErrorKind;
-}
-
-impl Read<u8> for Silent {
-    fn read(&mut self) -> nb::Result<u8, ErrorKind> {
-        Err(nb::Error::WouldBlock)
-    }
-}
-
-impl Write<u8> for Silent {
-    fn write(&mut self, _: u8) -> nb::Result<(), ErrorKind> {
-        Ok(())
-    }
-    fn flush(&mut self) -> nb::Result<(), ErrorKind> {
-        Ok(())
-    }
-}
 
 /// Four wheels that answer TMCL 136 with `firmware` and report "initialised, velocity mode";
 /// exchanges listed in `fail_at` fail.
@@ -105,8 +81,8 @@ fn run(wheels: Wheels, cycles: u64) -> (Vec<Phase>, BaseState) {
         for i in 0..cycles {
             let r = c.poll(
                 Instant::from_micros(i * 10_000),
-                &mut Silent,
-                &mut Silent,
+                &mut Port::default(),
+                &mut Port::default(),
                 &mut wheels,
             );
             if phases.last() != Some(&r.phase) {

@@ -5,11 +5,7 @@
 
 mod common;
 
-use std::collections::VecDeque;
-
-use common::big_stack;
-use embedded_hal_nb::nb;
-use embedded_hal_nb::serial::{ErrorKind, ErrorType, Read, Write};
+use common::{big_stack, Port};
 use rota_firmware::controller::{Controller, ControllerConfig, Goal, Maps};
 use rota_firmware::drivers::base::{BaseLink, LinkError};
 use rota_firmware::geometry::Point2;
@@ -18,29 +14,6 @@ use rota_firmware::plan::clearway::{ClearwayConfig, ClearwayPlanner};
 use rota_firmware::time::Instant;
 use rota_protocol::gp9::registers::{f32_to_word, i16_pair, Health};
 use rota_protocol::gp9::{Address, GpsStatus, PacketRepr, MAX_PACKET_LEN};
-
-/// A serial port that hands out queued bytes and swallows what is written.
-#[derive(Default)]
-struct Port(VecDeque<u8>);
-
-impl ErrorType for Port {
-    type Error = ErrorKind;
-}
-
-impl Read<u8> for Port {
-    fn read(&mut self) -> nb::Result<u8, ErrorKind> {
-        self.0.pop_front().ok_or(nb::Error::WouldBlock)
-    }
-}
-
-impl Write<u8> for Port {
-    fn write(&mut self, _: u8) -> nb::Result<(), ErrorKind> {
-        Ok(())
-    }
-    fn flush(&mut self) -> nb::Result<(), ErrorKind> {
-        Ok(())
-    }
-}
 
 impl Port {
     fn packet(&mut self, address: Address, words: &[u32]) {

@@ -2,8 +2,11 @@
 //! big-stack runner for the megabyte-sized maps.
 #![allow(dead_code)]
 
+use embedded_hal_nb::nb;
+use embedded_hal_nb::serial::{ErrorKind, ErrorType, Read, Write};
 use rota_firmware::geometry::{Point2, Pose2, URG_MOUNT};
 use rota_firmware::map::{ClearanceGrid, GridGeometry, OccupancyGrid, ScanRay};
+use std::collections::VecDeque;
 
 /// An axis-aligned box: min and max corners, metres.
 #[derive(Clone, Copy, Debug)]
@@ -90,4 +93,28 @@ pub fn big_stack<T: Send + 'static>(f: impl FnOnce() -> T + Send + 'static) -> T
         .unwrap()
         .join()
         .unwrap()
+}
+
+/// A serial port that hands out queued bytes and swallows what is written (empty: a device
+/// that never says anything).
+#[derive(Default)]
+pub struct Port(pub VecDeque<u8>);
+
+impl ErrorType for Port {
+    type Error = ErrorKind;
+}
+
+impl Read<u8> for Port {
+    fn read(&mut self) -> nb::Result<u8, ErrorKind> {
+        self.0.pop_front().ok_or(nb::Error::WouldBlock)
+    }
+}
+
+impl Write<u8> for Port {
+    fn write(&mut self, _: u8) -> nb::Result<(), ErrorKind> {
+        Ok(())
+    }
+    fn flush(&mut self) -> nb::Result<(), ErrorKind> {
+        Ok(())
+    }
 }
