@@ -245,7 +245,8 @@ impl Injector {
         self.faults.iter().any(|f| f.active(link, now_us))
     }
 
-    fn value(&self, link: FaultLink, now_us: u64) -> Option<f64> {
+    /// The value of the active fault of kind `link`, if one is active.
+    pub fn value(&self, link: FaultLink, now_us: u64) -> Option<f64> {
         self.faults
             .iter()
             .find(|f| f.active(link, now_us))

@@ -649,11 +649,7 @@ fn simulate<P: Planner>(
         if let Some(c) = &clock {
             c.store(now_us, Ordering::Relaxed);
         }
-        let wrong_fix = spec
-            .faults
-            .iter()
-            .find(|f| f.active(FaultLink::GpsFix, now_us))
-            .map(|f| f.value);
+        let wrong_fix = dev.faults.value(FaultLink::GpsFix, now_us);
         if dev.faults.active(FaultLink::WheelTicks, now_us) {
             let r = wrong_ticks.next_u64();
             dev.base
@@ -680,12 +676,7 @@ fn simulate<P: Planner>(
                 e => dev.base.fault_edge(e),
             }
         }
-        if let Some(p) = spec
-            .faults
-            .iter()
-            .find(|f| f.active(FaultLink::Frames, now_us))
-            .map(|f| f.value)
-        {
+        if let Some(p) = dev.faults.value(FaultLink::Frames, now_us) {
             if wrong_ticks.uniform() < p {
                 dev.base.lose_frame();
                 dev.faults.injected += 1;

@@ -86,6 +86,18 @@ impl Default for EthercatSettings {
     }
 }
 
+impl EthercatSettings {
+    /// Process-data period.
+    pub fn cycle(&self) -> Duration {
+        Duration::from_secs_f64(self.cycle_ms / 1000.0)
+    }
+
+    /// Longest wait for one TMCL reply.
+    pub fn mailbox_timeout(&self) -> Duration {
+        Duration::from_secs_f64(self.mailbox_timeout_ms / 1000.0)
+    }
+}
+
 /// The whole file (see the module docs for each key's meaning and unit).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]

@@ -109,7 +109,7 @@ impl<W: FrameWire> LockstepBase<W> {
             tx,
             rx,
             wire,
-            mailbox_timeout: Duration::from_secs_f64(settings.mailbox_timeout_ms / 1000.0),
+            mailbox_timeout: settings.mailbox_timeout(),
         })
     }
 
@@ -263,10 +263,6 @@ impl EthercatBase {
     pub fn good_cycles(&self) -> u64 {
         self.shared.state.lock().map(|s| s.good_cycles).unwrap_or(0)
     }
-
-    fn cycle_time(&self) -> Duration {
-        Duration::from_secs_f64(self.settings.cycle_ms / 1000.0)
-    }
 }
 
 impl Drop for EthercatBase {
@@ -288,7 +284,7 @@ impl BaseLink for EthercatBase {
         commands: &[[u8; WHEEL_COMMAND_LEN]; WHEELS],
         statuses: &mut [[u8; STATUS_LEN]; WHEELS],
     ) -> Result<(), LinkError<EthercatError>> {
-        let stale_after = self.cycle_time() * self.settings.max_missed_cycles;
+        let stale_after = self.settings.cycle() * self.settings.max_missed_cycles;
         let mut st = self
             .shared
             .state
@@ -320,9 +316,7 @@ impl BaseLink for EthercatBase {
         if wheel >= WHEELS {
             return Err(LinkError::InvalidWheel { wheel });
         }
-        let deadline = Instant::now()
-            + Duration::from_secs_f64(self.settings.mailbox_timeout_ms / 1000.0)
-            + self.cycle_time();
+        let deadline = Instant::now() + self.settings.mailbox_timeout() + self.settings.cycle();
         let poisoned = |_| LinkError::Transport(EthercatError::Stopped);
         let mut st = self.shared.state.lock().map_err(poisoned)?;
         st.seq += 1;
@@ -372,8 +366,7 @@ fn bus_thread(
             return;
         }
     };
-    let cycle = Duration::from_secs_f64(settings.cycle_ms / 1000.0);
-    let mailbox_timeout = Duration::from_secs_f64(settings.mailbox_timeout_ms / 1000.0);
+    let (cycle, mailbox_timeout) = (settings.cycle(), settings.mailbox_timeout());
     let run = async {
         let bus = match YoubotBus::bring_up(md, ethercrab::std::ethercat_now).await {
             Ok(b) => b,
