@@ -41,7 +41,8 @@ clients:
 fmt:
 	$(CARGO) fmt --all
 
-## Links a #![no_std] #![no_main] binary against rota-protocol and rota-firmware (default features off).
+## Links a #![no_std] #![no_main] binary against rota-protocol and rota-firmware (default features off),
+## including a whole Controller::poll at the deployed map sizes, and checks every error type is a core::error::Error.
 check-nostd:
 	cd nostd-probe && RUSTFLAGS="$(NOSTD_RUSTFLAGS)" $(CARGO) build --release --target x86_64-unknown-linux-gnu
 	@echo "no_std probe linked: nostd-probe/target/x86_64-unknown-linux-gnu/release/rota-nostd-probe"

@@ -60,6 +60,19 @@ pub enum FaultReason {
     Odometry,
 }
 
+impl core::fmt::Display for FaultReason {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(match self {
+            FaultReason::NoScan => "no valid laser scan in time",
+            FaultReason::StalePose => "no usable GP9 fix",
+            FaultReason::Base => "the base is in fault",
+            FaultReason::Odometry => "no usable wheel status in time",
+        })
+    }
+}
+
+impl core::error::Error for FaultReason {}
+
 /// The mission's phase.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Phase {

@@ -1,16 +1,75 @@
 //! Proves that Rota's no_std crates link without std: exercises code from each (a scan into a
-//! small grid, its clearance, a SCIP reply, a GP9 packet) so it is really linked in.
+//! small grid, its clearance, a SCIP reply, a GP9 packet, and a whole `Controller::poll` at the
+//! deployed map sizes, with the maps and planner in static memory) so it is really linked in, and
+//! that every error type implements `core::error::Error`.
 #![no_std]
 #![no_main]
 
+use core::mem::MaybeUninit;
 use core::panic::PanicInfo;
-use rota_firmware::geometry::Pose2;
+use embedded_hal_nb::nb;
+use embedded_hal_nb::serial::{ErrorKind, ErrorType, Read, Write};
+use rota_firmware::controller::{Controller, ControllerConfig, Goal, Maps};
+use rota_firmware::drivers::base::{BaseLink, LinkError, STATUS_LEN, WHEELS};
+use rota_protocol::youbot::WHEEL_COMMAND_LEN;
+use rota_firmware::geometry::{Point2, Pose2};
 use rota_firmware::map::{ClearanceGrid, GridGeometry, OccupancyGrid, ScanRay};
+use rota_firmware::plan::clearway::{ClearwayConfig, ClearwayPlanner};
+use rota_firmware::time::Instant;
 
 #[panic_handler]
 fn panic(_info: &PanicInfo) -> ! {
     loop {}
 }
+
+/// A serial port that never has a byte: enough to link the drivers' paths.
+struct Silent;
+
+impl ErrorType for Silent {
+    type Error = ErrorKind;
+}
+
+impl Read<u8> for Silent {
+    fn read(&mut self) -> nb::Result<u8, ErrorKind> {
+        Err(nb::Error::WouldBlock)
+    }
+}
+
+impl Write<u8> for Silent {
+    fn write(&mut self, _: u8) -> nb::Result<(), ErrorKind> {
+        Ok(())
+    }
+
+    fn flush(&mut self) -> nb::Result<(), ErrorKind> {
+        Ok(())
+    }
+}
+
+/// A base whose mailbox never answers.
+struct Unplugged;
+
+impl BaseLink for Unplugged {
+    type Error = ();
+
+    fn exchange(
+        &mut self,
+        _commands: &[[u8; WHEEL_COMMAND_LEN]; WHEELS],
+        _statuses: &mut [[u8; STATUS_LEN]; WHEELS],
+    ) -> Result<(), LinkError<()>> {
+        Err(LinkError::NotOperational)
+    }
+
+    fn mailbox(&mut self, _wheel: usize, _request: &[u8; 8]) -> Result<[u8; 8], LinkError<()>> {
+        Err(LinkError::MailboxTimeout)
+    }
+}
+
+/// The controller's storage, in .bss as on a target without a heap (zeroed maps are valid).
+static mut MAPS: MaybeUninit<Maps> = MaybeUninit::zeroed();
+static mut PLANNER: MaybeUninit<ClearwayPlanner> = MaybeUninit::uninit();
+
+/// Compiles only if `E` is an error in the no_std sense.
+fn is_error<E: core::error::Error>() {}
 
 /// Entry point for the static, start-file-less link.
 #[no_mangle]
@@ -29,7 +88,39 @@ pub extern "C" fn _start() -> ! {
     let packet = rota_protocol::gp9::PacketRepr::read(rota_protocol::gp9::Address::Health)
         .emit_into(&mut buf)
         .is_ok();
+    is_error::<rota_protocol::scip::framer::FramerError>();
+    is_error::<rota_protocol::scip::framer::LineError>();
+    is_error::<rota_protocol::scip::RequestError>();
+    is_error::<rota_protocol::scip::EncodingError>();
+    is_error::<rota_protocol::scip::EncodeError>();
+    is_error::<rota_protocol::scip::ReplyError>();
+    is_error::<rota_protocol::gp9::Error>();
+    is_error::<rota_protocol::youbot::Error>();
+    is_error::<rota_firmware::plan::clearway::astar::SearchError>();
+    is_error::<rota_firmware::estimate::scan_match::MatchError>();
+    is_error::<rota_firmware::controller::FaultReason>();
+    is_error::<LinkError<()>>();
+    is_error::<rota_firmware::drivers::base::BaseError>();
+    is_error::<rota_firmware::drivers::base::BaseFault>();
+
+    // SAFETY: `_start` runs once, single-threaded; nothing else touches the statics.
+    let (maps, planner) = unsafe {
+        let maps = &mut *core::ptr::addr_of_mut!(MAPS).cast::<Maps>();
+        maps.reset(GridGeometry::default());
+        let planner = (*core::ptr::addr_of_mut!(PLANNER))
+            .write(ClearwayPlanner::new(ClearwayConfig::default()));
+        (maps, planner)
+    };
+    let goal = Goal::Metres(Point2::new(1.0, 0.0));
+    let mut controller = Controller::new(ControllerConfig::default(), maps, planner, goal);
+    let report = controller.poll(
+        Instant::from_millis(10),
+        &mut Silent,
+        &mut Silent,
+        &mut Unplugged,
+    );
     core::hint::black_box((
+        report.scan_processed,
         grid.occupied_count(),
         clearance.cell_size_m(),
         reply,

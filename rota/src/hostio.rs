@@ -19,6 +19,14 @@ const TX_MAX: usize = 4096;
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct PortError(pub io::ErrorKind);
 
+impl std::fmt::Display for PortError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "serial port: {}", self.0)
+    }
+}
+
+impl std::error::Error for PortError {}
+
 impl serial::Error for PortError {
     fn kind(&self) -> ErrorKind {
         ErrorKind::Other

@@ -51,6 +51,22 @@ pub enum SimLinkError {
     },
 }
 
+impl std::fmt::Display for SimLinkError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            SimLinkError::Io(kind) => write!(f, "base socket: {kind}"),
+            SimLinkError::Server(code) => write!(f, "base socket server error {code}"),
+            SimLinkError::NotOwner => f.write_str("another client owns the wheels"),
+            SimLinkError::TooManyClients => f.write_str("the base socket server is full"),
+            SimLinkError::BadReply { kind, len } => {
+                write!(f, "base socket reply of type {kind} and {len} bytes is malformed")
+            }
+        }
+    }
+}
+
+impl std::error::Error for SimLinkError {}
+
 /// The client (see the module docs).
 pub struct SimBaseLink {
     path: PathBuf,

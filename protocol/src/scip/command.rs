@@ -146,15 +146,41 @@ pub enum RequestError {
     },
 }
 
-#[cfg(feature = "std")]
-impl std::fmt::Display for RequestError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{self:?}")
+impl core::fmt::Display for RequestError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match *self {
+            Self::TagTooLong { len } => {
+                write!(
+                    f,
+                    "SCIP request tag of {len} characters, over {MAX_TAG_LEN}"
+                )
+            }
+            Self::TagInvalidChar { byte } => write!(f, "SCIP request tag holds byte {byte:#04x}"),
+            Self::UnknownCommand { symbol } => write!(
+                f,
+                "unknown SCIP command {:?}",
+                core::str::from_utf8(&symbol).unwrap_or("??")
+            ),
+            Self::TooFewParameters { needed, got } => write!(
+                f,
+                "SCIP request has {got} parameter characters, {needed} needed"
+            ),
+            Self::TrailingParameters { extra } => {
+                write!(
+                    f,
+                    "SCIP request has {extra} characters after its parameters"
+                )
+            }
+            Self::NotNumeric { symbol, field } => write!(
+                f,
+                "parameter {field} of SCIP {:?} is not decimal",
+                core::str::from_utf8(&symbol).unwrap_or("??")
+            ),
+        }
     }
 }
 
-#[cfg(feature = "std")]
-impl std::error::Error for RequestError {}
+impl core::error::Error for RequestError {}
 
 /// A request: a command and its optional tag.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

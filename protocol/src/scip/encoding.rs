@@ -45,6 +45,22 @@ pub enum EncodingError {
     },
 }
 
+impl core::fmt::Display for EncodingError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match *self {
+            Self::InvalidChar { byte } => {
+                write!(
+                    f,
+                    "byte {byte:#04x} is outside the SCIP character range 0x30..=0x6F"
+                )
+            }
+            Self::BadLength { len } => write!(f, "{len} characters given, 1 to 4 decodable"),
+        }
+    }
+}
+
+impl core::error::Error for EncodingError {}
+
 /// Decodes 1 to 4 characters into their value.
 pub fn decode(chars: &[u8]) -> Result<u32, EncodingError> {
     if chars.is_empty() || chars.len() > 4 {

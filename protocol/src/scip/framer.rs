@@ -39,6 +39,20 @@ pub enum FramerError {
     },
 }
 
+impl core::fmt::Display for FramerError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match *self {
+            Self::InvalidByte { byte } => {
+                write!(f, "byte {byte:#04x} cannot occur in a SCIP reply")
+            }
+            Self::LineTooLong { max } => write!(f, "SCIP reply line over {max} bytes"),
+            Self::ReplyTooLong { max } => write!(f, "SCIP reply over {max} bytes"),
+        }
+    }
+}
+
+impl core::error::Error for FramerError {}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum FramerState {
     /// Between replies: empty lines skipped.
@@ -178,6 +192,16 @@ pub enum LineError {
         max: usize,
     },
 }
+
+impl core::fmt::Display for LineError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match *self {
+            Self::LineTooLong { max } => write!(f, "SCIP request line over {max} bytes"),
+        }
+    }
+}
+
+impl core::error::Error for LineError {}
 
 /// Device-side splitter: cuts the host's bytes into request lines terminated by LF, CR or CRLF
 /// (scip.md §1 "Request"), keeps partial lines across calls and skips empty lines (so CRLF and

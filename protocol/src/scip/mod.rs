@@ -60,15 +60,24 @@ pub enum EncodeError {
     NotAStreamEcho,
 }
 
-#[cfg(feature = "std")]
-impl std::fmt::Display for EncodeError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{self:?}")
+impl core::fmt::Display for EncodeError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match *self {
+            Self::BufferTooShort { needed, got } => {
+                write!(f, "SCIP output needs {needed} bytes, the buffer has {got}")
+            }
+            Self::ValueTooLarge { value, max } => {
+                write!(f, "value {value} does not fit a SCIP field (largest {max})")
+            }
+            Self::InvalidByte { byte } => {
+                write!(f, "byte {byte:#04x} would break the SCIP framing")
+            }
+            Self::NotAStreamEcho => f.write_str("the echo is not that of an MD/MS request"),
+        }
     }
 }
 
-#[cfg(feature = "std")]
-impl std::error::Error for EncodeError {}
+impl core::error::Error for EncodeError {}
 
 /// Copies `src` into `out` at `*pos`, advancing `*pos`; the caller has checked the length.
 pub(crate) fn put(out: &mut [u8], pos: &mut usize, src: &[u8]) -> Result<(), EncodeError> {

@@ -249,15 +249,55 @@ impl From<EncodingError> for ReplyError {
     }
 }
 
-#[cfg(feature = "std")]
-impl std::fmt::Display for ReplyError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{self:?}")
+impl core::fmt::Display for ReplyError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match *self {
+            Self::Unterminated => f.write_str("SCIP reply does not end with an empty line"),
+            Self::MissingStatus => f.write_str("SCIP reply has no status line"),
+            Self::BadStatusLength { len } => {
+                write!(f, "SCIP status line of {len} characters (1 or 3 expected)")
+            }
+            Self::StatusChecksum { got, expected } => write!(
+                f,
+                "SCIP status sum {:?}, computed {:?}",
+                got as char, expected as char
+            ),
+            Self::LineChecksum { line } => write!(f, "SCIP payload line {line}: bad sum"),
+            Self::EmptyLine { line } => {
+                write!(
+                    f,
+                    "SCIP payload line {line} is empty before the reply's end"
+                )
+            }
+            Self::MissingTimestamp => f.write_str("SCIP reply lacks its timestamp line"),
+            Self::BadTimestampLength { len } => {
+                write!(f, "SCIP timestamp of {len} characters (4 expected)")
+            }
+            Self::Encoding(e) => write!(f, "SCIP data: {e}"),
+            Self::PartialValue { chars } => {
+                write!(
+                    f,
+                    "SCIP data of {chars} characters is not a whole number of values"
+                )
+            }
+            Self::TooManyValues { values, capacity } => {
+                write!(f, "SCIP reply holds {values} values, room for {capacity}")
+            }
+            Self::BadInfoLine { line } => {
+                write!(f, "SCIP info line {line} lacks its `:` or `;`")
+            }
+        }
     }
 }
 
-#[cfg(feature = "std")]
-impl std::error::Error for ReplyError {}
+impl core::error::Error for ReplyError {
+    fn source(&self) -> Option<&(dyn core::error::Error + 'static)> {
+        match self {
+            Self::Encoding(e) => Some(e),
+            _ => None,
+        }
+    }
+}
 
 /// A checked view over one whole reply, final `"\n\n"` included: the echo, a status line with
 /// a correct sum (or a SCIP 1.1 one-character status), and payload lines whose sums all check.

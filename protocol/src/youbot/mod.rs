@@ -51,8 +51,7 @@ impl core::fmt::Display for Error {
     }
 }
 
-#[cfg(feature = "std")]
-impl std::error::Error for Error {}
+impl core::error::Error for Error {}
 
 /// Checks that `buffer` holds at least `expected` bytes.
 fn check_len(buffer: &[u8], expected: usize) -> Result<(), Error> {

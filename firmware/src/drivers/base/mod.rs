@@ -126,6 +126,23 @@ impl<E> LinkError<E> {
     }
 }
 
+impl<E: core::fmt::Debug> core::fmt::Display for LinkError<E> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            LinkError::Transport(e) => write!(f, "base transport failed: {e:?}"),
+            LinkError::WorkingCounter { expected, received } => write!(
+                f,
+                "process data came back with working counter {received}, {expected} expected"
+            ),
+            LinkError::NotOperational => f.write_str("the wheel controllers are not in OP"),
+            LinkError::MailboxTimeout => f.write_str("no mailbox reply in time"),
+            LinkError::InvalidWheel { wheel } => write!(f, "no wheel {wheel} (0..4)"),
+        }
+    }
+}
+
+impl<E: core::fmt::Debug> core::error::Error for LinkError<E> {}
+
 /// What went wrong in one [`YoubotBase::poll`]; the base's lasting condition is
 /// [`YoubotBase::state`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -155,6 +172,45 @@ pub enum BaseError {
         /// Wheel index, 0..4.
         wheel: u8,
     },
+}
+
+impl core::fmt::Display for BaseError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match *self {
+            BaseError::Link(e) => write!(f, "{e}"),
+            BaseError::MailboxStatus {
+                wheel,
+                opcode,
+                status,
+            } => write!(
+                f,
+                "wheel {wheel}: TMCL opcode {opcode} answered with status {status}"
+            ),
+            BaseError::MailboxMismatch {
+                wheel,
+                sent,
+                received,
+            } => write!(
+                f,
+                "wheel {wheel}: TMCL reply to opcode {received}, {sent} was sent"
+            ),
+            BaseError::BadFirmwareReply { wheel } => {
+                write!(
+                    f,
+                    "wheel {wheel}: firmware-version reply is not <type>V<version>"
+                )
+            }
+        }
+    }
+}
+
+impl core::error::Error for BaseError {
+    fn source(&self) -> Option<&(dyn core::error::Error + 'static)> {
+        match self {
+            BaseError::Link(e) => Some(e),
+            _ => None,
+        }
+    }
 }
 
 /// Why the base is not driving.
@@ -220,6 +276,53 @@ pub enum BaseFault {
         not_operational: bool,
     },
 }
+
+impl core::fmt::Display for BaseFault {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match *self {
+            BaseFault::FirmwareMismatch {
+                wheel,
+                controller_type,
+                version,
+            } => write!(
+                f,
+                "wheel {wheel}: firmware {controller_type}V{version} is not accepted"
+            ),
+            BaseFault::StartupMailbox { wheel, opcode } => write!(
+                f,
+                "wheel {wheel}: start-up TMCL opcode {opcode} kept failing"
+            ),
+            BaseFault::CommutationTimeout { uninitialised } => write!(
+                f,
+                "wheels {uninitialised:#06b} (bit per wheel) never finished commutation"
+            ),
+            BaseFault::LinkLost { consecutive_errors } => {
+                write!(
+                    f,
+                    "base link lost: {consecutive_errors} exchanges in a row failed"
+                )
+            }
+            BaseFault::OverCurrent { wheel } => write!(f, "wheel {wheel}: over-current"),
+            BaseFault::I2tExceeded { wheel } => write!(f, "wheel {wheel}: I2t limit exceeded"),
+            BaseFault::Power { wheel, flags } => write!(
+                f,
+                "wheel {wheel}: supply voltage or temperature out of range (flags {flags:#010x})"
+            ),
+            BaseFault::Sensor { wheel, flags } => write!(
+                f,
+                "wheel {wheel}: hall, encoder or commutation error (flags {flags:#010x})"
+            ),
+            BaseFault::Segment {
+                not_operational: true,
+            } => f.write_str("a wheel controller dropped out of OP"),
+            BaseFault::Segment {
+                not_operational: false,
+            } => f.write_str("the EtherCAT segment is not whole (working counter)"),
+        }
+    }
+}
+
+impl core::error::Error for BaseFault {}
 
 impl BaseFault {
     /// True for faults the base recovers from by itself when the flags clear.

@@ -23,6 +23,18 @@ pub enum SearchError {
     OpenListFull,
 }
 
+impl core::fmt::Display for SearchError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(match self {
+            SearchError::NoRoute => "no route exists in the map",
+            SearchError::OffGrid => "the start or goal lies off the grid",
+            SearchError::OpenListFull => "the search's open list overflowed",
+        })
+    }
+}
+
+impl core::error::Error for SearchError {}
+
 /// Cost parameters of a search.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SearchCost {
