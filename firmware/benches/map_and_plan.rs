@@ -3,8 +3,9 @@
 //! a full clearway search across the 10 m map. `cargo bench -p rota-firmware`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use rota_firmware::geometry::ScanRay;
 use rota_firmware::geometry::{Point2, Pose2, URG_MOUNT};
-use rota_firmware::map::{ClearanceGrid, GridGeometry, OccupancyGrid, ScanRay};
+use rota_firmware::map::{ClearanceGrid, GridGeometry, OccupancyGrid};
 use rota_firmware::plan::clearway::{ClearwayConfig, ClearwayPlanner};
 use rota_firmware::plan::{MapView, Planner};
 
@@ -47,7 +48,11 @@ fn bench(_c: &mut Criterion) {
             b.iter(|| {
                 let i = k % poses.len();
                 k += 1;
-                grid.integrate_scan(&poses[i].compose(&URG_MOUNT), scans[i].iter().copied(), 4.0);
+                grid.integrate_scan(
+                    &poses[i].compose(&URG_MOUNT),
+                    rota_firmware::geometry::consecutive_beams(scans[i].iter().copied()),
+                    4.0,
+                );
                 clearance.apply_changes(&grid);
                 grid.clear_changes();
             })

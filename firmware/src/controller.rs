@@ -23,10 +23,11 @@
 //! provides them ([`Maps`], and the planner), in a `static` on a microcontroller or in a `Box` on
 //! a host.
 
-use crate::drivers::base::{BaseLink, BaseState, BodyVelocity, YoubotBase, YoubotBaseConfig};
+use crate::drivers::base::{BaseLink, BaseState, YoubotBase, YoubotBaseConfig};
 use crate::drivers::gp9::{latlon_to_north_east, GeoPoint, Gp9Config, Gp9Driver};
 use crate::drivers::urg::{UrgConfig, UrgDriver};
 use crate::estimate::{Estimator, EstimatorConfig, MatchConfig, ScanMatcher};
+use crate::geometry::BodyVelocity;
 use crate::geometry::{Point2, Pose2, URG_MOUNT};
 use crate::map::{ClearanceGrid, GridGeometry, OccupancyGrid};
 use crate::nav::scan_guard::{GuardPoint, ScanGuard, MAX_GUARD_POINTS};

@@ -1,4 +1,5 @@
-//! Planar geometry in the world frame: points, poses and the thesis's sensor mount.
+//! Planar geometry: points, poses, body velocities and laser rays, and the youBot's footprint and
+//! sensor mount.
 //!
 //! World frame (`interfaces.md`): x east, y north, metres; heading θ in radians,
 //! counter-clockwise from +x. Robot frame: x forward, y left (REP-103).
@@ -109,6 +110,61 @@ impl Pose2 {
             theta: wrap_angle(self.theta + other.theta),
         }
     }
+}
+
+/// A velocity of the robot in its own frame.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BodyVelocity {
+    /// Forward speed, metres per second.
+    pub vx_m_s: f32,
+    /// Leftward speed, metres per second.
+    pub vy_m_s: f32,
+    /// Turn rate, radians per second, counter-clockwise positive.
+    pub omega_rad_s: f32,
+}
+
+impl BodyVelocity {
+    /// A velocity of `vx` m/s forward, `vy` m/s left and `omega` rad/s CCW.
+    pub const fn new(vx_m_s: f32, vy_m_s: f32, omega_rad_s: f32) -> Self {
+        Self {
+            vx_m_s,
+            vy_m_s,
+            omega_rad_s,
+        }
+    }
+
+    /// The velocity scaled by `k`.
+    pub fn scaled(self, k: f32) -> Self {
+        Self::new(self.vx_m_s * k, self.vy_m_s * k, self.omega_rad_s * k)
+    }
+
+    /// True when every component is finite.
+    pub fn is_finite(&self) -> bool {
+        self.vx_m_s.is_finite() && self.vy_m_s.is_finite() && self.omega_rad_s.is_finite()
+    }
+}
+
+/// One laser return, already decoded: which beam, its bearing in the scanner frame, and range.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScanRay {
+    /// The beam's index in its scan (0 = the scan's first step). Rules that thin beams out (the
+    /// grid's alternate-beam free marking) go by it, so dropping error codes from a scan does not
+    /// shift which beams they pick.
+    pub beam: u16,
+    /// Bearing, radians counter-clockwise from the scanner's forward axis.
+    pub bearing_rad: f32,
+    /// Measured range, metres; `None` for "no return within range" (the beam's cells up to
+    /// `free_range_m` are then seen free, but nothing is hit).
+    pub range_m: Option<f32>,
+}
+
+/// The rays numbered as consecutive beams 0, 1, 2, … in the order given, whatever beam they
+/// carried: for synthetic scans (tests, benches) whose rays stand for neighbouring beams.
+pub fn consecutive_beams(rays: impl Iterator<Item = ScanRay>) -> impl Iterator<Item = ScanRay> {
+    rays.enumerate().map(|(i, ray)| ScanRay {
+        beam: u16::try_from(i).unwrap_or(u16::MAX),
+        ..ray
+    })
 }
 
 /// Wraps an angle into (−π, π], radians.

@@ -5,9 +5,9 @@ mod common;
 
 use common::{big_stack, maps, observe, scan, Aabb};
 use proptest::prelude::*;
-use rota_firmware::drivers::base::BodyVelocity;
+use rota_firmware::geometry::BodyVelocity;
+use rota_firmware::geometry::ScanRay;
 use rota_firmware::geometry::{Point2, Pose2, BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M, URG_MOUNT};
-use rota_firmware::map::ScanRay;
 use rota_firmware::nav::safety::{make_safe, AllSeen};
 use rota_firmware::nav::scan_guard::{GuardPoint, ScanGuard, MAX_GUARD_POINTS};
 use rota_firmware::nav::{NavConfig, NavMode, Navigator};

@@ -7,7 +7,8 @@ use std::sync::Arc;
 
 use proptest::prelude::*;
 use rota_firmware::geometry::Pose2;
-use rota_firmware::map::{GridGeometry, OccupancyGrid, ScanRay};
+use rota_firmware::geometry::ScanRay;
+use rota_firmware::map::{GridGeometry, OccupancyGrid};
 use rota_host_sim::urglog::odometry::{DiffDriveConfig, DiffDriveOdometry};
 use rota_host_sim::urglog::parse::{ParseError, ParseErrorKind, UrgLog, MAX_FIELDS, READINGS};
 use rota_host_sim::urglog::pipeline::{map_log, odometry_poses, PipelineConfig};
@@ -167,11 +168,16 @@ fn wall(grid: &mut Small, x_m: f32, scans: usize) {
         let rays = (-60..=60).map(|k| {
             let b = k as f32 * 0.01;
             ScanRay {
+                beam: 0,
                 bearing_rad: b,
                 range_m: Some(x_m / b.cos()),
             }
         });
-        grid.integrate_scan(&Pose2::new(0.0, 0.0, 0.0), rays, 4.0);
+        grid.integrate_scan(
+            &Pose2::new(0.0, 0.0, 0.0),
+            rota_firmware::geometry::consecutive_beams(rays),
+            4.0,
+        );
     }
 }
 

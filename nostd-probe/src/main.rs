@@ -13,7 +13,8 @@ use rota_firmware::controller::{Controller, ControllerConfig, Goal, Maps};
 use rota_firmware::drivers::base::{BaseLink, LinkError, STATUS_LEN, WHEELS};
 use rota_protocol::youbot::WHEEL_COMMAND_LEN;
 use rota_firmware::geometry::{Point2, Pose2};
-use rota_firmware::map::{ClearanceGrid, GridGeometry, OccupancyGrid, ScanRay};
+use rota_firmware::map::{ClearanceGrid, GridGeometry, OccupancyGrid};
+use rota_firmware::geometry::ScanRay;
 use rota_firmware::plan::clearway::{ClearwayConfig, ClearwayPlanner};
 use rota_firmware::time::Instant;
 
@@ -78,6 +79,7 @@ pub extern "C" fn _start() -> ! {
     let mut clearance: ClearanceGrid<16, 16> = ClearanceGrid::new();
     clearance.reset(&grid);
     let ray = ScanRay {
+        beam: 0,
         bearing_rad: 0.1,
         range_m: Some(0.2),
     };

@@ -59,7 +59,10 @@ impl std::fmt::Display for SimLinkError {
             SimLinkError::NotOwner => f.write_str("another client owns the wheels"),
             SimLinkError::TooManyClients => f.write_str("the base socket server is full"),
             SimLinkError::BadReply { kind, len } => {
-                write!(f, "base socket reply of type {kind} and {len} bytes is malformed")
+                write!(
+                    f,
+                    "base socket reply of type {kind} and {len} bytes is malformed"
+                )
             }
         }
     }

@@ -7,9 +7,8 @@
 use rota::config::EthercatSettings;
 use rota::ethercat::link::Transport;
 use rota::ethercat::{EthercatBase, LockstepBase};
-use rota_firmware::drivers::base::{
-    BaseFault, BaseLink, BaseState, BodyVelocity, YoubotBase, YoubotBaseConfig,
-};
+use rota_firmware::drivers::base::{BaseFault, BaseLink, BaseState, YoubotBase, YoubotBaseConfig};
+use rota_firmware::geometry::BodyVelocity;
 use rota_firmware::time::Instant;
 use rota_host_sim::devices::base::SimBaseConfig;
 use rota_host_sim::ethercat::wire::SharedSegment;

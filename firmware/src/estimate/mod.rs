@@ -498,7 +498,7 @@ impl Estimator {
         matcher: &ScanMatcher,
         grid: &crate::map::OccupancyGrid<W, H>,
         mount: &Pose2,
-        rays: impl Iterator<Item = crate::map::ScanRay>,
+        rays: impl Iterator<Item = crate::geometry::ScanRay>,
     ) -> bool {
         let Some(guess) = self.pose() else {
             return false;

@@ -31,8 +31,9 @@
 //! `STEPS / stride · rounds · ((2R+1)² + (2F+1)²)` cell reads, independent of the pose's magnitude (a pose
 //! off the grid simply finds nothing).
 
+use crate::geometry::ScanRay;
 use crate::geometry::{Point2, Pose2};
-use crate::map::{OccupancyGrid, ScanRay};
+use crate::map::OccupancyGrid;
 use nalgebra::{Matrix2, Matrix3, Vector3};
 
 /// Most points matched per scan.
@@ -652,10 +653,11 @@ mod tests {
         // Mark the walls by shooting a return at each wall cell twice.
         for _ in 0..2 {
             let rays = wall_points().map(|p| ScanRay {
+                beam: 0,
                 bearing_rad: p.angle(),
                 range_m: Some(p.norm()),
             });
-            g.integrate_scan(&sensor, rays, 4.0);
+            g.integrate_scan(&sensor, crate::geometry::consecutive_beams(rays), 4.0);
         }
         g
     }
@@ -690,6 +692,7 @@ mod tests {
                 }
             }
             let _ = rays.push(ScanRay {
+                beam: 0,
                 bearing_rad: bearing,
                 range_m: range,
             });
@@ -752,10 +755,11 @@ mod tests {
         for _ in 0..2 {
             g.integrate_scan(
                 &Pose2::default(),
-                walls().map(|p| ScanRay {
+                crate::geometry::consecutive_beams(walls().map(|p| ScanRay {
+                    beam: 0,
                     bearing_rad: p.angle(),
                     range_m: Some(p.norm()),
-                }),
+                })),
                 4.0,
             );
         }
@@ -764,6 +768,7 @@ mod tests {
             .map(|p| {
                 let q = p - Point2::new(0.0, 0.02);
                 ScanRay {
+                    beam: 0,
                     bearing_rad: q.angle(),
                     range_m: Some(q.norm()),
                 }
@@ -798,21 +803,25 @@ mod tests {
         for _ in 0..2 {
             g.integrate_scan(
                 &from_north,
-                north_face.clone().map(|p| {
+                crate::geometry::consecutive_beams(north_face.clone().map(|p| {
                     let d = p - from_north.position;
                     ScanRay {
+                        beam: 0,
                         bearing_rad: d.angle(),
                         range_m: Some(d.norm()),
                     }
-                }),
+                })),
                 4.0,
             );
             g.integrate_scan(
                 &Pose2::default(),
-                south_wall.clone().chain(ends.clone()).map(|p| ScanRay {
-                    bearing_rad: p.angle(),
-                    range_m: Some(p.norm()),
-                }),
+                crate::geometry::consecutive_beams(south_wall.clone().chain(ends.clone()).map(
+                    |p| ScanRay {
+                        beam: 0,
+                        bearing_rad: p.angle(),
+                        range_m: Some(p.norm()),
+                    },
+                )),
                 4.0,
             );
         }
@@ -839,6 +848,7 @@ mod tests {
                 range = range.min(1.5 / d.x.abs());
             }
             let _ = rays.push(ScanRay {
+                beam: 0,
                 bearing_rad: a,
                 range_m: Some(range),
             });
@@ -874,10 +884,11 @@ mod tests {
         for _ in 0..2 {
             g.integrate_scan(
                 &Pose2::default(),
-                walls().map(|p| ScanRay {
+                crate::geometry::consecutive_beams(walls().map(|p| ScanRay {
+                    beam: 0,
                     bearing_rad: p.angle(),
                     range_m: Some(p.norm()),
-                }),
+                })),
                 4.0,
             );
         }
@@ -887,6 +898,7 @@ mod tests {
             .map(|p| {
                 let q = p - truth;
                 ScanRay {
+                    beam: 0,
                     bearing_rad: q.angle(),
                     range_m: Some(q.norm()),
                 }

@@ -306,7 +306,8 @@ fn fixed_clearance(dx: f32, dy: f32) -> u16 {
 mod tests {
     use super::*;
     use crate::geometry::Pose2;
-    use crate::map::{GridGeometry, ScanRay};
+    use crate::geometry::ScanRay;
+    use crate::map::GridGeometry;
 
     type Fine = OccupancyGrid<201, 201>;
     type Coarse = ClearanceGrid<51, 51>;
@@ -317,11 +318,12 @@ mod tests {
         let rays = (-20..=20).map(|i| {
             let b = i as f32 * 0.02;
             ScanRay {
+                beam: 0,
                 bearing_rad: b,
                 range_m: Some(1.0 / libm::cosf(b)),
             }
         });
-        grid.integrate_scan(&pose, rays, 4.0);
+        grid.integrate_scan(&pose, crate::geometry::consecutive_beams(rays), 4.0);
     }
 
     #[test]
@@ -363,6 +365,7 @@ mod tests {
         cl.reset(&grid);
         let pose = Pose2::new(0.0, 0.0, 0.0);
         let one = [ScanRay {
+            beam: 0,
             bearing_rad: 0.0,
             range_m: Some(0.5),
         }];
@@ -372,12 +375,17 @@ mod tests {
         assert!(cl.clearance_at(Point2::new(0.5, 0.0)) < 0.02);
         // The same beam twice: each scan, one of the pair marks free cells.
         let beam = ScanRay {
+            beam: 0,
             bearing_rad: 0.0,
             range_m: Some(1.5),
         };
         let through = [beam, beam];
         for _ in 0..10 {
-            grid.integrate_scan(&pose, through.into_iter(), 4.0);
+            grid.integrate_scan(
+                &pose,
+                crate::geometry::consecutive_beams(through.into_iter()),
+                4.0,
+            );
             cl.apply_changes(&grid);
             grid.clear_changes();
         }

@@ -19,7 +19,8 @@
 //! Cell indices: `col` grows east, `row` grows south (row 0 is the northern edge), as the thesis's
 //! `(−y·100 + 501, x·100 + 501)` does; the centre cell `(W/2, H/2)` is centred on the grid's centre.
 
-use crate::geometry::{is_self_hit, Point2, Pose2};
+use crate::drivers::urg::STEP_RAD;
+use crate::geometry::{is_self_hit, Point2, Pose2, ScanRay};
 
 /// A cell of the grid: column (east) and row (south), 0-based.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -65,24 +66,12 @@ impl Default for GridGeometry {
     }
 }
 
-/// One laser return, already decoded: bearing in the scanner frame and range.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ScanRay {
-    /// Bearing, radians counter-clockwise from the scanner's forward axis.
-    pub bearing_rad: f32,
-    /// Measured range, metres; `None` for "no return within range" (the beam's cells up to
-    /// `free_range_m` are then seen free, but nothing is hit).
-    pub range_m: Option<f32>,
-}
-
 const OCCUPIED_BIT: u8 = 0x80;
 const HIT_SHIFT: u8 = 4;
 const HIT_MAX: u8 = 0x07;
 const MISS_MAX: u8 = 0x0F;
 /// A free cell with no hits and the most misses: one more miss changes nothing.
 const SATURATED_FREE: u8 = MISS_MAX;
-/// URG-04LX step angle, radians (360°/1024, scip.md §3).
-const STEP_RAD: f32 = 2.0 * core::f32::consts::PI / 1024.0;
 /// Cells closest to a return that a beam does not mark as seen-free (quantisation guard).
 const FREE_GUARD_CELLS: i32 = 2;
 /// Range σs short of a return within which cells are not marked free.
@@ -328,7 +317,8 @@ impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
         };
         let parity = (self.scans & 1) as usize;
         self.scans = self.scans.wrapping_add(1);
-        for (i, ray) in rays.enumerate() {
+        for ray in rays {
+            let i = usize::from(ray.beam);
             let reach = if i & 1 == parity { i32::MAX } else { 0 };
             let (range, hit) = match ray.range_m {
                 Some(r) => (r, true),
@@ -551,10 +541,15 @@ mod tests {
         let mut g = grid();
         let pose = Pose2::new(0.0, 0.0, 0.0);
         let rays = [ScanRay {
+            beam: 0,
             bearing_rad: 0.0,
             range_m: Some(1.0),
         }];
-        g.integrate_scan(&pose, rays.into_iter(), 4.0);
+        g.integrate_scan(
+            &pose,
+            crate::geometry::consecutive_beams(rays.into_iter()),
+            4.0,
+        );
         let hit = g.cell_at(Point2::new(1.0, 0.0)).unwrap();
         assert!(g.is_occupied(hit));
         assert_eq!(g.changes().len(), 1);
@@ -564,37 +559,79 @@ mod tests {
     }
 
     #[test]
+    fn alternate_beam_marking_follows_the_beam_index_not_the_position() {
+        // Beams 0 and 16 of a scan whose beams between were error codes (dropped): both are
+        // even, so on the grid's first (even) scan both mark free cells (from the scanner on:
+        // every 8th marking beam starts at once). Counting positions instead would have skipped
+        // beam 16 as "odd".
+        let mut g = grid();
+        let pose = Pose2::new(0.0, 0.0, 0.0);
+        let ray = |beam: u16, bearing_rad: f32| ScanRay {
+            beam,
+            bearing_rad,
+            range_m: Some(2.0),
+        };
+        g.integrate_scan(&pose, [ray(0, 0.5), ray(16, -0.5)].into_iter(), 4.0);
+        for bearing in [0.5f32, -0.5] {
+            let p = Point2::new(libm::cosf(bearing), libm::sinf(bearing));
+            let cell = g.cell_at(p).unwrap();
+            assert!(!g.is_unknown(cell), "beam at {bearing} rad marked nothing");
+        }
+        // On the grid's second (odd) scan, odd beam 17 marks and even beam 32 does not, although
+        // they come first and second.
+        let mut g = grid();
+        g.integrate_scan(&pose, core::iter::empty(), 4.0);
+        g.integrate_scan(&pose, [ray(17, -0.5), ray(32, 0.5)].into_iter(), 4.0);
+        let at = |b: f32| g.cell_at(Point2::new(libm::cosf(b), libm::sinf(b))).unwrap();
+        assert!(g.is_unknown(at(0.5)));
+        assert!(!g.is_unknown(at(-0.5)));
+    }
+
+    #[test]
     fn grazing_beams_do_not_erase_a_true_hit_but_see_through_noise() {
         let mut g = grid();
         let pose = Pose2::new(0.0, 0.0, 0.0);
         let target = g.cell_at(Point2::new(1.0, 0.0)).unwrap();
         g.integrate_scan(
             &pose,
-            [ScanRay {
-                bearing_rad: 0.0,
-                range_m: Some(1.0),
-            }]
-            .into_iter(),
+            crate::geometry::consecutive_beams(
+                [ScanRay {
+                    beam: 0,
+                    bearing_rad: 0.0,
+                    range_m: Some(1.0),
+                }]
+                .into_iter(),
+            ),
             4.0,
         );
         // Eight misses through the cell: a hit cell stays occupied (8 ≤ 8·1).
         for _ in 0..8 {
             // The same beam twice: each scan, one of the pair marks free cells.
             let beam = ScanRay {
+                beam: 0,
                 bearing_rad: 0.0,
                 range_m: Some(2.0),
             };
-            g.integrate_scan(&pose, [beam, beam].into_iter(), 4.0);
+            g.integrate_scan(
+                &pose,
+                crate::geometry::consecutive_beams([beam, beam].into_iter()),
+                4.0,
+            );
         }
         assert!(g.is_occupied(target));
         // One more and the single hit is judged noise.
         for _ in 0..1 {
             // The same beam twice: each scan, one of the pair marks free cells.
             let beam = ScanRay {
+                beam: 0,
                 bearing_rad: 0.0,
                 range_m: Some(2.0),
             };
-            g.integrate_scan(&pose, [beam, beam].into_iter(), 4.0);
+            g.integrate_scan(
+                &pose,
+                crate::geometry::consecutive_beams([beam, beam].into_iter()),
+                4.0,
+            );
         }
         assert!(!g.is_occupied(target));
         assert!(g.changes().iter().any(|c| c.cell == target && !c.occupied));
@@ -607,22 +644,32 @@ mod tests {
         // A wall along the x axis from 1.0 m to 2.0 m, seen once: one hit per cell.
         let wall: heapless::Vec<ScanRay, 32> = (0..21)
             .map(|k| ScanRay {
+                beam: 0,
                 bearing_rad: 0.0,
                 range_m: Some(1.0 + 0.05 * k as f32),
             })
             .collect();
         for ray in wall.iter() {
-            g.integrate_scan(&pose, [*ray, *ray].into_iter(), 4.0);
+            g.integrate_scan(
+                &pose,
+                crate::geometry::consecutive_beams([*ray, *ray].into_iter()),
+                4.0,
+            );
         }
         let end = g.cell_at(Point2::new(1.0, 0.0)).unwrap();
         assert!(g.is_occupied(end));
         // Beams that graze past the end into the open many times over.
         for _ in 0..30 {
             let beam = ScanRay {
+                beam: 0,
                 bearing_rad: 0.0,
                 range_m: Some(3.0),
             };
-            g.integrate_scan(&pose, [beam, beam].into_iter(), 4.0);
+            g.integrate_scan(
+                &pose,
+                crate::geometry::consecutive_beams([beam, beam].into_iter()),
+                4.0,
+            );
         }
         assert!(g.is_occupied(end), "the wall's end was erased");
     }
@@ -672,15 +719,21 @@ mod tests {
         let rays = [
             // 3 cm behind the lens, beside it: the robot's own body.
             ScanRay {
+                beam: 0,
                 bearing_rad: 1.9,
                 range_m: Some(0.1),
             },
             ScanRay {
+                beam: 0,
                 bearing_rad: 0.0,
                 range_m: Some(30.0),
             },
         ];
-        g.integrate_scan(&pose, rays.into_iter(), 4.0);
+        g.integrate_scan(
+            &pose,
+            crate::geometry::consecutive_beams(rays.into_iter()),
+            4.0,
+        );
         assert_eq!(g.occupied_count(), 0);
     }
 }

@@ -10,4 +10,4 @@ pub mod clearance;
 pub mod grid;
 
 pub use clearance::ClearanceGrid;
-pub use grid::{Cell, CellChange, GridGeometry, OccupancyGrid, ScanRay};
+pub use grid::{Cell, CellChange, GridGeometry, OccupancyGrid};

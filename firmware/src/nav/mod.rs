@@ -14,7 +14,7 @@
 pub mod safety;
 pub mod scan_guard;
 
-use crate::drivers::base::BodyVelocity;
+use crate::geometry::BodyVelocity;
 use crate::geometry::{wrap_angle, Point2, Pose2};
 use crate::map::ClearanceGrid;
 use crate::plan::Decision;
@@ -425,11 +425,16 @@ mod tests {
         let mut grid = grid();
         // A wall 0.45 m ahead of the robot centre: the front is at 0.29 m.
         let pose = Pose2::new(0.0, 0.0, 0.0);
-        let rays = (-10..=10).map(|i| crate::map::ScanRay {
+        let rays = (-10..=10).map(|i| crate::geometry::ScanRay {
+            beam: 0,
             bearing_rad: i as f32 * 0.05,
             range_m: Some((0.45 - 0.3005) / libm::cosf(i as f32 * 0.05)),
         });
-        grid.integrate_scan(&Pose2::new(0.3005, 0.0, 0.0), rays, 4.0);
+        grid.integrate_scan(
+            &Pose2::new(0.3005, 0.0, 0.0),
+            crate::geometry::consecutive_beams(rays),
+            4.0,
+        );
         assert!(grid.occupied_count() > 0);
         let grid = clearance_of(&grid);
         let mut nav = Navigator::new(NavMode::Omni, NavConfig::default());

@@ -18,7 +18,7 @@
 
 use super::scan_guard::GuardPoint;
 use super::NavConfig;
-use crate::drivers::base::BodyVelocity;
+use crate::geometry::BodyVelocity;
 use crate::geometry::{body_circumradius_m, Point2, Pose2, BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M};
 use crate::map::ClearanceGrid;
 

@@ -25,8 +25,8 @@
 //! beams, or one scan (100 ms) later when it is so thin that one beam alone sees it.
 
 use crate::drivers::urg::range_error_bound_m;
+use crate::geometry::ScanRay;
 use crate::geometry::{Point2, Pose2};
-use crate::map::ScanRay;
 
 /// Most returns kept: one per measured URG-04LX step.
 pub const MAX_RETURNS: usize = crate::drivers::urg::STEPS;
@@ -295,6 +295,7 @@ mod tests {
 
     fn ray(bearing: f32, range: f32) -> ScanRay {
         ScanRay {
+            beam: 0,
             bearing_rad: bearing,
             range_m: Some(range),
         }
@@ -350,6 +351,7 @@ mod memory_tests {
         let rays = |robot: Pose2| {
             let q = mount.inverse_transform(robot.inverse_transform(post));
             (-1..=1).map(move |k| ScanRay {
+                beam: 0,
                 bearing_rad: q.angle() + k as f32 * 0.004,
                 range_m: Some(q.norm()),
             })

@@ -4,8 +4,9 @@
 
 use embedded_hal_nb::nb;
 use embedded_hal_nb::serial::{ErrorKind, ErrorType, Read, Write};
+use rota_firmware::geometry::ScanRay;
 use rota_firmware::geometry::{Point2, Pose2, URG_MOUNT};
-use rota_firmware::map::{ClearanceGrid, GridGeometry, OccupancyGrid, ScanRay};
+use rota_firmware::map::{ClearanceGrid, GridGeometry, OccupancyGrid};
 use std::collections::VecDeque;
 
 /// An axis-aligned box: min and max corners, metres.
@@ -57,6 +58,7 @@ pub fn scan(boxes: &[Aabb], pose: &Pose2) -> Vec<ScanRay> {
             let bearing = (step as f32 - 384.0) * 2.0 * core::f32::consts::PI / 1024.0;
             let r = raycast(boxes, sensor.position, sensor.theta + bearing, 5.6);
             ScanRay {
+                beam: 0,
                 bearing_rad: bearing,
                 range_m: r,
             }
@@ -72,7 +74,11 @@ pub fn observe(
     pose: &Pose2,
 ) {
     let rays = scan(boxes, pose);
-    grid.integrate_scan(&pose.compose(&URG_MOUNT), rays.into_iter(), 4.0);
+    grid.integrate_scan(
+        &pose.compose(&URG_MOUNT),
+        rota_firmware::geometry::consecutive_beams(rays.into_iter()),
+        4.0,
+    );
     clearance.apply_changes(grid);
     grid.clear_changes();
 }

@@ -505,9 +505,8 @@ mod tests {
     //! re-declared from youbot.md.
 
     use super::*;
-    use rota_firmware::drivers::base::{
-        BaseFault, BaseState, BodyVelocity, YoubotBase, YoubotBaseConfig,
-    };
+    use rota_firmware::drivers::base::{BaseFault, BaseState, YoubotBase, YoubotBaseConfig};
+    use rota_firmware::geometry::BodyVelocity;
     use rota_firmware::time::Instant;
 
     const BIT_INIT: u32 = 1 << 15;

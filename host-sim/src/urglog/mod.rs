@@ -22,8 +22,9 @@ pub mod pipeline;
 pub mod sharpness;
 
 use rota_firmware::estimate::{Estimator, EstimatorConfig, ScanMatcher};
+use rota_firmware::geometry::ScanRay;
 use rota_firmware::geometry::{Point2, Pose2};
-use rota_firmware::map::{OccupancyGrid, ScanRay};
+use rota_firmware::map::OccupancyGrid;
 
 /// Where the logged robot carries its laser, robot frame (x forward, y left, metres; heading
 /// radians): 145 mm ahead of the wheel axle's centre, on the centre line, facing forward.

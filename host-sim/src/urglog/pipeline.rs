@@ -23,8 +23,9 @@
 use std::collections::BTreeMap;
 
 use rota_firmware::drivers::urg::{UrgConfig, UrgDriver, UrgFaults, FIRST_STEP};
+use rota_firmware::geometry::ScanRay;
 use rota_firmware::geometry::{Point2, Pose2};
-use rota_firmware::map::{GridGeometry, OccupancyGrid, ScanRay};
+use rota_firmware::map::{GridGeometry, OccupancyGrid};
 use rota_firmware::time::Instant;
 
 use super::odometry::{DiffDriveConfig, DiffDriveOdometry};

@@ -5,6 +5,7 @@
 //! Left wheels turn negative for forward motion: the mirroring lives in these signs, not in
 //! `InverseMovementDirection` (false on all four joints).
 
+use crate::geometry::BodyVelocity;
 use core::f32::consts::PI;
 
 /// Wheel radius, metres (`youbot-base.cfg` `[YouBotKinematic]`).
@@ -23,38 +24,6 @@ pub const GEAR_RATIO: f32 = 364.0 / 9405.0;
 pub const ENCODER_TICKS_PER_MOTOR_REV: f32 = 4000.0;
 /// Nominal motor speed (thesis: 5250 rpm), motor rpm.
 pub const MOTOR_NOMINAL_RPM: f32 = 5250.0;
-
-/// A velocity of the robot in its own frame.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct BodyVelocity {
-    /// Forward speed, metres per second.
-    pub vx_m_s: f32,
-    /// Leftward speed, metres per second.
-    pub vy_m_s: f32,
-    /// Turn rate, radians per second, counter-clockwise positive.
-    pub omega_rad_s: f32,
-}
-
-impl BodyVelocity {
-    /// A velocity of `vx` m/s forward, `vy` m/s left and `omega` rad/s CCW.
-    pub const fn new(vx_m_s: f32, vy_m_s: f32, omega_rad_s: f32) -> Self {
-        Self {
-            vx_m_s,
-            vy_m_s,
-            omega_rad_s,
-        }
-    }
-
-    /// The velocity scaled by `k`.
-    pub fn scaled(self, k: f32) -> Self {
-        Self::new(self.vx_m_s * k, self.vy_m_s * k, self.omega_rad_s * k)
-    }
-
-    /// True when every component is finite.
-    pub fn is_finite(&self) -> bool {
-        self.vx_m_s.is_finite() && self.vy_m_s.is_finite() && self.omega_rad_s.is_finite()
-    }
-}
 
 /// Wheel angular velocities, rad/s, FL, FR, BL, BR, for a body velocity (youbot.md §2).
 pub fn inverse_kinematics(v: BodyVelocity) -> [f32; 4] {

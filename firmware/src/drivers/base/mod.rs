@@ -30,10 +30,10 @@ mod tests;
 
 pub use kinematics::{
     forward_kinematics, inverse_kinematics, motor_rpm_to_wheel_rad_s, wheel_rad_s_to_motor_rpm,
-    BodyVelocity,
 };
 pub use odometry::{Odometry, OdometryTracker};
 
+use crate::geometry::BodyVelocity;
 use crate::time::{Duration, Instant};
 use rota_protocol::youbot::tmcl::param;
 use rota_protocol::youbot::{

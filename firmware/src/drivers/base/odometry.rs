@@ -6,7 +6,7 @@
 //! and bit-for-bit parity with youbot_driver is not a goal here.
 
 use super::kinematics::{forward_kinematics, motor_rpm_to_wheel_rad_s, ticks_to_wheel_rad};
-use super::BodyVelocity;
+use crate::geometry::BodyVelocity;
 use crate::geometry::{wrap_angle, Pose2};
 use crate::time::Instant;
 

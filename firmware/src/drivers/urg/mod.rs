@@ -18,7 +18,7 @@ use embedded_hal_nb::nb;
 use embedded_hal_nb::serial::{Read, Write};
 use rota_protocol::scip::ReplyFramer;
 
-use crate::map::ScanRay;
+use crate::geometry::ScanRay;
 use crate::time::{Duration, Instant};
 
 pub use machine::{UrgMachine, UrgState};
@@ -33,6 +33,8 @@ pub const LAST_STEP: u16 = 725;
 pub const FRONT_STEP: u16 = 384;
 /// Steps per revolution (ARES).
 pub const STEPS_PER_TURN: u16 = 1024;
+/// Angle between neighbouring steps, radians (360° / [`STEPS_PER_TURN`] ≈ 0.352°).
+pub const STEP_RAD: f32 = 2.0 * core::f32::consts::PI / STEPS_PER_TURN as f32;
 /// Shortest valid range, millimetres (DMIN); smaller values are error codes (scip.md §3).
 pub const MIN_RANGE_MM: u16 = 20;
 /// Longest valid range, millimetres (DMAX).
@@ -144,8 +146,7 @@ impl Scan {
     /// (step − 384)·2π/1024 with step = 44 + index (scip.md §3).
     pub fn bearing_rad(index: usize) -> f32 {
         let step = i32::from(FIRST_STEP) + index as i32;
-        (step - i32::from(FRONT_STEP)) as f32 * (2.0 * core::f32::consts::PI)
-            / f32::from(STEPS_PER_TURN)
+        (step - i32::from(FRONT_STEP)) as f32 * STEP_RAD
     }
 
     /// Rays for the map: valid ranges (20..=5600 mm) give `Some(range_m)` in metres; error code
@@ -158,6 +159,8 @@ impl Scan {
                 _ => return None,
             };
             Some(ScanRay {
+                // `i` < STEPS = 682, so it fits.
+                beam: i as u16,
                 bearing_rad: Scan::bearing_rad(i),
                 range_m,
             })

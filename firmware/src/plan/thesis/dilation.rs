@@ -200,10 +200,11 @@ pub(crate) mod tests {
     /// Marks `cell` occupied through the grid's own evidence path (one hit from a nearby pose).
     pub(crate) fn hit(grid: &mut OccupancyGrid, p: Point2) {
         use crate::geometry::Pose2;
-        use crate::map::ScanRay;
+        use crate::geometry::ScanRay;
         // A ray of 3 cm ending on p, shot from just west of it: only p's cell gets a hit.
         let pose = Pose2::new(p.x - 0.03, p.y, 0.0);
         let ray = ScanRay {
+            beam: 0,
             bearing_rad: 0.0,
             range_m: Some(0.03),
         };
@@ -246,9 +247,10 @@ pub(crate) mod tests {
                 // Erase some earlier hits with many misses straight through them.
                 for p in pts.iter().take(10) {
                     use crate::geometry::Pose2;
-                    use crate::map::ScanRay;
+                    use crate::geometry::ScanRay;
                     let pose = Pose2::new(p.x - 0.05, p.y, 0.0);
                     let ray = ScanRay {
+                        beam: 0,
                         bearing_rad: 0.0,
                         range_m: Some(0.2),
                     };

@@ -4,8 +4,8 @@
 use super::dilation::tests::{boxed_zeroed, empty_grid};
 use super::tree::IMPOSSIBLE;
 use super::*;
+use crate::geometry::ScanRay;
 use crate::geometry::URG_MOUNT;
-use crate::map::ScanRay;
 use core::f32::consts::PI;
 use std::boxed::Box;
 use std::vec::Vec;
@@ -77,12 +77,17 @@ impl World {
                 let dir = Point2::new(1.0, 0.0).rotated(sensor.theta + bearing);
                 let range = self.cast(sensor.position, dir).filter(|&r| r < 4.0);
                 ScanRay {
+                    beam: 0,
                     bearing_rad: bearing,
                     range_m: range,
                 }
             })
             .collect();
-        grid.integrate_scan(&sensor, rays.into_iter(), 4.0);
+        grid.integrate_scan(
+            &sensor,
+            crate::geometry::consecutive_beams(rays.into_iter()),
+            4.0,
+        );
     }
 }
 
