@@ -15,6 +15,7 @@
 //! - [`capture`]: capture files (every byte on every link, `rota-sim run --capture`).
 //! - [`replay`]: replays a capture into the firmware and compares its bytes (`rota-sim replay`).
 //! - [`urglog`]: maps real URG-04LX logs through the firmware's driver and grid (`rota-sim map`).
+//! - [`progress`]: progress on stderr, a bar on a terminal, plain lines on a pipe.
 //! - [`files`]: reads files named by inputs (worlds, captures) only if regular and bounded.
 #![deny(missing_docs)]
 
@@ -27,6 +28,7 @@ pub mod link;
 pub mod metrics;
 pub mod noise;
 pub mod picture;
+pub mod progress;
 pub mod replay;
 pub mod runner;
 pub mod serve;

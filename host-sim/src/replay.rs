@@ -83,8 +83,10 @@ impl fmt::Display for Difference {
 /// What a replay of a matching capture covered.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct ReplayStats {
-    /// Cycles stepped.
+    /// Control cycles stepped (10 ms of simulated time each, one `Controller::poll`).
     pub cycles: u64,
+    /// Laser scans the firmware processed (`run --json`'s `cycles` and `scans`).
+    pub scans: u64,
     /// Bytes the firmware sent on the URG link, all matching.
     pub urg_bytes: u64,
     /// Bytes the firmware sent on the GP9 link, all matching.
@@ -555,13 +557,14 @@ fn run<P: Planner>(
         stats.fed_bytes += urg_feed.deliver(now, &mut urg_dev);
         stats.fed_bytes += gp9_feed.deliver(now, &mut gp9_dev);
         base.now = now;
-        controller.poll(
+        let report = controller.poll(
             Instant::from_micros(now),
             &mut urg_host,
             &mut gp9_host,
             &mut base,
         );
         stats.cycles += 1;
+        stats.scans += u64::from(report.scan_processed);
         // The controller's own order within a poll: GP9, URG, base.
         sent.clear();
         gp9_dev.read_all(&mut sent);

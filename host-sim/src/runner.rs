@@ -312,6 +312,8 @@ pub struct MissionResult {
     pub sim_time_s: f64,
     /// Navigation cycles (scans processed by the firmware).
     pub cycles: u64,
+    /// Control cycles stepped ([`CYCLE_US`] of simulated time each, one `Controller::poll`).
+    pub control_cycles: u64,
     /// Contacts between the true footprint and an obstacle (0 or 1: a contact ends the run).
     pub collisions: u32,
     /// Smallest distance between the true footprint and an obstacle, metres.
@@ -598,6 +600,7 @@ fn simulate<P: Planner>(
         path_length_m: 0.0,
         sim_time_s: 0.0,
         cycles: 0,
+        control_cycles: 0,
         collisions: 0,
         min_clearance_m: f64::INFINITY,
         final_error_m: 0.0,
@@ -642,8 +645,10 @@ fn simulate<P: Planner>(
             .filter(|&us: &u64| us >= CYCLE_US)
             .unwrap_or(1_000_000)
     });
-    let wall_start = std::time::Instant::now();
-    let mut last_progress = wall_start;
+    let mut last_progress = std::time::Instant::now();
+    let mut progress = spec
+        .progress
+        .then(|| crate::progress::Progress::stderr(Some(spec.max_sim_time_s)));
     let dt = CYCLE_US as f64 * 1e-6;
     loop {
         if let Some(c) = &clock {
@@ -692,6 +697,7 @@ fn simulate<P: Planner>(
             &mut gp9_host,
             &mut dev.base,
         );
+        result.control_cycles += 1;
         if report.scan_processed {
             result.cycle_us.push(t0.elapsed().as_micros() as u64);
             result.cycles += 1;
@@ -833,19 +839,16 @@ fn simulate<P: Planner>(
                 report.pose,
             );
         }
-        if spec.progress && last_progress.elapsed().as_millis() >= 500 {
-            last_progress = std::time::Instant::now();
-            eprint!(
-                "\r  sim {:7.1} s  ({:.1}, {:.1})  {:?}        ",
-                now_us as f64 * 1e-6,
-                pose.x,
-                pose.y,
-                report.phase
-            );
+        if let Some(p) = progress.as_mut() {
+            if last_progress.elapsed().as_millis() >= 500 {
+                last_progress = std::time::Instant::now();
+                let what = format!("({:.1}, {:.1})  {:?}", pose.x, pose.y, report.phase);
+                p.update(now_us as f64 * 1e-6, &what);
+            }
         }
     }
-    if spec.progress && wall_start.elapsed().as_millis() >= 500 {
-        eprintln!();
+    if let Some(p) = progress {
+        p.finish();
     }
     result.sim_time_s = now_us as f64 * 1e-6;
     result.final_pose = pose;

@@ -692,6 +692,9 @@ pub fn serve(
     let start = Instant::now();
     let mut sim_us = 0u64;
     let mut last_progress = start;
+    let mut progress = spec
+        .progress
+        .then(|| crate::progress::Progress::stderr(spec.duration_s));
 
     while !stop.load(Ordering::Relaxed) {
         let now = start.elapsed();
@@ -791,25 +794,27 @@ pub fn serve(
             pty.write(&output);
         }
 
-        if spec.progress && last_progress.elapsed() >= Duration::from_secs(1) {
-            last_progress = Instant::now();
-            eprint!(
-                "\r  served {:7.1} s  ({:.2}, {:.2}, {:.2})  {} scans{}        ",
-                now.as_secs_f64(),
-                sim.pose.x,
-                sim.pose.y,
-                sim.pose.theta,
-                sim.scans,
-                if sim.collided { "  COLLISION" } else { "" }
-            );
+        if let Some(p) = progress.as_mut() {
+            if last_progress.elapsed() >= Duration::from_secs(1) {
+                last_progress = Instant::now();
+                let what = format!(
+                    "served  ({:.2}, {:.2}, {:.2})  {} scans{}",
+                    sim.pose.x,
+                    sim.pose.y,
+                    sim.pose.theta,
+                    sim.scans,
+                    if sim.collided { "  COLLISION" } else { "" }
+                );
+                p.update(now.as_secs_f64(), &what);
+            }
         }
         let next = start + Duration::from_micros(now_us) + IO_TICK;
         if let Some(wait) = next.checked_duration_since(Instant::now()) {
             std::thread::sleep(wait);
         }
     }
-    if spec.progress {
-        eprintln!();
+    if let Some(p) = progress {
+        p.finish();
     }
     socket_stop.store(true, Ordering::Relaxed);
     // Every socket thread waits at most BASE_IO_SLICE (or RECV_TIMEOUT) before it sees the stop.

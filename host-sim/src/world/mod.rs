@@ -15,6 +15,7 @@ mod barn;
 mod collision;
 pub mod generate;
 pub mod limits;
+pub mod mission;
 mod movingai;
 mod scene;
 pub(crate) mod shapes;
