@@ -16,7 +16,10 @@ fn pose(x: f64, y: f64, theta: f64) -> Pose {
 
 #[test]
 fn a_free_start_and_goal_pass() {
-    assert_eq!(check_mission(&room(), pose(3.5, 2.0, 0.0), Some((-2.0, 3.0))), Ok(()));
+    assert_eq!(
+        check_mission(&room(), pose(3.5, 2.0, 0.0), Some((-2.0, 3.0))),
+        Ok(())
+    );
     // No goal (serve without one) checks the start only.
     assert_eq!(check_mission(&room(), pose(3.5, 2.0, 0.0), None), Ok(()));
 }
@@ -35,7 +38,10 @@ fn the_start_must_be_inside_and_clear_for_the_whole_footprint() {
         pose(0.0, 4.85, 0.0), // side (0.19 m) through the bounds at y = 5
     ] {
         assert!(
-            matches!(check_mission(&w, p, None), Err(MissionError::StartBlocked { .. })),
+            matches!(
+                check_mission(&w, p, None),
+                Err(MissionError::StartBlocked { .. })
+            ),
             "{p:?}"
         );
     }
@@ -76,7 +82,10 @@ fn a_cell_size_only_for_map_worlds_and_within_range() {
         bounds: None,
     };
     assert_eq!(check_options(WorldFormat::MovingAi, &with(0.05)), Ok(()));
-    assert_eq!(check_options(WorldFormat::Scene, &WorldOptions::default()), Ok(()));
+    assert_eq!(
+        check_options(WorldFormat::Scene, &WorldOptions::default()),
+        Ok(())
+    );
     assert_eq!(
         check_options(WorldFormat::Scene, &with(0.05)),
         Err(MissionError::CellSizeNotApplicable)
@@ -108,7 +117,12 @@ fn the_shipped_worlds_missions_pass() {
             }
             let w = World::load(&p, &WorldOptions::default()).unwrap();
             let start = w.start().expect("shipped worlds carry a start");
-            assert_eq!(check_mission(&w, start, w.goal()), Ok(()), "{}", p.display());
+            assert_eq!(
+                check_mission(&w, start, w.goal()),
+                Ok(()),
+                "{}",
+                p.display()
+            );
             checked += 1;
         }
     }

@@ -1,4 +1,6 @@
-//! Flags shared by `run` and `serve`, and the parsers of their values.
+//! Flags shared by `run` and `serve`, and the parsers of their values. Numeric flags take values
+//! that start with `-` (`--start -2,3,0`; `--seed -1` is then named as a bad seed, not taken for
+//! an unknown flag).
 
 use super::CliError;
 use clap::Args;
@@ -14,7 +16,7 @@ pub struct WorldArgs {
     #[arg(long, value_name = "PATH")]
     pub world: PathBuf,
     /// Metres per cell of a .map world (default 0.05); refused for other formats.
-    #[arg(long, value_name = "M", value_parser = parse_positive)]
+    #[arg(long, value_name = "M", value_parser = parse_positive, allow_hyphen_values = true)]
     pub cell_size: Option<f64>,
     /// Close the world with walls at these bounds, metres (a .csv world's default: the
     /// cylinders' bounding box plus 1 m; replaces a .toml world's; narrows a .map world).
@@ -38,7 +40,12 @@ pub struct NoiseArgs {
           default_value = "none")]
     pub noise: NoiseModel,
     /// Seed of every noise source (and of --faults).
-    #[arg(long, value_name = "N", default_value_t = 0)]
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 0,
+        allow_hyphen_values = true
+    )]
     pub seed: u64,
 }
 

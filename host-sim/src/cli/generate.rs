@@ -18,7 +18,7 @@ pub struct GenerateArgs {
     #[arg(long, value_name = "KIND", value_parser = parse_kind)]
     kind: Kind,
     /// The seed.
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", allow_hyphen_values = true)]
     seed: u64,
     /// Enclose the goal in a closed wall ring.
     #[arg(long)]

@@ -109,7 +109,10 @@ fn clap_error(e: &clap::Error) -> ExitCode {
             ExitCode::from(2)
         }
         _ => {
-            eprintln!("rota-sim: {} (try --help)", one_line(&e.render().to_string()));
+            eprintln!(
+                "rota-sim: {} (try --help)",
+                one_line(&e.render().to_string())
+            );
             ExitCode::from(2)
         }
     }

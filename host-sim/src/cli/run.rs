@@ -46,7 +46,8 @@ pub struct RunArgs {
     #[command(flatten)]
     noise: NoiseArgs,
     /// Longest simulated time before the run ends as `timeout`, seconds.
-    #[arg(long, value_name = "S", value_parser = parse_max_sim_time, default_value_t = 900.0)]
+    #[arg(long, value_name = "S", value_parser = parse_max_sim_time, default_value_t = 900.0,
+          allow_hyphen_values = true)]
     max_sim_time: f64,
     /// Faults to inject (see below).
     #[arg(long, value_name = "SPEC", value_parser = parse_faults)]
@@ -118,9 +119,9 @@ fn round3(v: f64) -> f64 {
 pub fn run(a: RunArgs) -> Result<ExitCode, CliError> {
     let loaded = a.world.load()?;
     let (world_path, world, start) = (&loaded.path, &loaded.world, loaded.start);
-    let goal = loaded.goal.ok_or_else(|| {
-        CliError::file(world_path, "the world has no goal: give --goal X,Y")
-    })?;
+    let goal = loaded
+        .goal
+        .ok_or_else(|| CliError::file(world_path, "the world has no goal: give --goal X,Y"))?;
     let (noise, seed) = (a.noise.noise, a.noise.seed);
     let planner = a.planner;
     let spec = MissionSpec {

@@ -49,7 +49,7 @@ pub struct ServeArgs {
     #[arg(long, value_name = "IFACE")]
     base_ethercat: Option<String>,
     /// Stop by itself after this many seconds of wall time (at most 3.2e7, a year).
-    #[arg(long, value_name = "S", value_parser = parse_duration)]
+    #[arg(long, value_name = "S", value_parser = parse_duration, allow_hyphen_values = true)]
     duration: Option<f64>,
     /// No progress on stderr.
     #[arg(long)]

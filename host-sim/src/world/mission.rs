@@ -126,7 +126,8 @@ pub fn check_mission(
         return Err(MissionError::NotFinite("start"));
     }
     let bounds = world.bounds();
-    let inside = |x: f64, y: f64| x >= bounds[0] && x <= bounds[2] && y >= bounds[1] && y <= bounds[3];
+    let inside =
+        |x: f64, y: f64| x >= bounds[0] && x <= bounds[2] && y >= bounds[1] && y <= bounds[3];
     if !inside(start.x, start.y) {
         return Err(MissionError::StartOutside {
             start: (start.x, start.y),
