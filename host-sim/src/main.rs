@@ -6,12 +6,14 @@
 
 use rota_firmware::plan::clearway::ClearwayConfig;
 use rota_firmware::plan::thesis::ThesisConfig;
-use rota_firmware::plan::{MarkerKind, PlannerKind};
+use rota_firmware::plan::PlannerKind;
 use rota_host_sim::capture::{read_capture_file, CaptureParams, CaptureWriter};
 use rota_host_sim::noise::NoiseModel;
-use rota_host_sim::picture::{write_picture, PictureInput};
+use rota_host_sim::picture::{Caption, FrameSpec, MissionPictures};
 use rota_host_sim::replay::{replay, world_matches, ReplayOutcome};
-use rota_host_sim::runner::{percentile, run_mission, BaseBus, MissionSpec, Outage, Outcome};
+use rota_host_sim::runner::{
+    percentile, run_mission_observed, BaseBus, MissionSpec, Outage, Outcome,
+};
 use rota_host_sim::world::generate::{generate, Kind};
 use rota_host_sim::world::shortest::{
     goal_reachable, polyline_length_m, DiscGrid, ROBOT_RADIUS_M, SHORTEST_CELL_M,
@@ -30,6 +32,7 @@ USAGE:
                [--seed N] [--noise none|datasheet|harsh] [--max-sim-time S (900)]
                [--faults SPEC] [--base direct|ethercat]
                [--goal-metres] [--capture PATH] [--picture PATH.png|.svg] [--json] [--quiet]
+               [--picture-every S (PNG frames PATH-0001.png, ... every S simulated seconds)]
                (--base ethercat: the rota program's EtherCAT master drives an emulated
                EtherCAT segment of the youBot's wheel controllers, in process)
                --faults: comma-separated KIND:FROM-TO[=VALUE], simulated seconds. KIND:
@@ -195,6 +198,7 @@ fn cmd_run(args: &[String]) -> Result<ExitCode, CliError> {
             "--max-sim-time",
             "--capture",
             "--picture",
+            "--picture-every",
         ],
     )?;
     let WorldArgs {
@@ -229,17 +233,33 @@ fn cmd_run(args: &[String]) -> Result<ExitCode, CliError> {
         None => BaseBus::Direct,
     };
     // A picture that cannot be written is refused before the mission runs, not after.
-    if let Some(p) = a.value("--picture") {
-        let ext = Path::new(p)
-            .extension()
-            .and_then(|e| e.to_str())
-            .map(str::to_ascii_lowercase);
-        if !matches!(ext.as_deref(), Some("png") | Some("svg")) {
-            return Err(CliError(format!(
-                "--picture `{p}`: the file name must end in .png or .svg"
-            )));
-        }
-    }
+    let picture = |e: rota_host_sim::picture::PictureError| CliError(e.to_string());
+    let frames = a
+        .value("--picture-every")
+        .map(|s| FrameSpec::parse(s, a.value("--picture").map(Path::new)))
+        .transpose()
+        .map_err(picture)?;
+    let caption = Caption {
+        world: world_path.file_name().map_or_else(
+            || world_path.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        ),
+        planner: planner.name().to_string(),
+        noise: noise.name().to_string(),
+        seed,
+        outcome: None,
+        sim_time_s: 0.0,
+        frame: None,
+    };
+    let mut pictures = MissionPictures::new(
+        &world,
+        caption,
+        (start.x, start.y),
+        goal,
+        a.value("--picture").map(PathBuf::from),
+        frames,
+    )
+    .map_err(picture)?;
     let spec = MissionSpec {
         start,
         goal,
@@ -275,46 +295,14 @@ fn cmd_run(args: &[String]) -> Result<ExitCode, CliError> {
         None => None,
     };
     let wall = std::time::Instant::now();
-    let r = run_mission(&world, &spec, capture.as_ref().map(|(_, w)| w.taps()));
+    let taps = capture.as_ref().map(|(_, w)| w.taps());
+    let r = run_mission_observed(&world, &spec, taps, Some(&mut pictures));
     let wall_time_s = wall.elapsed().as_secs_f64();
     if let Some((p, w)) = capture {
         w.finish().map_err(|e| CliError(format!("{p}: {e}")))?;
     }
 
-    if let Some(p) = a.value("--picture") {
-        let pick = |k: MarkerKind| -> Vec<(f64, f64)> {
-            r.markers
-                .iter()
-                .filter(|(_, m)| *m == k)
-                .map(|(p, _)| *p)
-                .collect()
-        };
-        let title = format!(
-            "{} — {} — {}",
-            world_path.display(),
-            planner.name(),
-            r.outcome.name()
-        );
-        let input = PictureInput {
-            world: &world,
-            map_occupied: &r.map_occupied,
-            map_cell_m: r.map_cell_m,
-            trajectory: &r.trajectory,
-            waypoints: &pick(MarkerKind::Waypoint),
-            tree_nodes: &pick(MarkerKind::TreeNode),
-            dead_nodes: &pick(MarkerKind::DeadNode),
-            start: (start.x, start.y),
-            goal,
-            footprint_at_end: Some(r.final_pose),
-            title: &title,
-        };
-        let path = PathBuf::from(p);
-        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir)
-                .map_err(|e| CliError(format!("{}: {e}", dir.display())))?;
-        }
-        write_picture(&path, &input).map_err(|e| CliError(format!("{p}: {e}")))?;
-    }
+    pictures.finish().map_err(picture)?;
 
     // One known-map grid for shortest_path_m and gps_goal_reachable (same inflation).
     let disc = DiscGrid::new(&world, SHORTEST_CELL_M, ROBOT_RADIUS_M);

@@ -413,10 +413,46 @@ pub fn grid_geometry_for(world: &World, noise: NoiseModel) -> GridGeometry {
 /// Builds the megabyte-sized maps and planner on a thread with a large stack, so it may be called
 /// from any thread.
 pub fn run_mission(world: &World, spec: &MissionSpec, taps: Option<LinkTaps>) -> MissionResult {
+    run_mission_observed(world, spec, taps, None)
+}
+
+/// What a [`MissionObserver`] is shown of a mission.
+pub struct Snapshot<'a> {
+    /// Simulated time, seconds.
+    pub t_s: f64,
+    /// The robot's true pose.
+    pub pose: Pose,
+    /// The true path so far (as [`MissionResult::trajectory`]), metres.
+    pub trajectory: &'a [(f64, f64)],
+    /// The firmware's map.
+    pub grid: &'a OccupancyGrid,
+    /// The planner's markers now, metres.
+    pub markers: &'a [((f64, f64), MarkerKind)],
+    /// How the mission ended, on the last call; `None` while it runs.
+    pub outcome: Option<Outcome>,
+}
+
+/// Watches a mission (pictures as it runs): shown it at the start of the first cycle at or after
+/// every multiple of [`MissionObserver::period_us`], from t = 0, and once more at the end.
+pub trait MissionObserver {
+    /// Simulated microseconds between looks; `None`: only at the end.
+    fn period_us(&self) -> Option<u64>;
+    /// Looks at the mission.
+    fn observe(&mut self, snapshot: &Snapshot<'_>);
+}
+
+/// [`run_mission`], shown to `observer` as it runs. The observer only reads: the mission's bytes
+/// are the same with or without it.
+pub fn run_mission_observed(
+    world: &World,
+    spec: &MissionSpec,
+    taps: Option<LinkTaps>,
+    observer: Option<&mut (dyn MissionObserver + Send)>,
+) -> MissionResult {
     std::thread::scope(|s| {
         std::thread::Builder::new()
             .stack_size(256 << 20)
-            .spawn_scoped(s, || run_on_this_thread(world, spec, taps))
+            .spawn_scoped(s, || run_on_this_thread(world, spec, taps, observer))
             .map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
             .unwrap_or_else(|e| panic!("cannot spawn the simulation thread: {e}"))
     })
@@ -486,14 +522,15 @@ pub fn firmware_goal(goal: (f64, f64), as_latlon: bool, home: GeoPoint) -> Goal 
     }
 }
 
-struct Mission<'w> {
+struct Mission<'w, 'o> {
     world: &'w World,
     spec: &'w MissionSpec,
     taps: Option<LinkTaps>,
     maps: Box<Maps>,
+    observer: Option<&'o mut (dyn MissionObserver + Send)>,
 }
 
-impl PlannerRun for Mission<'_> {
+impl PlannerRun for Mission<'_, '_> {
     type Output = MissionResult;
     fn run<P: Planner>(mut self, planner: &mut P, nav_mode: NavMode) -> MissionResult {
         simulate(
@@ -503,11 +540,17 @@ impl PlannerRun for Mission<'_> {
             &mut self.maps,
             planner,
             nav_mode,
+            self.observer,
         )
     }
 }
 
-fn run_on_this_thread(world: &World, spec: &MissionSpec, taps: Option<LinkTaps>) -> MissionResult {
+fn run_on_this_thread(
+    world: &World,
+    spec: &MissionSpec,
+    taps: Option<LinkTaps>,
+    observer: Option<&mut (dyn MissionObserver + Send)>,
+) -> MissionResult {
     let geometry = grid_geometry_for(world, spec.noise);
     let mut maps = Box::new(Maps {
         grid: OccupancyGrid::new(geometry),
@@ -519,6 +562,7 @@ fn run_on_this_thread(world: &World, spec: &MissionSpec, taps: Option<LinkTaps>)
         spec,
         taps,
         maps,
+        observer,
     };
     with_planner(spec.planner, spec.noise, mission)
 }
@@ -546,6 +590,7 @@ fn simulate<P: Planner>(
     maps: &mut Maps,
     planner: &mut P,
     nav_mode: NavMode,
+    mut observer: Option<&mut (dyn MissionObserver + Send)>,
 ) -> MissionResult {
     let home = world
         .gp9_home()
@@ -645,9 +690,33 @@ fn simulate<P: Planner>(
     let wall_start = std::time::Instant::now();
     let mut last_progress = wall_start;
     let dt = CYCLE_US as f64 * 1e-6;
+    let observe_every_us = observer
+        .as_ref()
+        .and_then(|o| o.period_us())
+        .map(|p| p.max(1));
+    let mut next_look_us = 0u64;
     loop {
         if let Some(c) = &clock {
             c.store(now_us, Ordering::Relaxed);
+        }
+        if let (Some(o), Some(every)) = (observer.as_mut(), observe_every_us) {
+            if now_us >= next_look_us {
+                while next_look_us <= now_us {
+                    next_look_us = next_look_us.saturating_add(every);
+                }
+                let mut markers = Vec::new();
+                controller.planner().markers(&mut |m| {
+                    markers.push(((m.position.x as f64, m.position.y as f64), m.kind));
+                });
+                o.observe(&Snapshot {
+                    t_s: now_us as f64 * 1e-6,
+                    pose,
+                    trajectory: &result.trajectory,
+                    grid: &controller.maps().grid,
+                    markers: &markers,
+                    outcome: None,
+                });
+            }
         }
         let wrong_fix = dev.faults.value(FaultLink::GpsFix, now_us);
         if dev.faults.active(FaultLink::WheelTicks, now_us) {
@@ -891,6 +960,16 @@ fn simulate<P: Planner>(
         markers.push(((m.position.x as f64, m.position.y as f64), m.kind));
     });
     result.markers = markers;
+    if let Some(o) = observer {
+        o.observe(&Snapshot {
+            t_s: result.sim_time_s,
+            pose,
+            trajectory: &result.trajectory,
+            grid: &controller.maps().grid,
+            markers: &result.markers,
+            outcome: Some(result.outcome),
+        });
+    }
     result
 }
 
