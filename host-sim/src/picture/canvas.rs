@@ -4,6 +4,8 @@
 use std::io::{self, BufWriter};
 use std::path::Path;
 
+use super::text::TextStyle;
+
 /// A colour: red, green, blue.
 pub(crate) type Rgb = [u8; 3];
 
@@ -88,6 +90,23 @@ impl Canvas {
                 }
             }
         }
+    }
+
+    /// Writes `s` with its top-left corner at (`x`, `y`) in `style`, blended by coverage;
+    /// characters that would end past `x + max_w` are dropped.
+    pub(crate) fn text(&mut self, x: i64, y: i64, s: &str, style: TextStyle, c: Rgb, max_w: u32) {
+        let fit = (max_w / style.advance_px().max(1)) as usize;
+        let s: String = s.chars().take(fit).collect();
+        let (w, h) = (i64::from(self.w), i64::from(self.h));
+        super::text::glyphs(x, y, &s, style, |i, j, a| {
+            if i >= 0 && j >= 0 && i < w && j < h {
+                let k = 3 * (j as usize * self.w as usize + i as usize);
+                let a = u32::from(a);
+                for (d, &ink) in self.data[k..k + 3].iter_mut().zip(&c) {
+                    *d = ((u32::from(ink) * a + u32::from(*d) * (255 - a) + 127) / 255) as u8;
+                }
+            }
+        });
     }
 
     /// A line `width` px wide: discs stamped every half pixel along it.

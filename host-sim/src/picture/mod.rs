@@ -210,7 +210,8 @@ pub struct PictureInput<'a> {
     pub map_cell_m: f64,
     /// The true robot centre's path.
     pub trajectory: &'a [(f64, f64)],
-    /// The planned route's corners, in order (the planner's waypoints).
+    /// The planned route's corners, in order (the planner's waypoints); the route is drawn from
+    /// `footprint_at_end`'s position, the robot, through them.
     pub waypoints: &'a [(f64, f64)],
     /// Nodes of the backtracking tree.
     pub tree_nodes: &'a [(f64, f64)],

@@ -369,7 +369,7 @@ fn layers(pen: &mut Pen, input: &PictureInput, view: &View) {
     pen.polyline(&path, PATH, &stroke(3.0));
     // Planned route and its corners.
     let route = to_px(view, input.waypoints);
-    route_line(pen, &route);
+    route_line(pen, &route_from_robot(input, view, &route));
     for &(x, y) in &route {
         pen.circle(x, y, 5.5, HALO);
         pen.circle(x, y, 4.0, ROUTE);
@@ -402,6 +402,18 @@ fn layers(pen: &mut Pen, input: &PictureInput, view: &View) {
     if let Some(&(x, y)) = to_px(view, &[input.goal]).first() {
         pen.target(x, y);
     }
+}
+
+/// The route as driven next: from the robot (the footprint's pose) through the corners.
+fn route_from_robot(input: &PictureInput, view: &View, corners: &[(f32, f32)]) -> Vec<(f32, f32)> {
+    let robot = input
+        .footprint_at_end
+        .map(|p| to_px(view, &[(p.x, p.y)]))
+        .unwrap_or_default();
+    if corners.is_empty() {
+        return Vec::new();
+    }
+    robot.into_iter().chain(corners.iter().copied()).collect()
 }
 
 fn route_line(pen: &mut Pen, pts: &[(f32, f32)]) {

@@ -301,7 +301,15 @@ pub(super) fn svg(input: &PictureInput, l: &Layout) -> String {
     polyline(&mut s, &path, HALO, 5.0, "");
     polyline(&mut s, &path, PATH, 3.0, "");
     let corners = pts(input.waypoints);
-    route(&mut s, &corners);
+    if !corners.is_empty() {
+        // From the robot (the footprint's pose) through the corners, as the PNG draws it.
+        let robot = input.footprint_at_end.map(|q| (q.x, q.y));
+        let line: Vec<(f64, f64)> = pts(robot.as_slice())
+            .into_iter()
+            .chain(corners.iter().copied())
+            .collect();
+        route(&mut s, &line);
+    }
     for &(x, y) in &corners {
         circle(&mut s, x, y, 5.5, HALO);
         circle(&mut s, x, y, 4.0, ROUTE);

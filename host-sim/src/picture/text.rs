@@ -85,32 +85,32 @@ pub fn wrap(s: &str, style: TextStyle, max_px: u32) -> Vec<String> {
 /// glyph pixel's coverage. Characters the font lacks draw as `?`; pixels off the pixmap are
 /// dropped.
 pub fn draw(pixmap: &mut Pixmap, x: i32, y: i32, s: &str, style: TextStyle, rgb: [u8; 3]) {
+    let (pw, ph) = (i64::from(pixmap.width()), i64::from(pixmap.height()));
+    let pixels = pixmap.pixels_mut();
+    glyphs(i64::from(x), i64::from(y), s, style, |px, py, a| {
+        if px >= 0 && py >= 0 && px < pw && py < ph {
+            let p = &mut pixels[(py * pw + px) as usize];
+            *p = blend(*p, rgb, a);
+        }
+    });
+}
+
+/// Calls `put(x, y, coverage)` for every inked pixel of `s` drawn from (`x`, `y`) (top left).
+pub(crate) fn glyphs(x: i64, y: i64, s: &str, style: TextStyle, mut put: impl FnMut(i64, i64, u8)) {
     let (weight, height) = style.font();
     let advance = get_raster_width(weight, height) as i64;
-    let (pw, ph) = (pixmap.width() as i64, pixmap.height() as i64);
-    let pixels = pixmap.pixels_mut();
     for (k, ch) in s.chars().enumerate() {
         let Some(glyph) =
             get_raster(ch, weight, height).or_else(|| get_raster('?', weight, height))
         else {
             continue;
         };
-        let gx = i64::from(x) + k as i64 * advance;
-        if gx >= pw {
-            break;
-        }
+        let gx = x + k as i64 * advance;
         for (j, row) in glyph.rows().enumerate() {
-            let py = i64::from(y) + j as i64;
-            if py < 0 || py >= ph {
-                continue;
-            }
             for (i, &a) in row.iter().enumerate() {
-                let px = gx + i as i64;
-                if a == 0 || px < 0 || px >= pw {
-                    continue;
+                if a != 0 {
+                    put(gx + i as i64, y + j as i64, a);
                 }
-                let p = &mut pixels[(py * pw + px) as usize];
-                *p = blend(*p, rgb, a);
             }
         }
     }

@@ -3,9 +3,10 @@
 //!
 //! One pixel per grid cell (two while the mapped area is under 500 cells across), cropped to the
 //! cells any map observed plus a margin. Occupied cells black, seen-free white, unknown grey; the
-//! path each scan was mapped from in blue, its start green. Above each panel, a caption in a
-//! built-in 5 x 7 pixel font names the estimator and its sharpness figures; the same text goes
-//! into the PNG's `tEXt` chunks (`Title`, `Description`).
+//! path each scan was mapped from in blue, its start green. Above each panel, a caption in the
+//! mission pictures' bundled font ([`crate::picture::text`]) names the estimator and its
+//! sharpness figures; a scale bar in metres sits at the top right. The same text goes into the
+//! PNG's `tEXt` chunks (`Title`, `Description`).
 
 use std::io;
 use std::path::Path;
@@ -15,6 +16,7 @@ use rota_firmware::map::{Cell, OccupancyGrid};
 
 use super::pipeline::{LogMapping, MapRun};
 use super::sharpness::Sharpness;
+use crate::picture::text::TextStyle;
 use crate::picture::{write_png, Canvas, Rgb};
 
 const OCCUPIED: Rgb = [0, 0, 0];
@@ -55,18 +57,32 @@ pub fn write_map_picture(path: &Path, heading: &str, mapping: &LogMapping) -> io
     let scale: u32 = if side < 500 { 2 } else { 1 };
     let pw = (crop[2] - crop[0] + 1) as u32 * scale;
     let ph = (crop[3] - crop[1] + 1) as u32 * scale;
-    let line_h = 7 * 2 + 6;
+    let line_h = TextStyle::Subtitle.line_px() + 4;
     let head_h = GAP_PX + 2 * line_h;
     let w = 3 * GAP_PX + 2 * pw;
     let h = head_h + line_h * 2 + ph + GAP_PX;
     let mut cv = Canvas::filled(w, h, BACKGROUND);
     let cell_cm = 100.0 * f64::from(first.grid.resolution_m());
+    // The scale bar at the top right: the longest of 0.5, 1, 2, 5 m within 200 px.
+    let px_per_m = f64::from(scale) / (cell_cm / 100.0);
+    let bar_m = [5.0, 2.0, 1.0, 0.5]
+        .into_iter()
+        .find(|m| m * px_per_m <= 200.0)
+        .unwrap_or(0.5);
+    let bar_w = 200 + 60;
+    scale_bar(
+        &mut cv,
+        i64::from(w - GAP_PX),
+        GAP_PX as i64 + 6,
+        bar_m * px_per_m,
+        bar_m,
+    );
     text(
         &mut cv,
         GAP_PX as i64,
         GAP_PX as i64,
         heading,
-        w - 2 * GAP_PX,
+        w.saturating_sub(2 * GAP_PX + bar_w),
     );
     let legend = format!(
         "{} scans mapped of {}; 1 px = {:.1} cm; black occupied, white seen free, grey unknown, blue path",
@@ -224,85 +240,26 @@ fn draw_path(
     }
 }
 
-/// Writes `s` at (x, y) (top left, pixels) in the 5 x 7 font at twice its size, or at its own
-/// size if that does not fit in `max_w` pixels; characters past `max_w` are dropped.
+/// Writes `s` at (x, y) (top left, pixels) in the pictures' 20 px font, or the 16 px one if that
+/// does not fit in `max_w` pixels; characters past `max_w` are dropped.
 fn text(cv: &mut Canvas, x: i64, y: i64, s: &str, max_w: u32) {
-    let n = s.chars().count() as i64;
-    let k: i64 = if n * 12 <= i64::from(max_w) { 2 } else { 1 };
-    let advance = 6 * k;
-    for (i, ch) in s.chars().enumerate() {
-        let gx = x + i as i64 * advance;
-        if gx + 5 * k > x + i64::from(max_w) {
-            break;
-        }
-        let rows = glyph(ch);
-        for (j, bits) in rows.iter().enumerate() {
-            for b in 0..5 {
-                if bits & (0x10 >> b) != 0 {
-                    for dy in 0..k {
-                        for dx in 0..k {
-                            cv.set(gx + b * k + dx, y + j as i64 * k + dy, INK);
-                        }
-                    }
-                }
-            }
-        }
-    }
+    let style = if TextStyle::Subtitle.width_px(s) <= max_w {
+        TextStyle::Subtitle
+    } else {
+        TextStyle::Label
+    };
+    cv.text(x, y, s, style, INK, max_w);
 }
 
-/// Rows of a 5 x 7 glyph, top first, bit 4 the leftmost pixel. Letters are drawn as capitals;
-/// characters without a glyph draw as a blank.
-fn glyph(ch: char) -> [u8; 7] {
-    match ch.to_ascii_uppercase() {
-        'A' => [0x0E, 0x11, 0x11, 0x1F, 0x11, 0x11, 0x11],
-        'B' => [0x1E, 0x11, 0x11, 0x1E, 0x11, 0x11, 0x1E],
-        'C' => [0x0E, 0x11, 0x10, 0x10, 0x10, 0x11, 0x0E],
-        'D' => [0x1E, 0x11, 0x11, 0x11, 0x11, 0x11, 0x1E],
-        'E' => [0x1F, 0x10, 0x10, 0x1E, 0x10, 0x10, 0x1F],
-        'F' => [0x1F, 0x10, 0x10, 0x1E, 0x10, 0x10, 0x10],
-        'G' => [0x0E, 0x11, 0x10, 0x17, 0x11, 0x11, 0x0F],
-        'H' => [0x11, 0x11, 0x11, 0x1F, 0x11, 0x11, 0x11],
-        'I' => [0x0E, 0x04, 0x04, 0x04, 0x04, 0x04, 0x0E],
-        'J' => [0x07, 0x02, 0x02, 0x02, 0x02, 0x12, 0x0C],
-        'K' => [0x11, 0x12, 0x14, 0x18, 0x14, 0x12, 0x11],
-        'L' => [0x10, 0x10, 0x10, 0x10, 0x10, 0x10, 0x1F],
-        'M' => [0x11, 0x1B, 0x15, 0x15, 0x11, 0x11, 0x11],
-        'N' => [0x11, 0x11, 0x19, 0x15, 0x13, 0x11, 0x11],
-        'O' => [0x0E, 0x11, 0x11, 0x11, 0x11, 0x11, 0x0E],
-        'P' => [0x1E, 0x11, 0x11, 0x1E, 0x10, 0x10, 0x10],
-        'Q' => [0x0E, 0x11, 0x11, 0x11, 0x15, 0x12, 0x0D],
-        'R' => [0x1E, 0x11, 0x11, 0x1E, 0x14, 0x12, 0x11],
-        'S' => [0x0F, 0x10, 0x10, 0x0E, 0x01, 0x01, 0x1E],
-        'T' => [0x1F, 0x04, 0x04, 0x04, 0x04, 0x04, 0x04],
-        'U' => [0x11, 0x11, 0x11, 0x11, 0x11, 0x11, 0x0E],
-        'V' => [0x11, 0x11, 0x11, 0x11, 0x11, 0x0A, 0x04],
-        'W' => [0x11, 0x11, 0x11, 0x15, 0x15, 0x15, 0x0A],
-        'X' => [0x11, 0x11, 0x0A, 0x04, 0x0A, 0x11, 0x11],
-        'Y' => [0x11, 0x11, 0x0A, 0x04, 0x04, 0x04, 0x04],
-        'Z' => [0x1F, 0x01, 0x02, 0x04, 0x08, 0x10, 0x1F],
-        '0' => [0x0E, 0x11, 0x13, 0x15, 0x19, 0x11, 0x0E],
-        '1' => [0x04, 0x0C, 0x04, 0x04, 0x04, 0x04, 0x0E],
-        '2' => [0x0E, 0x11, 0x01, 0x02, 0x04, 0x08, 0x1F],
-        '3' => [0x1F, 0x02, 0x04, 0x02, 0x01, 0x11, 0x0E],
-        '4' => [0x02, 0x06, 0x0A, 0x12, 0x1F, 0x02, 0x02],
-        '5' => [0x1F, 0x10, 0x1E, 0x01, 0x01, 0x11, 0x0E],
-        '6' => [0x06, 0x08, 0x10, 0x1E, 0x11, 0x11, 0x0E],
-        '7' => [0x1F, 0x01, 0x02, 0x04, 0x08, 0x08, 0x08],
-        '8' => [0x0E, 0x11, 0x11, 0x0E, 0x11, 0x11, 0x0E],
-        '9' => [0x0E, 0x11, 0x11, 0x0F, 0x01, 0x02, 0x0C],
-        '.' => [0x00, 0x00, 0x00, 0x00, 0x00, 0x0C, 0x0C],
-        ',' => [0x00, 0x00, 0x00, 0x00, 0x0C, 0x04, 0x08],
-        ':' => [0x00, 0x0C, 0x0C, 0x00, 0x0C, 0x0C, 0x00],
-        ';' => [0x00, 0x0C, 0x0C, 0x00, 0x0C, 0x04, 0x08],
-        '-' => [0x00, 0x00, 0x00, 0x1F, 0x00, 0x00, 0x00],
-        '+' => [0x00, 0x04, 0x04, 0x1F, 0x04, 0x04, 0x00],
-        '=' => [0x00, 0x00, 0x1F, 0x00, 0x1F, 0x00, 0x00],
-        '/' => [0x00, 0x01, 0x02, 0x04, 0x08, 0x10, 0x00],
-        '_' => [0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x1F],
-        '(' => [0x02, 0x04, 0x08, 0x08, 0x08, 0x04, 0x02],
-        ')' => [0x08, 0x04, 0x02, 0x02, 0x02, 0x04, 0x08],
-        '%' => [0x18, 0x19, 0x02, 0x04, 0x08, 0x13, 0x03],
-        '\'' => [0x0C, 0x04, 0x08, 0x00, 0x00, 0x00, 0x00],
-        _ => [0; 7],
-    }
+/// A scale bar `metres` long, `len_px` pixels, its right end (label included) at `right`.
+fn scale_bar(cv: &mut Canvas, right: i64, y: i64, len_px: f64, metres: f64) {
+    let label = crate::picture::layout::metres_label(metres);
+    let lw = i64::from(TextStyle::Label.width_px(&label));
+    let x1 = right - lw - 8;
+    let x0 = x1 - len_px.round() as i64;
+    let (x0f, x1f, yf) = (x0 as f64, x1 as f64, y as f64);
+    let mid = (x0f + x1f) / 2.0;
+    cv.fill_rect(x0f, yf, x1f, yf + 8.0, INK);
+    cv.fill_rect(mid, yf + 1.0, x1f - 1.0, yf + 7.0, FREE);
+    cv.text(x1 + 6, y - 4, &label, TextStyle::Label, INK, lw as u32 + 4);
 }
