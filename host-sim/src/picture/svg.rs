@@ -225,66 +225,75 @@ pub(super) fn svg(input: &PictureInput, l: &Layout) -> String {
         opacity(OBSTACLE),
         rgb(OBSTACLE_EDGE)
     );
-    let _ = writeln!(
-        s,
-        "<g fill=\"{}\" fill-opacity=\"{}\" stroke=\"{}\" stroke-width=\"1.5\">",
-        rgb(OBSTACLE),
-        opacity(OBSTACLE),
-        rgb(OBSTACLE_EDGE)
-    );
-    match input.world.geometry() {
-        Geometry::Vector(v) => {
-            for shape in v.shapes() {
-                match shape {
-                    Shape::Rect(r) => {
-                        let c = r.corners().map(|(x, y)| p(x, y));
-                        let _ = writeln!(
-                            s,
+    // The shapes once as a group at the fill's opacity (so overlaps are not darker), once outlined.
+    let mut shapes = String::new();
+    let outlined = matches!(input.world.geometry(), Geometry::Vector(_));
+    {
+        let s = &mut shapes;
+        match input.world.geometry() {
+            Geometry::Vector(v) => {
+                for shape in v.shapes() {
+                    match shape {
+                        Shape::Rect(r) => {
+                            let c = r.corners().map(|(x, y)| p(x, y));
+                            let _ = writeln!(
+                            *s,
                             "<polygon points=\"{:.2},{:.2} {:.2},{:.2} {:.2},{:.2} {:.2},{:.2}\"/>",
                             c[0].0, c[0].1, c[1].0, c[1].1, c[2].0, c[2].1, c[3].0, c[3].1
                         );
+                        }
+                        Shape::Disc(d) => {
+                            let (cx, cy) = p(d.cx, d.cy);
+                            let _ = writeln!(
+                                *s,
+                                "<circle cx=\"{cx:.2}\" cy=\"{cy:.2}\" r=\"{:.2}\"/>",
+                                d.r * view.scale
+                            );
+                        }
                     }
-                    Shape::Disc(d) => {
-                        let (cx, cy) = p(d.cx, d.cy);
+                }
+            }
+            Geometry::Grid(g) => {
+                // One rectangle per run of blocked cells in a row (no outline: it would show seams).
+                let (gw, gh, m) = g.dims();
+                let e = g.extent();
+                for row in 0..gh {
+                    let mut col = 0;
+                    while col < gw {
+                        if !g.cell_blocked(col, row) {
+                            col += 1;
+                            continue;
+                        }
+                        let c0 = col;
+                        while col < gw && g.cell_blocked(col, row) {
+                            col += 1;
+                        }
+                        let (x0, y0) = p(e[0] + c0 as f64 * m, e[3] - row as f64 * m);
+                        let (x1, y1) = p(e[0] + col as f64 * m, e[3] - (row + 1) as f64 * m);
                         let _ = writeln!(
                             s,
-                            "<circle cx=\"{cx:.2}\" cy=\"{cy:.2}\" r=\"{:.2}\"/>",
-                            d.r * view.scale
+                            "<rect x=\"{x0:.2}\" y=\"{y0:.2}\" width=\"{:.2}\" height=\"{:.2}\"/>",
+                            x1 - x0,
+                            y1 - y0
                         );
                     }
                 }
             }
         }
-        Geometry::Grid(g) => {
-            // One rectangle per run of blocked cells in a row (no outline: it would show seams).
-            let (gw, gh, m) = g.dims();
-            let e = g.extent();
-            s.push_str("<g stroke=\"none\">\n");
-            for row in 0..gh {
-                let mut col = 0;
-                while col < gw {
-                    if !g.cell_blocked(col, row) {
-                        col += 1;
-                        continue;
-                    }
-                    let c0 = col;
-                    while col < gw && g.cell_blocked(col, row) {
-                        col += 1;
-                    }
-                    let (x0, y0) = p(e[0] + c0 as f64 * m, e[3] - row as f64 * m);
-                    let (x1, y1) = p(e[0] + col as f64 * m, e[3] - (row + 1) as f64 * m);
-                    let _ = writeln!(
-                        s,
-                        "<rect x=\"{x0:.2}\" y=\"{y0:.2}\" width=\"{:.2}\" height=\"{:.2}\"/>",
-                        x1 - x0,
-                        y1 - y0
-                    );
-                }
-            }
-            s.push_str("</g>\n");
-        }
     }
-    s.push_str("</g>\n");
+    let _ = writeln!(
+        s,
+        "<g fill=\"{}\" opacity=\"{}\">\n{shapes}</g>",
+        rgb(OBSTACLE),
+        opacity(OBSTACLE)
+    );
+    if outlined {
+        let _ = writeln!(
+            s,
+            "<g fill=\"none\" stroke=\"{}\" stroke-width=\"1.5\">\n{shapes}</g>",
+            rgb(OBSTACLE_EDGE)
+        );
+    }
     // The firmware's occupied cells, at least 3 px.
     let side = occupied_side_px(input.map_cell_m, view.scale);
     let _ = writeln!(s, "<g fill=\"{}\">", rgb(OCCUPIED));
