@@ -582,7 +582,10 @@ mod tests {
         let mut g = grid();
         g.integrate_scan(&pose, core::iter::empty(), 4.0);
         g.integrate_scan(&pose, [ray(17, -0.5), ray(32, 0.5)].into_iter(), 4.0);
-        let at = |b: f32| g.cell_at(Point2::new(libm::cosf(b), libm::sinf(b))).unwrap();
+        let at = |b: f32| {
+            g.cell_at(Point2::new(libm::cosf(b), libm::sinf(b)))
+                .unwrap()
+        };
         assert!(g.is_unknown(at(0.5)));
         assert!(!g.is_unknown(at(-0.5)));
     }

@@ -5,11 +5,11 @@ use super::CliError;
 use clap::Args;
 use rota_firmware::plan::clearway::ClearwayConfig;
 use rota_firmware::plan::thesis::ThesisConfig;
-use rota_firmware::plan::{MarkerKind, PlannerKind};
+use rota_firmware::plan::PlannerKind;
 use rota_host_sim::capture::{CaptureParams, CaptureWriter};
 use rota_host_sim::faults::Outage;
-use rota_host_sim::picture::{write_picture, PictureInput};
-use rota_host_sim::runner::{percentile, run_mission, BaseBus, MissionSpec, Outcome};
+use rota_host_sim::picture::{Caption, FrameSpec, MissionPictures, PictureError};
+use rota_host_sim::runner::{percentile, run_mission_observed, BaseBus, MissionSpec, Outcome};
 use rota_host_sim::world::shortest::{
     goal_reachable, polyline_length_m, DiscGrid, ROBOT_RADIUS_M, SHORTEST_CELL_M,
 };
@@ -67,6 +67,10 @@ pub struct RunArgs {
     /// Draw the world, the firmware's map and the trajectory (.png or .svg).
     #[arg(long, value_name = "PATH.png|.svg", value_parser = parse_picture)]
     picture: Option<PathBuf>,
+    /// Also write PNG frames every S simulated seconds while the mission runs, named after
+    /// --picture: PATH-0001.png, PATH-0002.png, ... (needs --picture).
+    #[arg(long, value_name = "S")]
+    picture_every: Option<String>,
     /// Print one JSON summary line last (fields in README.md).
     #[arg(long)]
     json: bool,
@@ -136,6 +140,35 @@ pub fn run(a: RunArgs) -> Result<ExitCode, CliError> {
         faults: a.faults.map(|f| f.0).unwrap_or_default(),
         base: a.base,
     };
+    // Pictures that cannot be written are refused before the mission runs, not after.
+    let picture_error = |e: PictureError| CliError(e.to_string());
+    let frames = a
+        .picture_every
+        .as_deref()
+        .map(|s| FrameSpec::parse(s, a.picture.as_deref()))
+        .transpose()
+        .map_err(picture_error)?;
+    let caption = Caption {
+        world: world_path.file_name().map_or_else(
+            || world_path.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        ),
+        planner: planner.name().to_string(),
+        noise: noise.name().to_string(),
+        seed,
+        outcome: None,
+        sim_time_s: 0.0,
+        frame: None,
+    };
+    let mut pictures = MissionPictures::new(
+        world,
+        caption,
+        (start.x, start.y),
+        goal,
+        a.picture.clone(),
+        frames,
+    )
+    .map_err(picture_error)?;
     let capture = match &a.capture {
         Some(p) => {
             // Only a regular file of bounded size (as `World::load` read it just before).
@@ -158,44 +191,13 @@ pub fn run(a: RunArgs) -> Result<ExitCode, CliError> {
         None => None,
     };
     let wall = std::time::Instant::now();
-    let r = run_mission(world, &spec, capture.as_ref().map(|(_, w)| w.taps()));
+    let taps = capture.as_ref().map(|(_, w)| w.taps());
+    let r = run_mission_observed(world, &spec, taps, Some(&mut pictures));
     let wall_time_s = wall.elapsed().as_secs_f64();
     if let Some((p, w)) = capture {
         w.finish().map_err(|e| CliError::file(p, e))?;
     }
-
-    if let Some(path) = &a.picture {
-        let pick = |k: MarkerKind| -> Vec<(f64, f64)> {
-            r.markers
-                .iter()
-                .filter(|(_, m)| *m == k)
-                .map(|(p, _)| *p)
-                .collect()
-        };
-        let title = format!(
-            "{} — {} — {}",
-            world_path.display(),
-            planner.name(),
-            r.outcome.name()
-        );
-        let input = PictureInput {
-            world,
-            map_occupied: &r.map_occupied,
-            map_cell_m: r.map_cell_m,
-            trajectory: &r.trajectory,
-            waypoints: &pick(MarkerKind::Waypoint),
-            tree_nodes: &pick(MarkerKind::TreeNode),
-            dead_nodes: &pick(MarkerKind::DeadNode),
-            start: (start.x, start.y),
-            goal,
-            footprint_at_end: Some(r.final_pose),
-            title: &title,
-        };
-        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).map_err(|e| CliError::file(dir, e))?;
-        }
-        write_picture(path, &input).map_err(|e| CliError::file(path, e))?;
-    }
+    pictures.finish().map_err(picture_error)?;
 
     // One known-map grid for shortest_path_m and gps_goal_reachable (same inflation).
     let disc = DiscGrid::new(world, SHORTEST_CELL_M, ROBOT_RADIUS_M);
