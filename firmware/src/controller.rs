@@ -8,7 +8,11 @@
 //!    grid, keeps its returns for the map-independent safety check
 //!    ([`crate::nav::scan_guard`]), and asks the planner for a decision (this is the per-scan work
 //!    the benchmarks time);
-//! 3. computes the velocity for the current decision and hands it to the base for the next cycle.
+//! 3. while the planner is [`Planner::busy`] (part-way through a computation it slices across
+//!    cycles, holding the robot meanwhile), and no scan came in this call, lets it work on;
+//! 4. computes the velocity for the current decision and hands it to the base for the next cycle.
+//!    The safety checks run on every cycle whatever the planner is doing: a planner that is
+//!    thinking says [`Decision::Hold`], which the navigator brakes to a stop within its limits.
 //!
 //! A robot that loses its sensors stops: no valid scan for [`ControllerConfig::scan_timeout`], no
 //! usable GP9 fix (stale, or no lock when one is required), or no wheel status taken for
@@ -145,6 +149,10 @@ pub struct Report {
     pub phase: Phase,
     /// True if a new scan was mapped and planned on in this call (the per-scan work ran).
     pub scan_processed: bool,
+    /// True if the planner ran in this call: on a new scan, or working on a computation it slices
+    /// across cycles ([`Planner::busy`]). Every such call's duration counts towards the loop's
+    /// worst cycle.
+    pub planned: bool,
     /// The velocity handed to the base, robot frame.
     pub command: BodyVelocity,
     /// The pose estimate, once there is one.
@@ -289,6 +297,18 @@ impl<'a, P: Planner> Controller<'a, P> {
             self.scans += 1;
             scan_processed = self.on_scan(now);
         }
+        let mut planned = scan_processed;
+        if !scan_processed && self.mission.is_some() && self.planner.busy() {
+            if let Some(pose) = self.estimator.pose() {
+                // The change log is empty here (cleared after the last scan's step).
+                let view = MapView {
+                    grid: &self.maps.grid,
+                    clearance: &self.maps.clearance,
+                };
+                self.decision = self.planner.step(&view, &pose);
+                planned = true;
+            }
+        }
         let scan_fresh = self
             .last_scan_at
             .is_some_and(|t| now.saturating_since(t) <= self.config.scan_timeout);
@@ -349,6 +369,7 @@ impl<'a, P: Planner> Controller<'a, P> {
         Report {
             phase: self.phase,
             scan_processed,
+            planned,
             command,
             pose,
         }

@@ -76,8 +76,16 @@ pub trait Planner {
     /// Starts a mission from `start` to `goal`, world frame, metres. Forgets any previous mission.
     fn begin(&mut self, start: Point2, goal: Point2);
 
-    /// Called once per scan, after the map update, with the robot's current pose estimate.
+    /// Called once per scan, after the map update, with the robot's current pose estimate; and
+    /// while [`Self::busy`], on every cycle in between too (the change log then empty).
     fn step(&mut self, maps: &MapView<'_>, pose: &Pose2) -> Decision;
+
+    /// True while the planner is part-way through a computation it slices across steps (so that
+    /// no cycle of the loop takes long) and its last step returned [`Decision::Hold`] for it: the
+    /// loop then calls [`Self::step`] again on its next cycle, scan or not. The default: never.
+    fn busy(&self) -> bool {
+        false
+    }
 
     /// True once the goal has been declared impossible in this mission.
     fn impossible_declared(&self) -> bool;

@@ -31,6 +31,17 @@
 //!   first in MATLAB `find` order (column by column, north to south), like MATLAB's `max`/`min`.
 //! - Vertices within 0.2 m of the robot in x and y are ignored (the vertex the robot stands on).
 //!
+//! Slicing (see [`budget`]): a step spends at most [`ThesisConfig::step_budget`] work units on
+//! the expensive parts — rebuilding the dilated map, and `newmiddle`'s labelling, cropping,
+//! thinning, branch ends and vertex lanes — and, when that is not enough, stops between two granules
+//! and returns [`Decision::Hold`] (the robot stands still while it thinks, as the thesis's robot
+//! did while MATLAB computed); [`Planner::busy`] is then true and the next step resumes. While a
+//! `newmiddle` is under way the planner's inputs are frozen: the pose is the one the search began
+//! from and the dilated map is not updated (grid changes that arrive meanwhile mark it stale, and
+//! it is rebuilt, also in slices, once the search has decided). The decisions are therefore exactly
+//! those of the unsliced planner (`step_budget` = `u64::MAX`) on the map and pose of the scan the
+//! search began on; only the number of steps they take differs.
+//!
 //! Memory: about 3.2 MB (dilation counters 2 MB, crop image 1 MB, component bitmap 125 kB), all in
 //! the struct. All-zero bytes are a valid, empty, uninitialised planner (it holds only integers,
 //! floats, bools and arrays of them): a host calls `ThesisPlanner::boxed` (std feature; it
@@ -38,17 +49,20 @@
 //! `static` and calls `init`. [`ThesisPlanner::new`] builds it on the stack, which a 2 MB test
 //! thread cannot hold.
 
+pub mod budget;
 pub mod dilation;
 pub mod lane;
 pub mod skeleton;
 pub mod tree;
 
+use self::budget::Budget;
 use self::dilation::Dilation;
-use self::skeleton::{Component, Image};
+use self::skeleton::{Component, Image, Thinning};
 use self::tree::{Tree, IMPOSSIBLE, ONE_LEFT, TWO_LEFT, UNCHECKED};
 use super::{Decision, MapView, Marker, MarkerKind, Planner};
 use crate::geometry::{Point2, Pose2};
 use crate::map::OccupancyGrid;
+use dilation::{GRID_H, GRID_W};
 
 /// The thesis planner's parameters (metres).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -67,7 +81,16 @@ pub struct ThesisConfig {
     /// How far beyond the dilated obstacle a vertex is placed, metres (this project: 0.25, the half
     /// width and a few cells; see the module docs).
     pub vertex_clearance_m: f32,
+    /// Work one step may spend on the expensive parts, [`budget`] units (cells or pixels visited);
+    /// `u64::MAX` runs every computation to its end in one step. Default
+    /// [`DEFAULT_STEP_BUDGET`]. A budget of 0 still runs one granule per step.
+    pub step_budget: u64,
 }
+
+/// Default [`ThesisConfig::step_budget`], units: about 2 ms of work on the development machine
+/// (a 2020s x86 core), so a controller cycle with a step in it stays far below the 20 ms a cycle
+/// may take; a slower robot PC (the thesis's Atom D510) takes a few times longer per unit.
+pub const DEFAULT_STEP_BUDGET: u64 = 400_000;
 
 impl Default for ThesisConfig {
     fn default() -> Self {
@@ -78,6 +101,7 @@ impl Default for ThesisConfig {
             reach_tolerance_m: 0.05,
             ignore_radius_m: 0.2,
             vertex_clearance_m: 0.25,
+            step_budget: DEFAULT_STEP_BUDGET,
         }
     }
 }
@@ -97,12 +121,48 @@ const PHASE_RETURNING: u8 = 2;
 const PHASE_ARRIVED: u8 = 3;
 const PHASE_BACK: u8 = 4;
 
+/// `newmiddle` stages (the search is idle at `NM_IDLE`).
+const NM_IDLE: u8 = 0;
+const NM_LABEL: u8 = 1;
+const NM_CROP: u8 = 2;
+const NM_THIN: u8 = 3;
+const NM_ENDS: u8 = 4;
+const NM_VERTICES: u8 = 5;
+/// Work charged for one vertex: its branch trace and its three lane lines across the grid, units.
+const VERTEX_UNITS: u64 = 3 * (GRID_W as u64 + GRID_H as u64) / 2;
+
 /// A vertex candidate: its skeleton end (grid cell) and the waypoint derived from it.
 #[derive(Debug, Clone, Copy, Default)]
 struct Vertex {
     col: i32,
     row: i32,
     waypoint: Point2,
+}
+
+/// Where a sliced `newmiddle` and the step loop around it stand between steps (see the module
+/// docs). All-zero bytes are the idle state.
+#[derive(Debug, Clone, Copy, Default)]
+struct Search {
+    /// One of the `NM_*` stages; `NM_IDLE` when no search is under way.
+    stage: u8,
+    /// The robot's position when the search began, metres (the frozen pose).
+    robot: Point2,
+    /// The step loop's pass the search was started from.
+    pass: u32,
+    /// The blocking component's box, grid cells.
+    bbox: skeleton::BBox,
+    /// Next grid row of the crop.
+    crop_row: usize,
+    /// Next image column of the branch-end scan.
+    end_col: i32,
+    /// Branch ends found (at most [`MAX_VERTICES`]).
+    n_ends: usize,
+    /// Next branch end to turn into a vertex.
+    next_end: usize,
+    /// Visible vertices kept.
+    n_visible: usize,
+    /// True if grid changes arrived while the search held the dilated map frozen.
+    missed_changes: bool,
 }
 
 /// The thesis's planner; `DEPTH` is the tree's depth (thesis: 4).
@@ -122,6 +182,10 @@ pub struct ThesisPlanner<const DEPTH: usize = 4> {
     trail: [Point2; MAX_TRAIL],
     trail_len: u8,
     vertices: [Vertex; MAX_VERTICES],
+    /// Branch ends of the current `newmiddle`'s skeleton, image pixels.
+    ends: [(i32, i32); MAX_VERTICES],
+    thinning: Thinning,
+    search: Search,
     newmiddle_calls: u32,
 }
 
@@ -155,6 +219,9 @@ impl<const DEPTH: usize> ThesisPlanner<DEPTH> {
                 row: 0,
                 waypoint: Point2::new(0.0, 0.0),
             }; MAX_VERTICES],
+            ends: [(0, 0); MAX_VERTICES],
+            thinning: Thinning::EMPTY,
+            search: Search::default(),
             newmiddle_calls: 0,
         };
         p.init(config);
@@ -192,6 +259,7 @@ impl<const DEPTH: usize> ThesisPlanner<DEPTH> {
         self.impossible = false;
         self.trail_len = 0;
         self.newmiddle_calls = 0;
+        self.search = Search::default();
     }
 
     /// The parameters in use.
@@ -262,30 +330,19 @@ impl<const DEPTH: usize> ThesisPlanner<DEPTH> {
         lane::configuration_lane(grid, &self.dilation, a, b, self.config.half_width_m)
     }
 
-    /// The main switch on a collision, for the node under the pointer (`blocker`: the first dilated
-    /// cell on the blocked route).
-    fn on_collision(&mut self, grid: &OccupancyGrid, robot: Point2, blocker: (i32, i32)) {
+    /// The main switch on a collision for the node under the pointer, but for `newmiddle`: true if
+    /// the node is unchecked (above the deepest level), so `newmiddle` must compute its children;
+    /// otherwise the tree has been updated.
+    fn on_collision(&mut self) -> bool {
         let (level, _) = self.tree.pointer();
         let status = self.tree.current().map_or(IMPOSSIBLE, |n| n.status);
         if level >= DEPTH {
             self.tree.set_status(IMPOSSIBLE);
             self.tree.remove();
-            return;
+            return false;
         }
         match status {
-            UNCHECKED => {
-                let (first, second) = self.newmiddle(grid, robot, blocker);
-                match first {
-                    Some(p1) => {
-                        self.tree.insert(p1, second, self.config.duplicate_radius_m);
-                    }
-                    None => {
-                        // No visible vertex: nothing to try from here.
-                        self.tree.set_status(IMPOSSIBLE);
-                        self.tree.remove();
-                    }
-                }
-            }
+            UNCHECKED => return true,
             TWO_LEFT | ONE_LEFT => {
                 if !self.tree.descend() {
                     self.tree.set_status(IMPOSSIBLE);
@@ -294,54 +351,155 @@ impl<const DEPTH: usize> ThesisPlanner<DEPTH> {
             }
             _ => self.tree.remove(),
         }
+        false
     }
 
-    /// `newmiddle`: the waypoints to insert, explored-first first (see the module docs).
+    /// `ins_tree` with `newmiddle`'s waypoints, or the node ruled out when there are none.
+    fn insert_vertices(&mut self, (first, second): (Option<Point2>, Option<Point2>)) {
+        match first {
+            Some(p1) => {
+                self.tree.insert(p1, second, self.config.duplicate_radius_m);
+            }
+            None => {
+                // No visible vertex: nothing to try from here.
+                self.tree.set_status(IMPOSSIBLE);
+                self.tree.remove();
+            }
+        }
+    }
+
+    /// `newmiddle` run to its end at once: the waypoints to insert, explored-first first (see the
+    /// module docs).
+    #[cfg(test)]
     fn newmiddle(
         &mut self,
         grid: &OccupancyGrid,
         robot: Point2,
         blocker: (i32, i32),
     ) -> (Option<Point2>, Option<Point2>) {
+        self.newmiddle_start(robot, blocker, 0);
+        let found = self.newmiddle_run(grid, &mut Budget::unlimited());
+        self.search = Search::default();
+        found.unwrap_or((None, None))
+    }
+
+    /// Starts a `newmiddle` for the route from `robot` blocked at `blocker`, begun in the step
+    /// loop's pass `pass`.
+    fn newmiddle_start(&mut self, robot: Point2, blocker: (i32, i32), pass: u32) {
         self.newmiddle_calls = self.newmiddle_calls.saturating_add(1);
-        let Some(b) = self.component.label(&self.dilation, blocker) else {
-            return (None, None);
+        self.search = Search {
+            stage: NM_LABEL,
+            robot,
+            pass,
+            ..Search::default()
         };
-        if !self.component.crop_into(&mut self.image) {
-            return (None, None);
+        if !self.component.label_start(&self.dilation, blocker) {
+            // Nothing dilated there: no vertices.
+            self.search.stage = NM_VERTICES;
         }
-        skeleton::skeletonise(&mut self.image);
-        let mut ends = [(0i32, 0i32); MAX_VERTICES];
-        let mut n_ends = 0usize;
-        skeleton::endpoints(&self.image, |x, y| {
-            if let Some(e) = ends.get_mut(n_ends) {
-                *e = (x, y);
-                n_ends += 1;
+    }
+
+    /// Runs the `newmiddle` under way on within `budget`: its waypoints once done, `None` while
+    /// work is left for another step.
+    #[allow(clippy::type_complexity)]
+    fn newmiddle_run(
+        &mut self,
+        grid: &OccupancyGrid,
+        budget: &mut Budget,
+    ) -> Option<(Option<Point2>, Option<Point2>)> {
+        loop {
+            match self.search.stage {
+                NM_LABEL => {
+                    let b = self.component.label_run(&self.dilation, budget)?;
+                    self.search.bbox = b;
+                    if self.component.crop_start(&mut self.image) {
+                        self.search.crop_row = b.row0;
+                        self.search.stage = NM_CROP;
+                    } else {
+                        self.search.stage = NM_VERTICES;
+                    }
+                }
+                NM_CROP => {
+                    if !self
+                        .component
+                        .crop_rows(&mut self.image, &mut self.search.crop_row, budget)
+                    {
+                        return None;
+                    }
+                    self.thinning.start(&self.image);
+                    self.search.stage = NM_THIN;
+                }
+                NM_THIN => {
+                    self.thinning.run(&mut self.image, budget)?;
+                    self.search.end_col = 0;
+                    self.search.n_ends = 0;
+                    self.search.stage = NM_ENDS;
+                }
+                NM_ENDS => {
+                    let ends = &mut self.ends;
+                    let n = &mut self.search.n_ends;
+                    let col = &mut self.search.end_col;
+                    let done = skeleton::endpoints_from(&self.image, col, budget, |x, y| {
+                        if let Some(e) = ends.get_mut(*n) {
+                            *e = (x, y);
+                            *n += 1;
+                        }
+                    });
+                    if !done {
+                        return None;
+                    }
+                    self.search.next_end = 0;
+                    self.search.n_visible = 0;
+                    self.search.stage = NM_VERTICES;
+                }
+                NM_VERTICES => {
+                    while self.search.next_end < self.search.n_ends {
+                        if budget.is_spent() {
+                            return None;
+                        }
+                        budget.spend(VERTEX_UNITS);
+                        let i = self.search.next_end;
+                        self.search.next_end += 1;
+                        self.consider_end(grid, i);
+                    }
+                    return Some(self.pick_vertices());
+                }
+                _ => return Some((None, None)),
             }
-        });
-        let mut n = 0usize;
-        for &(x, y) in ends.iter().take(n_ends) {
-            let (col, row) = (b.col0 as i32 + x - 1, b.row0 as i32 + y - 1);
-            let Some(wp) = self.vertex_waypoint(grid, x, y, col, row) else {
-                continue;
+        }
+    }
+
+    /// Keeps branch end `i` as a visible vertex if it is one (`newmiddle`'s filter).
+    fn consider_end(&mut self, grid: &OccupancyGrid, i: usize) {
+        let Some(&(x, y)) = self.ends.get(i) else {
+            return;
+        };
+        let (b, robot) = (self.search.bbox, self.search.robot);
+        let (col, row) = (b.col0 as i32 + x - 1, b.row0 as i32 + y - 1);
+        let Some(wp) = self.vertex_waypoint(grid, x, y, col, row) else {
+            return;
+        };
+        let ignore = self.config.ignore_radius_m;
+        if libm::fabsf(wp.x - robot.x) <= ignore && libm::fabsf(wp.y - robot.y) <= ignore {
+            return;
+        }
+        if self.lane(grid, robot, wp).is_some() {
+            return;
+        }
+        if let Some(v) = self.vertices.get_mut(self.search.n_visible) {
+            *v = Vertex {
+                col,
+                row,
+                waypoint: wp,
             };
-            let ignore = self.config.ignore_radius_m;
-            if libm::fabsf(wp.x - robot.x) <= ignore && libm::fabsf(wp.y - robot.y) <= ignore {
-                continue;
-            }
-            if self.lane(grid, robot, wp).is_some() {
-                continue;
-            }
-            if let Some(v) = self.vertices.get_mut(n) {
-                *v = Vertex {
-                    col,
-                    row,
-                    waypoint: wp,
-                };
-                n += 1;
-            }
+            self.search.n_visible += 1;
         }
-        let visible = self.vertices.get(..n).unwrap_or(&[]);
+    }
+
+    /// The extreme visible vertices, explored-first first (see the module docs).
+    fn pick_vertices(&self) -> (Option<Point2>, Option<Point2>) {
+        let robot = self.search.robot;
+        let visible = self.vertices.get(..self.search.n_visible).unwrap_or(&[]);
         match visible {
             [] => (None, None),
             [only] => (Some(only.waypoint), None),
@@ -373,6 +531,19 @@ impl<const DEPTH: usize> ThesisPlanner<DEPTH> {
                 }
             }
         }
+    }
+
+    /// Ends the search: its frozen dilated map is rebuilt on the next step if changes were missed.
+    fn end_search(&mut self) {
+        if self.search.missed_changes {
+            self.dilation.invalidate();
+        }
+        self.search = Search::default();
+    }
+
+    /// True while a computation is part-way (see [`Planner::busy`]).
+    pub fn is_busy(&self) -> bool {
+        self.search.stage != NM_IDLE || (self.phase == PHASE_SEEKING && !self.dilation.is_synced())
     }
 
     /// The waypoint for the skeleton end at image (`x`, `y`) = grid (`col`, `row`), or `None` if it
@@ -452,10 +623,23 @@ impl<const DEPTH: usize> ThesisPlanner<DEPTH> {
         if !self.initialised {
             return Decision::Hold;
         }
-        self.dilation.update(grid, self.config.dilation_m);
+        let mut budget = Budget::new(self.config.step_budget);
+        if self.search.stage != NM_IDLE {
+            // The search reads the dilated map as it was when it began.
+            if !grid.changes().is_empty() || grid.changes_overflowed() {
+                self.search.missed_changes = true;
+            }
+        } else {
+            let synced = self
+                .dilation
+                .update_within(grid, self.config.dilation_m, &mut budget);
+            if !synced && self.phase == PHASE_SEEKING {
+                return Decision::Hold;
+            }
+        }
         let robot = pose.position;
         match self.phase {
-            PHASE_SEEKING => self.step_seeking(grid, robot),
+            PHASE_SEEKING => self.step_seeking(grid, robot, &mut budget),
             PHASE_RETURNING => self.step_returning(robot),
             PHASE_ARRIVED => Decision::Arrived,
             PHASE_BACK => Decision::BackAtStart,
@@ -484,22 +668,62 @@ impl<const DEPTH: usize> ThesisPlanner<DEPTH> {
         Decision::BackAtStart
     }
 
-    fn step_seeking(&mut self, grid: &OccupancyGrid, robot: Point2) -> Decision {
-        if self.reached(robot, self.goal) {
-            self.phase = PHASE_ARRIVED;
-            return Decision::Arrived;
-        }
-        if !self.to_goal {
-            if let Some(node) = self.tree.current() {
-                if self.reached(robot, node.position) {
-                    // At an intermediate point: try the direct route to the goal first.
-                    self.trail_push(robot);
-                    self.to_goal = true;
+    fn step_seeking(
+        &mut self,
+        grid: &OccupancyGrid,
+        robot: Point2,
+        budget: &mut Budget,
+    ) -> Decision {
+        let d = if self.search.stage != NM_IDLE {
+            // Resume the search, from the pose and pass it began with.
+            let Some(found) = self.newmiddle_run(grid, budget) else {
+                return Decision::Hold;
+            };
+            let (robot, pass) = (self.search.robot, self.search.pass);
+            self.end_search();
+            self.insert_vertices(found);
+            match self.after_collision(robot) {
+                Some(d) => d,
+                None => self.search_loop(grid, robot, pass + 1, budget),
+            }
+        } else {
+            if self.reached(robot, self.goal) {
+                self.phase = PHASE_ARRIVED;
+                return Decision::Arrived;
+            }
+            if !self.to_goal {
+                if let Some(node) = self.tree.current() {
+                    if self.reached(robot, node.position) {
+                        // At an intermediate point: try the direct route to the goal first.
+                        self.trail_push(robot);
+                        self.to_goal = true;
+                    }
                 }
             }
+            self.search_loop(grid, robot, 0, budget)
+        };
+        match d {
+            // Decided on a map that changed while a search held it frozen: the route is checked
+            // again on the current one (once the dilated map has caught up) before it is driven.
+            Decision::Drive {
+                returning: false, ..
+            } if !self.dilation.is_synced() => Decision::Hold,
+            d => d,
         }
+    }
+
+    /// The step loop from pass `first_pass` on: checks the route to the target and, while it is
+    /// blocked, runs the main switch (starting a `newmiddle`, which may hold the step).
+    fn search_loop(
+        &mut self,
+        grid: &OccupancyGrid,
+        robot: Point2,
+        first_pass: u32,
+        budget: &mut Budget,
+    ) -> Decision {
         // Every pass either returns or changes the tree, which can only change so often.
-        for _ in 0..4 * (1usize << DEPTH) + 4 {
+        let passes = 4 * (1u32 << DEPTH) + 4;
+        for pass in first_pass..passes {
             let target = if self.to_goal {
                 Some(self.goal)
             } else {
@@ -521,26 +745,45 @@ impl<const DEPTH: usize> ThesisPlanner<DEPTH> {
                 None => None,
             };
             match blocker {
-                Some(cell) => self.on_collision(grid, robot, cell),
+                Some(cell) => {
+                    if self.on_collision() {
+                        self.newmiddle_start(robot, cell, pass);
+                        let Some(found) = self.newmiddle_run(grid, budget) else {
+                            // Thinking: stand still until a later step has finished it.
+                            return Decision::Hold;
+                        };
+                        self.end_search();
+                        self.insert_vertices(found);
+                    }
+                }
                 None => {
                     // The pointer is on an empty slot: nothing to drive to from there.
                     self.tree.set_status(IMPOSSIBLE);
                     self.tree.remove();
                 }
             }
-            if self.to_goal {
-                self.to_goal = false;
-            }
-            // The robot turns here towards a new target: remember the corner of its path.
-            if self.trail_last().is_none_or(|t| !self.reached(robot, t)) {
-                self.trail_push(robot);
-            }
-            if self.tree.is_impossible() {
-                self.begin_return(robot);
-                return self.step_returning(robot);
+            if let Some(d) = self.after_collision(robot) {
+                return d;
             }
         }
         Decision::Hold
+    }
+
+    /// The end of a step-loop pass that changed the target: the driven path's corner, and the
+    /// way back once the root is impossible.
+    fn after_collision(&mut self, robot: Point2) -> Option<Decision> {
+        if self.to_goal {
+            self.to_goal = false;
+        }
+        // The robot turns here towards a new target: remember the corner of its path.
+        if self.trail_last().is_none_or(|t| !self.reached(robot, t)) {
+            self.trail_push(robot);
+        }
+        if self.tree.is_impossible() {
+            self.begin_return(robot);
+            return Some(self.step_returning(robot));
+        }
+        None
     }
 }
 
@@ -558,6 +801,7 @@ impl<const DEPTH: usize> Planner for ThesisPlanner<DEPTH> {
         self.impossible = false;
         self.trail_len = 0;
         self.newmiddle_calls = 0;
+        self.search = Search::default();
         self.trail_push(start);
         // The grid may have been reset between missions: rebuild rather than trust the counters.
         self.dilation.invalidate();
@@ -565,6 +809,10 @@ impl<const DEPTH: usize> Planner for ThesisPlanner<DEPTH> {
 
     fn step(&mut self, maps: &MapView<'_>, pose: &Pose2) -> Decision {
         self.step_grid(maps.grid, pose)
+    }
+
+    fn busy(&self) -> bool {
+        self.is_busy()
     }
 
     fn impossible_declared(&self) -> bool {

@@ -13,6 +13,7 @@
 //! Only the cropped window of one component is thinned (thinning is local, so this equals
 //! cropping the skeleton of the whole map). All-zero bytes are a valid empty state.
 
+use super::budget::Budget;
 use super::dilation::{Dilation, GRID_H, GRID_W};
 
 /// Pixels the cropped image can hold: the whole grid plus a one-pixel background border.
@@ -146,99 +147,189 @@ impl Image {
 }
 
 /// Thins `img` in place to a one-pixel skeleton (`skel`, `inf`); returns the number of element
-/// passes run.
-///
-/// The image is swept in tiles of [`TILE`] pixels. An element is only re-applied to a tile when the
-/// tile or a neighbour changed since that element last ran there: otherwise every 3x3
-/// neighbourhood in it is as it was then, so the answer would be the same. The result equals a
-/// full sweep of every element over the whole image, at a fraction of the cost on sparse windows.
+/// passes run. The unsliced form of [`Thinning`] (it keeps its 4 kB of tile state on the stack).
 pub fn skeletonise(img: &mut Image) -> usize {
-    let (w, h) = (img.w, img.h);
-    let (tw, th) = (w.div_ceil(TILE), h.div_ceil(TILE));
-    let tiles = tw * th;
-    let mut last_change = [0u32; MAX_TILES];
-    if tiles > MAX_TILES {
-        return 0;
+    let mut t = Thinning::EMPTY;
+    t.start(img);
+    t.run(img, &mut Budget::unlimited()).unwrap_or(0)
+}
+
+/// Resumable thinning of an [`Image`] to a one-pixel skeleton (`skel`, `inf`).
+///
+/// Elements are applied in turn (the edge and the corner, each in four rotations) until eight
+/// passes in a row change nothing. The image is swept in tiles of [`TILE`] pixels. An element is
+/// only re-applied to a tile when the tile or a neighbour changed since that element last ran
+/// there: otherwise every 3x3 neighbourhood in it is as it was then, so the answer would be the
+/// same. The result equals a full sweep of every element over the whole image, at a fraction of
+/// the cost on sparse windows.
+///
+/// [`Self::run`] stops between tiles when its budget is spent (a tile swept costs its pixels, a
+/// tile skipped one unit). Within a pass the pixels an element removes are only marked while the
+/// tiles are swept and cleared after the whole sweep, so a pass split across calls gives the same
+/// image as one run at once, provided nothing else writes the image in between. All-zero bytes
+/// are a valid idle state.
+pub struct Thinning {
+    /// Per tile: the pass in which it last changed (+1 while marked in the current pass).
+    last_change: [u32; MAX_TILES],
+    /// Element passes begun.
+    pass: u32,
+    /// Passes in a row that changed nothing.
+    quiet: u32,
+    /// True between the start and the end of a pass.
+    in_pass: bool,
+    /// True while the current pass marks pixels, false while it clears them.
+    marking: bool,
+    /// Next tile of the current sweep, row-major.
+    tile: usize,
+    /// True if the current pass marked a pixel.
+    changed_any: bool,
+    /// True once the skeleton is complete (or the image had too many tiles to thin).
+    done: bool,
+}
+
+impl Thinning {
+    /// The idle state, equal to all-zero bytes.
+    pub const EMPTY: Self = Self {
+        last_change: [0; MAX_TILES],
+        pass: 0,
+        quiet: 0,
+        in_pass: false,
+        marking: false,
+        tile: 0,
+        changed_any: false,
+        done: false,
+    };
+
+    /// Prepares to thin `img` (which [`Self::run`] must then be given unchanged).
+    pub fn start(&mut self, img: &Image) {
+        let tiles = img.w.div_ceil(TILE) * img.h.div_ceil(TILE);
+        *self = Self {
+            last_change: self.last_change,
+            pass: 0,
+            quiet: 0,
+            in_pass: false,
+            marking: false,
+            tile: 0,
+            changed_any: false,
+            // Larger than the image this module allocates for: left as it is.
+            done: tiles > MAX_TILES,
+        };
+        for t in self.last_change.iter_mut().take(tiles) {
+            *t = 1;
+        }
     }
-    for t in last_change.iter_mut().take(tiles) {
-        *t = 1;
-    }
-    let mut pass: u32 = 0;
-    let mut quiet = 0;
-    let elements = [EDGE, CORNER];
-    while quiet < 8 {
-        let k = pass as usize % 8;
-        pass += 1;
-        let turn = (k / 2) as u32;
-        let (ones, zeros) = elements[k % 2];
-        let (ones, zeros) = (ones.rotate_left(2 * turn), zeros.rotate_left(2 * turn));
-        let mut changed_any = false;
-        for ty in 0..th {
-            for tx in 0..tw {
-                let mut recent = 0;
-                for ny in ty.saturating_sub(1)..(ty + 2).min(th) {
-                    for nx in tx.saturating_sub(1)..(tx + 2).min(tw) {
-                        recent = recent.max(last_change.get(ny * tw + nx).copied().unwrap_or(0));
-                    }
-                }
-                // Changed at or after this element's last run here (8 passes ago): run it again.
-                if recent + 8 < pass {
+
+    /// Thins on within `budget`; the number of element passes run once the skeleton is complete,
+    /// `None` while work is left for another call.
+    pub fn run(&mut self, img: &mut Image, budget: &mut Budget) -> Option<usize> {
+        let (w, h) = (img.w, img.h);
+        let (tw, th) = (w.div_ceil(TILE), h.div_ceil(TILE));
+        let tiles = tw * th;
+        let elements = [EDGE, CORNER];
+        loop {
+            if self.done {
+                return Some(self.pass as usize);
+            }
+            if !self.in_pass {
+                if self.quiet >= 8 {
+                    self.done = true;
                     continue;
                 }
-                let (x0, y0) = (tx * TILE, ty * TILE);
-                let (x1, y1) = ((x0 + TILE).min(w), (y0 + TILE).min(h));
-                let mut marked = false;
-                for y in y0..y1 {
-                    for x in x0..x1 {
-                        let i = y * w + x;
-                        if img.px.get(i).copied().unwrap_or(0) == 0 {
-                            continue;
-                        }
-                        let code = img.code(x, y);
-                        if code & ones == ones && code & zeros == 0 {
-                            if let Some(v) = img.px.get_mut(i) {
-                                *v = 2;
-                            }
-                            marked = true;
-                        }
-                    }
-                }
-                if marked {
-                    // Tiles are swept in order, so a later tile's codes must still see these as
-                    // object: they are cleared after the whole pass (parallel within an element).
-                    if let Some(t) = last_change.get_mut(ty * tw + tx) {
-                        *t = pass + 1;
-                    }
-                    changed_any = true;
-                }
+                self.pass += 1;
+                self.in_pass = true;
+                self.marking = true;
+                self.tile = 0;
+                self.changed_any = false;
             }
-        }
-        if changed_any {
-            for ty in 0..th {
-                for tx in 0..tw {
-                    if last_change.get(ty * tw + tx) != Some(&(pass + 1)) {
+            let pass = self.pass;
+            if self.marking {
+                let k = (pass - 1) as usize % 8;
+                let turn = (k / 2) as u32;
+                let (ones, zeros) = elements[k % 2];
+                let (ones, zeros) = (ones.rotate_left(2 * turn), zeros.rotate_left(2 * turn));
+                while self.tile < tiles {
+                    if budget.is_spent() {
+                        return None;
+                    }
+                    let (ty, tx) = (self.tile / tw, self.tile % tw);
+                    self.tile += 1;
+                    let mut recent = 0;
+                    for ny in ty.saturating_sub(1)..(ty + 2).min(th) {
+                        for nx in tx.saturating_sub(1)..(tx + 2).min(tw) {
+                            recent = recent
+                                .max(self.last_change.get(ny * tw + nx).copied().unwrap_or(0));
+                        }
+                    }
+                    // Changed at or after this element's last run here (8 passes ago): run it again.
+                    if recent + 8 < pass {
+                        budget.spend(1);
                         continue;
                     }
-                    if let Some(t) = last_change.get_mut(ty * tw + tx) {
-                        *t = pass;
-                    }
+                    budget.spend((TILE * TILE) as u64);
                     let (x0, y0) = (tx * TILE, ty * TILE);
-                    for y in y0..(y0 + TILE).min(h) {
-                        let row = y * w;
-                        if let Some(s) = img.px.get_mut(row + x0..row + (x0 + TILE).min(w)) {
-                            for v in s.iter_mut().filter(|v| **v == 2) {
-                                *v = 0;
+                    let (x1, y1) = ((x0 + TILE).min(w), (y0 + TILE).min(h));
+                    let mut marked = false;
+                    for y in y0..y1 {
+                        for x in x0..x1 {
+                            let i = y * w + x;
+                            if img.px.get(i).copied().unwrap_or(0) == 0 {
+                                continue;
                             }
+                            let code = img.code(x, y);
+                            if code & ones == ones && code & zeros == 0 {
+                                if let Some(v) = img.px.get_mut(i) {
+                                    *v = 2;
+                                }
+                                marked = true;
+                            }
+                        }
+                    }
+                    if marked {
+                        // Tiles are swept in order, so a later tile's codes must still see these
+                        // as object: they are cleared after the whole pass (parallel within an
+                        // element).
+                        if let Some(t) = self.last_change.get_mut(ty * tw + tx) {
+                            *t = pass + 1;
+                        }
+                        self.changed_any = true;
+                    }
+                }
+                if !self.changed_any {
+                    self.quiet += 1;
+                    self.in_pass = false;
+                    continue;
+                }
+                self.marking = false;
+                self.tile = 0;
+            }
+            while self.tile < tiles {
+                if budget.is_spent() {
+                    return None;
+                }
+                let (ty, tx) = (self.tile / tw, self.tile % tw);
+                self.tile += 1;
+                if self.last_change.get(ty * tw + tx) != Some(&(pass + 1)) {
+                    budget.spend(1);
+                    continue;
+                }
+                budget.spend((TILE * TILE) as u64);
+                if let Some(t) = self.last_change.get_mut(ty * tw + tx) {
+                    *t = pass;
+                }
+                let (x0, y0) = (tx * TILE, ty * TILE);
+                for y in y0..(y0 + TILE).min(h) {
+                    let row = y * w;
+                    if let Some(s) = img.px.get_mut(row + x0..row + (x0 + TILE).min(w)) {
+                        for v in s.iter_mut().filter(|v| **v == 2) {
+                            *v = 0;
                         }
                     }
                 }
             }
-            quiet = 0;
-        } else {
-            quiet += 1;
+            self.quiet = 0;
+            self.in_pass = false;
         }
     }
-    pass as usize
 }
 
 /// True if (`x`, `y`) is a branch end of a skeleton: one neighbour, or two adjacent ones.
@@ -255,14 +346,32 @@ pub fn is_endpoint(img: &Image, x: i32, y: i32) -> bool {
 }
 
 /// Calls `f(x, y)` for every branch end, in MATLAB `find` order (column by column, top to bottom).
-pub fn endpoints(img: &Image, mut f: impl FnMut(i32, i32)) {
-    for x in 0..img.w as i32 {
+pub fn endpoints(img: &Image, f: impl FnMut(i32, i32)) {
+    let mut x = 0;
+    endpoints_from(img, &mut x, &mut Budget::unlimited(), f);
+}
+
+/// [`endpoints`] in slices: from column `*x` on, a column (its height in units) at a time while
+/// `budget` lasts; `*x` is left at the next column. True once the last column is done.
+pub fn endpoints_from(
+    img: &Image,
+    x: &mut i32,
+    budget: &mut Budget,
+    mut f: impl FnMut(i32, i32),
+) -> bool {
+    while *x < img.w as i32 {
+        if budget.is_spent() {
+            return false;
+        }
         for y in 0..img.h as i32 {
-            if is_endpoint(img, x, y) {
-                f(x, y);
+            if is_endpoint(img, *x, y) {
+                f(*x, y);
             }
         }
+        budget.spend(img.h as u64);
+        *x += 1;
     }
+    true
 }
 
 /// Bounding box of a component, grid cells, inclusive.
@@ -279,10 +388,21 @@ pub struct BBox {
 }
 
 /// One 8-connected component of the dilated map, as a bit per grid cell (about 125 kB).
+///
+/// Labelling is resumable ([`Self::label_start`], [`Self::label_run`]): the flood fill's stack and
+/// its rescan position stay here between calls. The dilated map must not change in between.
 pub struct Component {
     bits: [u32; BITMAP_WORDS],
     stack: [(u16, u16); FILL_STACK],
     bbox: BBox,
+    /// Seeds on the stack.
+    len: usize,
+    /// True if a seed was dropped because the stack was full (a rescan will find it again).
+    overflow: bool,
+    /// True while rescanning the box for marked cells with unmarked dilated neighbours.
+    rescanning: bool,
+    /// Next row of the rescan.
+    rescan_row: usize,
 }
 
 impl Component {
@@ -296,6 +416,10 @@ impl Component {
             col1: 0,
             row1: 0,
         },
+        len: 0,
+        overflow: false,
+        rescanning: false,
+        rescan_row: 0,
     };
 
     /// True if grid cell (`col`, `row`) belongs to the component last labelled.
@@ -322,10 +446,19 @@ impl Component {
     }
 
     /// Labels the component of dilated cells 8-connected to `seed` (col, row); its box, or `None` if
-    /// the seed is not dilated.
+    /// the seed is not dilated. The unsliced form of [`Self::label_start`] and [`Self::label_run`].
     pub fn label(&mut self, dil: &Dilation, seed: (i32, i32)) -> Option<BBox> {
-        if !dil.is_dilated(seed.0, seed.1) {
+        if !self.label_start(dil, seed) {
             return None;
+        }
+        self.label_run(dil, &mut Budget::unlimited())
+    }
+
+    /// Starts labelling the component of dilated cells 8-connected to `seed` (col, row); false
+    /// (nothing to label) if the seed is not dilated.
+    pub fn label_start(&mut self, dil: &Dilation, seed: (i32, i32)) -> bool {
+        if !dil.is_dilated(seed.0, seed.1) {
+            return false;
         }
         self.bits.fill(0);
         let (sc, sr) = (seed.0 as usize, seed.1 as usize);
@@ -335,46 +468,63 @@ impl Component {
             col1: sc,
             row1: sr,
         };
-        let mut len = 0usize;
-        let mut overflow = false;
+        self.len = 0;
+        self.overflow = false;
+        self.rescanning = false;
+        self.rescan_row = 0;
         self.mark(sc, sr);
         if let Some(s) = self.stack.get_mut(0) {
             *s = (sc as u16, sr as u16);
-            len = 1;
+            self.len = 1;
         }
+        true
+    }
+
+    /// Labels on within `budget` (a seed expanded or a rescanned cell costs one unit); the box once
+    /// the component is complete, `None` while work is left for another call.
+    pub fn label_run(&mut self, dil: &Dilation, budget: &mut Budget) -> Option<BBox> {
         loop {
-            while len > 0 {
-                len -= 1;
-                let Some(&(c, r)) = self.stack.get(len) else {
-                    break;
-                };
-                let (c, r) = (c as i32, r as i32);
-                for dr in -1..=1 {
-                    for dc in -1..=1 {
-                        let (nc, nr) = (c + dc, r + dr);
-                        if !dil.is_dilated(nc, nr) || self.contains(nc, nr) {
-                            continue;
-                        }
-                        let (uc, ur) = (nc as usize, nr as usize);
-                        self.mark(uc, ur);
-                        self.grow(uc, ur);
-                        if let Some(s) = self.stack.get_mut(len) {
-                            *s = (uc as u16, ur as u16);
-                            len += 1;
-                        } else {
-                            overflow = true;
+            if !self.rescanning {
+                while self.len > 0 {
+                    if budget.is_spent() {
+                        return None;
+                    }
+                    budget.spend(1);
+                    self.len -= 1;
+                    let Some(&(c, r)) = self.stack.get(self.len) else {
+                        break;
+                    };
+                    let (c, r) = (c as i32, r as i32);
+                    for dr in -1..=1 {
+                        for dc in -1..=1 {
+                            let (nc, nr) = (c + dc, r + dr);
+                            if !dil.is_dilated(nc, nr) || self.contains(nc, nr) {
+                                continue;
+                            }
+                            let (uc, ur) = (nc as usize, nr as usize);
+                            self.mark(uc, ur);
+                            self.grow(uc, ur);
+                            self.push(uc, ur);
                         }
                     }
                 }
+                if !self.overflow {
+                    return Some(self.bbox);
+                }
+                // Some marked cells were never expanded: find marked cells with unmarked dilated
+                // neighbours in (and just around) the box and start again from them.
+                self.overflow = false;
+                self.rescanning = true;
+                self.rescan_row = self.bbox.row0;
             }
-            if !overflow {
-                return Some(self.bbox);
-            }
-            // Some marked cells were never expanded: find marked cells with unmarked dilated
-            // neighbours in (and just around) the box and start again from them.
-            overflow = false;
             let b = self.bbox;
-            for r in b.row0..=b.row1 {
+            while self.rescan_row <= b.row1 {
+                if budget.is_spent() {
+                    return None;
+                }
+                budget.spend((b.col1 - b.col0 + 1) as u64);
+                let r = self.rescan_row;
+                self.rescan_row += 1;
                 for c in b.col0..=b.col1 {
                     let (ci, ri) = (c as i32, r as i32);
                     if !self.contains(ci, ri) {
@@ -386,18 +536,24 @@ impl Component {
                         })
                     });
                     if open {
-                        if let Some(s) = self.stack.get_mut(len) {
-                            *s = (c as u16, r as u16);
-                            len += 1;
-                        } else {
-                            overflow = true;
-                        }
+                        self.push(c, r);
                     }
                 }
             }
-            if len == 0 {
+            self.rescanning = false;
+            if self.len == 0 {
                 return Some(self.bbox);
             }
+        }
+    }
+
+    /// Pushes a seed, or notes the overflow for a later rescan.
+    fn push(&mut self, c: usize, r: usize) {
+        if let Some(s) = self.stack.get_mut(self.len) {
+            *s = (c as u16, r as u16);
+            self.len += 1;
+        } else {
+            self.overflow = true;
         }
     }
 
@@ -410,14 +566,35 @@ impl Component {
     }
 
     /// Copies the component into `img` with a one-pixel border: image (x, y) is grid
-    /// (`col0 + x − 1`, `row0 + y − 1`). False if it does not fit.
+    /// (`col0 + x − 1`, `row0 + y − 1`). False if it does not fit. The unsliced form of
+    /// [`Self::crop_start`] and [`Self::crop_rows`].
     pub fn crop_into(&self, img: &mut Image) -> bool {
-        let b = self.bbox;
-        let (w, h) = (b.col1 - b.col0 + 3, b.row1 - b.row0 + 3);
-        if !img.clear(w, h) {
+        if !self.crop_start(img) {
             return false;
         }
-        for r in b.row0..=b.row1 {
+        let mut row = self.bbox.row0;
+        self.crop_rows(img, &mut row, &mut Budget::unlimited());
+        true
+    }
+
+    /// Clears `img` to the cropped window's size (one memset); false if it does not fit.
+    pub fn crop_start(&self, img: &mut Image) -> bool {
+        let b = self.bbox;
+        img.clear(b.col1 - b.col0 + 3, b.row1 - b.row0 + 3)
+    }
+
+    /// Copies the box's grid rows from `*row` on into `img` (prepared by [`Self::crop_start`]),
+    /// a row (its width in units) at a time while `budget` lasts; `*row` is left at the next row.
+    /// True once the last row is done.
+    pub fn crop_rows(&self, img: &mut Image, row: &mut usize, budget: &mut Budget) -> bool {
+        let b = self.bbox;
+        while *row <= b.row1 {
+            if budget.is_spent() {
+                return false;
+            }
+            budget.spend((b.col1 - b.col0 + 1) as u64);
+            let r = *row;
+            *row += 1;
             for c in b.col0..=b.col1 {
                 if self.contains(c as i32, r as i32) {
                     img.set((c - b.col0 + 1) as i32, (r - b.row0 + 1) as i32, true);
@@ -607,5 +784,83 @@ mod tests {
             }
         }
         assert_eq!(missed, 0);
+    }
+
+    #[test]
+    fn sliced_thinning_labelling_and_ends_equal_the_unsliced_ones() {
+        use super::super::dilation::tests::{empty_grid, hit};
+        use crate::geometry::Point2;
+        let mut grid = empty_grid();
+        let mut seed: u32 = 3;
+        let mut rnd = move || {
+            seed = seed.wrapping_mul(1_103_515_245).wrapping_add(12345);
+            (seed >> 8) & 0xFFFF
+        };
+        // A ragged blob of scan points: one component once dilated by 0.2 m.
+        for _ in 0..400 {
+            let p = Point2::new(
+                -1.0 + (rnd() % 200) as f32 * 0.01,
+                -0.5 + (rnd() % 100) as f32 * 0.01,
+            );
+            hit(&mut grid, p);
+        }
+        let mut dil = boxed_zeroed::<Dilation>();
+        dil.update(&grid, 0.2);
+        let seed_cell = grid.cell_at(Point2::new(0.0, 0.0)).unwrap();
+        let seed_cell = (seed_cell.col as i32, seed_cell.row as i32);
+        let mut whole = boxed_zeroed::<Component>();
+        let b = whole.label(&dil, seed_cell).expect("dilated");
+        let mut img_whole = boxed_zeroed::<Image>();
+        assert!(whole.crop_into(&mut img_whole));
+        let passes = skeletonise(&mut img_whole);
+        let mut ends_whole = Vec::new();
+        endpoints(&img_whole, |x, y| ends_whole.push((x, y)));
+        assert!(passes > 8 && !ends_whole.is_empty());
+
+        for units in [0u64, 1, 500, 7_000] {
+            let mut c = boxed_zeroed::<Component>();
+            assert!(c.label_start(&dil, seed_cell));
+            let mut calls = 0;
+            let bs = loop {
+                calls += 1;
+                if let Some(bs) = c.label_run(&dil, &mut Budget::new(units)) {
+                    break bs;
+                }
+            };
+            assert_eq!(bs, b);
+            let mut img = boxed_zeroed::<Image>();
+            assert!(c.crop_start(&mut img));
+            let mut row = bs.row0;
+            while !c.crop_rows(&mut img, &mut row, &mut Budget::new(units)) {
+                calls += 1;
+            }
+            let mut t = boxed_zeroed::<Thinning>();
+            t.start(&img);
+            let n = loop {
+                calls += 1;
+                if let Some(n) = t.run(&mut img, &mut Budget::new(units)) {
+                    break n;
+                }
+            };
+            assert_eq!(n, passes);
+            let mut ends = Vec::new();
+            let mut x = 0;
+            while !endpoints_from(&img, &mut x, &mut Budget::new(units), |x, y| {
+                ends.push((x, y))
+            }) {
+                calls += 1;
+            }
+            assert_eq!(ends, ends_whole, "{units}");
+            assert_eq!(
+                (img.width(), img.height()),
+                (img_whole.width(), img_whole.height())
+            );
+            for y in 0..img.height() as i32 {
+                for x in 0..img.width() as i32 {
+                    assert_eq!(img.get(x, y), img_whole.get(x, y), "({x},{y}) at {units}");
+                }
+            }
+            assert!(calls > 10, "{units}: {calls} calls");
+        }
     }
 }

@@ -87,7 +87,10 @@ impl World {
 }
 
 struct Run {
+    /// Decisions of the steps on a scan (the last of a sliced computation's steps for it).
     decisions: Vec<Decision>,
+    /// Extra steps the planner asked for while busy (the controller's cycles between scans).
+    thinking_steps: usize,
     path: Vec<Point2>,
     last: Decision,
     min_clearance: f32,
@@ -121,13 +124,14 @@ fn run_from(
     planner.begin(start, goal);
     let mut out = Run {
         decisions: Vec::new(),
+        thinking_steps: 0,
         path: vec![start],
         last: Decision::Hold,
         min_clearance: f32::MAX,
     };
     for _ in 0..steps {
         world.scan(&mut grid, &pose);
-        let d = planner.step(
+        let mut d = planner.step(
             &MapView {
                 grid: &grid,
                 clearance: &clearance,
@@ -135,6 +139,20 @@ fn run_from(
             &pose,
         );
         grid.clear_changes();
+        // A sliced computation: the controller steps again on its next cycles, no scan between,
+        // the robot holding still.
+        while planner.busy() {
+            assert_eq!(d, Decision::Hold);
+            d = planner.step(
+                &MapView {
+                    grid: &grid,
+                    clearance: &clearance,
+                },
+                &pose,
+            );
+            out.thinking_steps += 1;
+            assert!(out.thinking_steps < 1_000_000, "never done");
+        }
         out.decisions.push(d);
         out.last = d;
         match d {
@@ -182,9 +200,19 @@ fn zeroed_planner_holds_until_initialised_and_a_mission_begins() {
     assert_eq!(p.step_grid(&grid, &pose), Decision::Hold);
     p.init(ThesisConfig::default());
     assert_eq!(p.step_grid(&grid, &pose), Decision::Hold);
+    assert!(!p.busy(), "no mission, nothing to think about");
     p.begin(Point2::new(0.0, 0.0), Point2::new(1.0, 0.0));
+    // The first step rebuilds the dilated map (two passes over a million cells), in slices.
+    let mut d = p.step_grid(&grid, &pose);
+    let mut slices = 1;
+    while p.busy() {
+        assert_eq!(d, Decision::Hold);
+        d = p.step_grid(&grid, &pose);
+        slices += 1;
+    }
+    assert!(slices > 1, "the default budget slices a rebuild");
     assert_eq!(
-        p.step_grid(&grid, &pose),
+        d,
         Decision::Drive {
             target: Point2::new(1.0, 0.0),
             returning: false
@@ -417,7 +445,11 @@ fn newmiddle_finds_no_vertex_on_a_cylinder() {
         let a = i as f32 * PI / 360.0;
         hit(&mut grid2, Point2::new(0.5 * a.cos(), 0.5 * a.sin()));
     }
-    let d = p.step_grid(&grid2, &Pose2::new(0.0, -3.0, 0.0));
+    let pose = Pose2::new(0.0, -3.0, 0.0);
+    let mut d = p.step_grid(&grid2, &pose);
+    while p.busy() {
+        d = p.step_grid(&grid2, &pose);
+    }
     assert!(p.impossible_declared());
     assert_eq!(d, Decision::BackAtStart);
 }
@@ -511,4 +543,170 @@ fn a_cylinder_seen_from_one_side_is_passed_by_its_arc_ends() {
     assert!(t[0].x > -0.25 && t[0].y > 0.0, "{t:?}");
     assert!(p.tree().node(2, 2).unwrap().position.x < -1.75);
     assert!(run.min_clearance > 0.33, "{}", run.min_clearance);
+}
+
+/// Everything a mission leaves behind that the budget must not change.
+#[derive(Debug, PartialEq)]
+struct Outcome {
+    decisions: Vec<Decision>,
+    path: Vec<Point2>,
+    nodes: Vec<(usize, usize, super::tree::Node)>,
+    pointer: (usize, usize),
+    newmiddle_calls: u32,
+    impossible: bool,
+}
+
+fn mission(
+    world: &World,
+    budget: u64,
+    start: Point2,
+    goal: Point2,
+    steps: usize,
+) -> (Outcome, usize) {
+    let mut p: Box<ThesisPlanner> = ThesisPlanner::boxed(ThesisConfig {
+        step_budget: budget,
+        ..ThesisConfig::default()
+    });
+    let r = run(world, &mut p, start, goal, steps);
+    let mut nodes = Vec::new();
+    p.tree().for_each(|l, s, n| nodes.push((l, s, *n)));
+    (
+        Outcome {
+            decisions: r.decisions,
+            path: r.path,
+            nodes,
+            pointer: p.tree().pointer(),
+            newmiddle_calls: p.newmiddle_calls(),
+            impossible: p.impossible_declared(),
+        },
+        r.thinking_steps,
+    )
+}
+
+#[test]
+fn sliced_missions_decide_exactly_as_unsliced_ones() {
+    let (gx, gy, h) = (-2.0, 3.0, 1.2);
+    let worlds = [
+        // The thesis's simple test, the dead end to the right (backtracking to the root), and the
+        // walled-in goal (impossible, back to the start).
+        (
+            World {
+                boxes: vec![(0.0, 1.5, 1.0, 3.5)],
+                discs: vec![],
+            },
+            Point2::new(3.5, 2.0),
+            Point2::new(-2.0, 3.0),
+            600,
+        ),
+        (
+            World {
+                boxes: vec![(-1.0, 0.0, 4.9, 0.1)],
+                discs: vec![(-3.0, 2.0, 0.4)],
+            },
+            Point2::new(0.0, -3.0),
+            Point2::new(0.0, 3.0),
+            1500,
+        ),
+        (
+            World {
+                boxes: vec![
+                    (gx - h, gy - h, gx + h, gy - h + 0.1),
+                    (gx - h, gy + h - 0.1, gx + h, gy + h),
+                    (gx - h, gy - h, gx - h + 0.1, gy + h),
+                    (gx + h - 0.1, gy - h, gx + h, gy + h),
+                ],
+                discs: vec![],
+            },
+            Point2::new(0.0, -3.0),
+            Point2::new(gx, gy),
+            4000,
+        ),
+    ];
+    for (i, (world, start, goal, steps)) in worlds.iter().enumerate() {
+        let (whole, none) = mission(world, u64::MAX, *start, *goal, *steps);
+        assert_eq!(none, 0, "world {i}: unsliced never holds to think");
+        assert!(whole.newmiddle_calls > 0, "world {i}");
+        // One granule per step, a few tiles' worth, and the default.
+        for budget in [0, 3_000, DEFAULT_STEP_BUDGET] {
+            let (sliced, thinking) = mission(world, budget, *start, *goal, *steps);
+            assert!(
+                thinking > 0,
+                "world {i}, budget {budget}: nothing was sliced"
+            );
+            assert_eq!(sliced, whole, "world {i}, budget {budget}");
+        }
+    }
+}
+
+#[test]
+fn a_search_reads_the_map_it_began_on_and_the_dilation_catches_up_after() {
+    use super::dilation::tests::hit;
+    let mut grid = empty_grid();
+    outline(&mut grid, (-0.5, -0.3, 0.5, 0.3));
+    grid.clear_changes();
+    let (start, goal) = (Point2::new(-3.0, 0.0), Point2::new(3.0, 0.5));
+    let pose = Pose2::new(start.x, start.y, 0.0);
+    let settle = |p: &mut ThesisPlanner, grid: &OccupancyGrid| {
+        let mut d = p.step_grid(grid, &pose);
+        while p.busy() {
+            d = p.step_grid(grid, &pose);
+        }
+        d
+    };
+    let mut whole: Box<ThesisPlanner> = ThesisPlanner::boxed(ThesisConfig {
+        step_budget: u64::MAX,
+        ..ThesisConfig::default()
+    });
+    whole.begin(start, goal);
+    let expected = whole.step_grid(&grid, &pose);
+    assert!(matches!(expected, Decision::Drive { .. }), "{expected:?}");
+
+    let mut p: Box<ThesisPlanner> = ThesisPlanner::boxed(ThesisConfig {
+        step_budget: 5_000,
+        ..ThesisConfig::default()
+    });
+    p.begin(start, goal);
+    // Rebuild the dilated map first, then the blocked route starts a search.
+    while p.dilation().is_synced() == false || p.newmiddle_calls() == 0 {
+        assert_eq!(p.step_grid(&grid, &pose), Decision::Hold);
+    }
+    assert!(p.busy(), "one 5000-unit step cannot finish a newmiddle");
+    // Mid-search, a new obstacle appears right on the vertex the search will pick (a scan that
+    // arrived meanwhile): the search still decides on the map it began with.
+    let vertex = match expected {
+        Decision::Drive { target, .. } => target,
+        _ => unreachable!(),
+    };
+    hit(&mut grid, vertex);
+    let (c, r) = grid.cell_coords(vertex);
+    let mut d = p.step_grid(&grid, &pose);
+    grid.clear_changes();
+    while p.search.stage != NM_IDLE {
+        assert!(!p.dilation().is_dilated(c, r), "frozen while searching");
+        d = p.step_grid(&grid, &pose);
+    }
+    // The search decided as the unsliced planner did on the map it began with (the same tree),
+    // but the route is not driven before it has been checked on the current map.
+    assert_eq!(d, Decision::Hold);
+    let tree_of = |q: &ThesisPlanner| {
+        let mut v = Vec::new();
+        q.tree().for_each(|l, s, n| v.push((l, s, *n)));
+        (v, q.tree().pointer())
+    };
+    assert_eq!(tree_of(&p), tree_of(&whole));
+    assert_eq!(p.target(), Some(vertex));
+    // The next steps catch the dilated map up with the grid (the missed change included), and
+    // the route to that vertex is now blocked.
+    let after = settle(&mut p, &grid);
+    assert!(p.dilation().is_dilated(c, r));
+    assert_ne!(after, expected);
+    whole.dilation.update(&grid, 0.35);
+    for row in (r - 40..=r + 40).step_by(3) {
+        for col in (c - 40..=c + 40).step_by(3) {
+            assert_eq!(
+                p.dilation().count_at(col, row),
+                whole.dilation().count_at(col, row)
+            );
+        }
+    }
 }
