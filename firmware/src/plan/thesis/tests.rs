@@ -667,7 +667,7 @@ fn a_search_reads_the_map_it_began_on_and_the_dilation_catches_up_after() {
     });
     p.begin(start, goal);
     // Rebuild the dilated map first, then the blocked route starts a search.
-    while p.dilation().is_synced() == false || p.newmiddle_calls() == 0 {
+    while !p.dilation().is_synced() || p.newmiddle_calls() == 0 {
         assert_eq!(p.step_grid(&grid, &pose), Decision::Hold);
     }
     assert!(p.busy(), "one 5000-unit step cannot finish a newmiddle");
