@@ -320,7 +320,8 @@ pub struct MissionResult {
     pub min_clearance_m: f64,
     /// Distance between the true final position and the goal, metres.
     pub final_error_m: f64,
-    /// Wall time of each per-scan firmware cycle, microseconds.
+    /// Wall time of each firmware poll that did the heavy work (mapped a scan or stepped the
+    /// planner), microseconds.
     pub cycle_us: Vec<u64>,
     /// True robot centre, sampled every 2 cm of travel.
     pub trajectory: Vec<(f64, f64)>,
@@ -767,8 +768,10 @@ fn simulate<P: Planner>(
             &mut dev.base,
         );
         result.control_cycles += 1;
-        if report.scan_processed {
+        if report.scan_processed || report.planned {
             result.cycle_us.push(t0.elapsed().as_micros() as u64);
+        }
+        if report.scan_processed {
             result.cycles += 1;
         }
         pose_errors.observe(report.pose, pose);

@@ -426,7 +426,7 @@ pub(crate) mod tests {
     #[test]
     fn sliced_rebuild_folds_in_changes_that_arrive_meanwhile() {
         use crate::geometry::Pose2;
-        use crate::map::ScanRay;
+        use crate::geometry::ScanRay;
         let mut grid = empty_grid();
         let mut d = boxed_zeroed::<Dilation>();
         let mut seed: u32 = 99;
@@ -468,6 +468,7 @@ pub(crate) mod tests {
                 let q = pts[(rnd() as usize) % pts.len()];
                 let pose = Pose2::new(q.x - 0.05, q.y, 0.0);
                 let ray = ScanRay {
+                    beam: 0,
                     bearing_rad: 0.0,
                     range_m: Some(0.2),
                 };
