@@ -3,7 +3,7 @@ CARGO ?= cargo
 NOSTD_RUSTFLAGS = -C link-arg=-nostartfiles -C link-arg=-static -C link-arg=-nostdlib
 FUZZ_SECONDS ?= 20
 
-.PHONY: soak soak-ci fuzz-controller all build test unit lint fmt check-nostd fuzz-build fuzz-smoke bench noise-bench mission mission-thesis urg-maps rota clients
+.PHONY: soak soak-ci fuzz-controller all build test unit lint fmt check-nostd fuzz-build fuzz-smoke bench bench-instructions bench-replan noise-bench mission mission-thesis urg-maps rota clients
 
 all: build
 
@@ -70,6 +70,17 @@ fuzz-controller:
 bench:
 	$(CARGO) bench -p rota-firmware --bench map_and_plan
 	$(CARGO) bench -p rota-host-sim --bench missions
+
+## The per-scan stages counted in instructions (iai-callgrind under valgrind; needs
+## `iai-callgrind-runner` 0.16.1, which .ci/run installs): target/bench/instructions.json.
+bench-instructions:
+	IAI_CALLGRIND_SAVE_SUMMARY=json $(CARGO) bench -p rota-host-sim --bench instructions
+	python3 scripts/instructions-json.py "$${CARGO_TARGET_DIR:-target}" target/bench/instructions.json
+
+## Clearway's route check and re-plan against a from-scratch A* (the pathfinding crate) over real
+## missions' map updates, in instructions under callgrind: target/bench/replan.json.
+bench-replan:
+	$(CARGO) bench -p rota-host-sim --bench replan
 
 ## The std program for the youBot's onboard PC: target/release/rota, and static binaries that run
 ## on the robot's old Ubuntu whatever its glibc: target/x86_64-unknown-linux-musl/release/rota and,
