@@ -50,8 +50,16 @@ fn fixture() -> Recording {
 /// A zeroed box: all-zero bytes are a valid value of the firmware's maps and planner (their
 /// docs say so), and building them by value would need megabytes of stack.
 fn zeroed<T>() -> Box<T> {
-    // SAFETY: only used for the firmware types whose docs promise all-zero bytes are valid.
-    unsafe { Box::<T>::new_zeroed().assume_init() }
+    let layout = std::alloc::Layout::new::<T>();
+    // SAFETY: only used for the firmware types whose docs promise all-zero bytes are valid (all
+    // of them megabytes, so the layout is never zero-sized); a null pointer is refused.
+    unsafe {
+        let p = std::alloc::alloc_zeroed(layout) as *mut T;
+        if p.is_null() {
+            std::alloc::handle_alloc_error(layout);
+        }
+        Box::from_raw(p)
+    }
 }
 
 fn stage(at: usize) -> Stage {
