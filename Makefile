@@ -3,7 +3,7 @@ CARGO ?= cargo
 NOSTD_RUSTFLAGS = -C link-arg=-nostartfiles -C link-arg=-static -C link-arg=-nostdlib
 FUZZ_SECONDS ?= 20
 
-.PHONY: soak soak-ci fuzz-controller all build test unit lint fmt check-nostd fuzz-build fuzz-smoke bench noise-bench mission mission-thesis urg-maps rota clients
+.PHONY: soak soak-ci fuzz-controller all build test unit lint fmt check-nostd fuzz-build fuzz-smoke bench bench-instructions bench-replan bench-render bench-parts noise-bench mission mission-thesis urg-maps rota clients
 
 all: build
 
@@ -66,8 +66,31 @@ fuzz-controller:
 	cd fuzz && $(CARGO) +nightly fuzz run -s none --no-trace-compares controller -- \
 		-max_total_time=$(FUZZ_SECONDS) -max_len=4096 -dict=controller.dict -print_final_stats=1
 
-## Criterion benches of the map and planner, then whole missions' per-scan cycle percentiles.
-bench:
+## BENCHMARKS.md: the planners side by side on every world set (shipped, Moving AI, the 300 BARN
+## worlds, generated), the BARN metric, the simulator's speed; pictures in docs/benchmarks/; JSON
+## in target/bench/ (BENCH_DIR). About 25 min on the shared 2-core machine; BENCH_QUICK=1 runs a
+## subset in about 2 min (it writes BENCHMARKS.md too: do not commit that one).
+## The instruction-count and replanning benches run first and leave target/bench/instructions.json
+## and target/bench/replan.json, which BENCHMARKS.md renders ("not run" without them).
+BENCH_QUICK ?=
+bench: bench-instructions bench-replan
+	BENCH_QUICK=$(BENCH_QUICK) $(CARGO) run --release -p rota-host-sim --bin rota-bench
+
+## Hooks for the instruction-count benches (iai-callgrind): writes target/bench/instructions.json
+## = {"stage name": instructions, ...}. Not wired yet.
+bench-instructions:
+	@echo "bench-instructions: not wired yet (target/bench/instructions.json)"
+
+## Hook for replanning vs from-scratch A*: writes target/bench/replan.json. Not wired yet.
+bench-replan:
+	@echo "bench-replan: not wired yet (target/bench/replan.json)"
+
+## Re-renders BENCHMARKS.md from target/bench/*.json without running the missions again.
+bench-render:
+	$(CARGO) run --release -p rota-host-sim --bin rota-bench -- --render-only
+
+## The older benches: criterion parts of the map and planner, and whole missions' per-scan cycles.
+bench-parts:
 	$(CARGO) bench -p rota-firmware --bench map_and_plan
 	$(CARGO) bench -p rota-host-sim --bench missions
 

@@ -26,6 +26,9 @@ rota-sim — Rota's simulator
 USAGE:
   rota-sim sizes                 print the firmware's fixed memory (bytes)
   rota-sim run --world PATH [--cell-size M] [--bounds X0,Y0,X1,Y1]
+               (or --scen FILE.scen --index N instead of --world: Moving AI scenario N,
+               0-based after the `version 1` line; its map, start cell facing the goal
+               and goal cell, at --cell-size metres per cell)
                [--start X,Y,THETA] [--goal X,Y] [--planner clearway|thesis]
                [--seed N] [--noise none|datasheet|harsh] [--max-sim-time S (900)]
                [--faults SPEC] [--base direct|ethercat]
@@ -195,6 +198,8 @@ fn cmd_run(args: &[String]) -> Result<ExitCode, CliError> {
             "--max-sim-time",
             "--capture",
             "--picture",
+            "--scen",
+            "--index",
         ],
     )?;
     let WorldArgs {
@@ -426,10 +431,25 @@ struct WorldArgs {
 
 /// Loads the world and reads the start (required) and goal (from the flags or the world file).
 fn world_args(a: &Args) -> Result<WorldArgs, CliError> {
-    let path = PathBuf::from(
-        a.value("--world")
-            .ok_or_else(|| CliError("--world PATH is required".into()))?,
-    );
+    // `--scen FILE --index N` (run only) names the map and gives the start and goal.
+    let scenario = match a.value("--scen") {
+        Some(f) => {
+            let index = a
+                .value("--index")
+                .unwrap_or("0")
+                .parse::<usize>()
+                .map_err(|_| CliError("--index takes a whole number".into()))?;
+            let s = rota_host_sim::world::scen::load_index(Path::new(f), index)
+                .map_err(|e| CliError(format!("{f}: {e}")))?;
+            Some((s.map_path(Path::new(f)), s))
+        }
+        None => None,
+    };
+    let path = match (&scenario, a.value("--world")) {
+        (Some((p, _)), _) => p.clone(),
+        (None, Some(w)) => PathBuf::from(w),
+        (None, None) => return Err(CliError("--world PATH is required".into())),
+    };
     let mut options = WorldOptions::default();
     if let Some(s) = a.value("--cell-size") {
         let m: f64 = s
@@ -444,21 +464,33 @@ fn world_args(a: &Args) -> Result<WorldArgs, CliError> {
     }
     let world =
         World::load(&path, &options).map_err(|e| CliError(format!("{}: {e}", path.display())))?;
-    let start = match a.value("--start") {
-        Some(s) => {
+    let cell_m = options
+        .cell_size_m
+        .unwrap_or(rota_host_sim::world::DEFAULT_CELL_SIZE_M);
+    let start = match (a.value("--start"), &scenario) {
+        (Some(s), _) => {
             let [x, y, theta] = numbers::<3>("--start", s)?;
             Pose { x, y, theta }
         }
-        None => world
+        (None, Some((_, s))) => {
+            let (x, y) = s.start_m(cell_m);
+            Pose {
+                x,
+                y,
+                theta: s.start_heading_rad(),
+            }
+        }
+        (None, None) => world
             .start()
             .ok_or_else(|| CliError("--start X,Y,THETA is required for this world".into()))?,
     };
-    let goal = match a.value("--goal") {
-        Some(s) => {
+    let goal = match (a.value("--goal"), &scenario) {
+        (Some(s), _) => {
             let [x, y] = numbers::<2>("--goal", s)?;
             Some((x, y))
         }
-        None => world.goal(),
+        (None, Some((_, s))) => Some(s.goal_m(cell_m)),
+        (None, None) => world.goal(),
     };
     Ok(WorldArgs {
         path,

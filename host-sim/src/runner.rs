@@ -397,7 +397,10 @@ pub fn grid_geometry_for(world: &World, noise: NoiseModel) -> GridGeometry {
     let res = (span / cells).max(0.01);
     // Round up to a tenth of a millimetre so the figure prints cleanly.
     let res = (res * 1e4).ceil() / 1e4;
-    let centre = if span <= 10.0 {
+    // The thesis's 10 m map centred on the origin only where it covers the world: a small world
+    // off the origin (a cropped Moving AI map) gets a map centred on itself.
+    let origin_fits = x0 >= -5.0 && y0 >= -5.0 && x1 <= 5.0 && y1 <= 5.0;
+    let centre = if span <= 10.0 && origin_fits {
         Point2::new(0.0, 0.0)
     } else {
         Point2::new(((x0 + x1) / 2.0) as f32, ((y0 + y1) / 2.0) as f32)
@@ -1046,6 +1049,20 @@ pub fn percentile(samples: &[u64], p: f64) -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_small_world_off_the_origin_gets_a_map_over_itself() {
+        let text =
+            "start = [2.0, -9.0, 0.0]\ngoal = [3.0, -5.0]\nbounds = [0.0, -12.0, 6.0, -3.0]\n";
+        let opts = crate::world::WorldOptions::default();
+        let w = World::parse(text, crate::world::WorldFormat::Scene, &opts).unwrap();
+        let g = grid_geometry_for(&w, NoiseModel::None);
+        assert!((g.centre.x - 3.0).abs() < 1e-6 && (g.centre.y + 7.5).abs() < 1e-6);
+        let t = "start = [0.0, 0.0, 0.0]\ngoal = [1.0, 1.0]\nbounds = [-5.0, -5.0, 5.0, 5.0]\n";
+        let w = World::parse(t, crate::world::WorldFormat::Scene, &opts).unwrap();
+        let g = grid_geometry_for(&w, NoiseModel::None);
+        assert_eq!((g.centre.x, g.centre.y, g.resolution_m), (0.0, 0.0, 0.01));
+    }
 
     #[test]
     fn integration_of_a_constant_twist_is_exact() {

@@ -16,6 +16,7 @@ mod collision;
 pub mod generate;
 pub mod limits;
 mod movingai;
+pub mod scen;
 mod scene;
 pub(crate) mod shapes;
 pub mod shortest;
