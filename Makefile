@@ -68,7 +68,7 @@ fuzz-controller:
 
 ## BENCHMARKS.md: the planners side by side on every world set (shipped, Moving AI, the 300 BARN
 ## worlds, generated), the BARN metric, the simulator's speed; pictures in docs/benchmarks/; JSON
-## in target/bench/ (BENCH_DIR). About 25 min on the shared 2-core machine; BENCH_QUICK=1 runs a
+## in target/bench/ (BENCH_DIR). 16 min on the shared 2-core machine (15 min 47 s measured); BENCH_QUICK=1 a
 ## subset in about 2 min (it writes BENCHMARKS.md too: do not commit that one).
 ## The instruction-count and replanning benches run first and leave target/bench/instructions.json
 ## and target/bench/replan.json, which BENCHMARKS.md renders ("not run" without them).
