@@ -118,7 +118,7 @@ fn measure_astar(
     let found = astar(
         &(s.0 as i32, s.1 as i32),
         |&(c, r)| {
-            let mut next: heapless::Vec<((i32, i32), u64), 8> = heapless::Vec::new();
+            let mut next: Vec<((i32, i32), u64)> = Vec::with_capacity(8);
             for &(dc, dr, len) in NEIGHBOURS.iter() {
                 let (nc, nr) = (c + dc, r + dr);
                 if !passable(nc, nr)
@@ -129,7 +129,7 @@ fn measure_astar(
                 let d = grid.clearance(nc as usize, nr as usize);
                 let shortfall = ((pref - d) / span).max(0.0);
                 let step = len * (1.0 + weight * shortfall * shortfall);
-                let _ = next.push(((nc, nr), (step * COST_SCALE).ceil() as u64));
+                next.push(((nc, nr), (step * COST_SCALE).ceil() as u64));
             }
             next
         },

@@ -13,8 +13,20 @@ use std::path::PathBuf;
 #[derive(Debug, Args)]
 pub struct WorldArgs {
     /// The world: a .toml scene, a Moving AI .map grid or a BARN .csv of cylinders.
-    #[arg(long, value_name = "PATH")]
-    pub world: PathBuf,
+    #[arg(
+        long,
+        value_name = "PATH",
+        required_unless_present = "scen",
+        conflicts_with = "scen"
+    )]
+    pub world: Option<PathBuf>,
+    /// Instead of --world: a Moving AI scenario file; its map (relative to the file), start cell
+    /// (facing the goal) and goal cell, at --cell-size metres per cell.
+    #[arg(long, value_name = "FILE.scen")]
+    pub scen: Option<PathBuf>,
+    /// The scenario of --scen to run, 0-based after the `version 1` line.
+    #[arg(long, value_name = "N", requires = "scen", default_value_t = 0)]
+    pub index: usize,
     /// Metres per cell of a .map world (default 0.05); refused for other formats.
     #[arg(long, value_name = "M", value_parser = parse_positive, allow_hyphen_values = true)]
     pub cell_size: Option<f64>,
@@ -67,7 +79,23 @@ impl WorldArgs {
     /// Loads the world and takes the start (flag, else the world file's; required) and the goal
     /// (flag, else the world file's), refusing a mission that makes no sense in the world.
     pub fn load(&self) -> Result<Loaded, CliError> {
-        let path = self.world.clone();
+        let scenario = match &self.scen {
+            Some(f) => Some(
+                rota_host_sim::world::scen::load_index(f, self.index)
+                    .map(|s| (s.map_path(f), s))
+                    .map_err(|e| CliError::file(f, e))?,
+            ),
+            None => None,
+        };
+        let path = match (&scenario, &self.world) {
+            (Some((p, _)), _) => p.clone(),
+            (None, Some(w)) => w.clone(),
+            // clap requires one of them.
+            (None, None) => return Err(CliError("--world PATH is required".into())),
+        };
+        let cell_m = self
+            .cell_size
+            .unwrap_or(rota_host_sim::world::DEFAULT_CELL_SIZE_M);
         let options = WorldOptions {
             cell_size_m: self.cell_size,
             bounds: self.bounds,
@@ -81,13 +109,25 @@ impl WorldArgs {
             check_options(format, &options).map_err(|e| CliError::file(&path, e))?;
         }
         let world = World::load(&path, &options).map_err(|e| CliError::file(&path, e))?;
-        let start = match self.start {
-            Some(s) => s,
-            None => world.start().ok_or_else(|| {
+        let start = match (self.start, &scenario) {
+            (Some(s), _) => s,
+            (None, Some((_, s))) => {
+                let (x, y) = s.start_m(cell_m);
+                Pose {
+                    x,
+                    y,
+                    theta: s.start_heading_rad(),
+                }
+            }
+            (None, None) => world.start().ok_or_else(|| {
                 CliError::file(&path, "the world has no start: give --start X,Y,THETA")
             })?,
         };
-        let goal = self.goal.map(|[x, y]| (x, y)).or_else(|| world.goal());
+        let goal = match (self.goal, &scenario) {
+            (Some([x, y]), _) => Some((x, y)),
+            (None, Some((_, s))) => Some(s.goal_m(cell_m)),
+            (None, None) => world.goal(),
+        };
         check_mission(&world, start, goal).map_err(|e| CliError::file(&path, e))?;
         Ok(Loaded {
             path,

@@ -17,6 +17,7 @@ pub mod generate;
 pub mod limits;
 pub mod mission;
 mod movingai;
+pub mod scen;
 mod scene;
 pub(crate) mod shapes;
 pub mod shortest;
