@@ -133,7 +133,50 @@ pub const BODY_HALF_WIDTH_M: f32 = 0.19;
 
 /// Radius of the circle through the body's corners, metres (≈ 0.347).
 pub fn body_circumradius_m() -> f32 {
-    Point2::new(BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M).norm()
+    Footprint::YOUBOT.circumradius_m()
+}
+
+/// The robot's footprint as the firmware plans and checks with it: a rectangle centred on the
+/// robot centre, its length along the forward axis. A setting rather than only a constant so that
+/// the simulator can show what a wrong footprint costs (it keeps the true body to itself).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Footprint {
+    /// Half the length, along the forward axis, metres.
+    pub half_length_m: f32,
+    /// Half the width, across the forward axis, metres.
+    pub half_width_m: f32,
+}
+
+impl Footprint {
+    /// The youBot's 580 x 380 mm body ([`BODY_HALF_LENGTH_M`], [`BODY_HALF_WIDTH_M`]).
+    pub const YOUBOT: Footprint = Footprint {
+        half_length_m: BODY_HALF_LENGTH_M,
+        half_width_m: BODY_HALF_WIDTH_M,
+    };
+
+    /// Radius of the circle through the corners, metres.
+    pub fn circumradius_m(&self) -> f32 {
+        Point2::new(self.half_length_m, self.half_width_m).norm()
+    }
+
+    /// Signed distance from robot-frame point `q` to the rectangle, metres: positive outside,
+    /// negative (the depth) inside.
+    pub fn distance_m(&self, q: Point2) -> f32 {
+        let dx = q.x.abs() - self.half_length_m;
+        let dy = q.y.abs() - self.half_width_m;
+        if dx > 0.0 || dy > 0.0 {
+            libm::sqrtf(dx.max(0.0) * dx.max(0.0) + dy.max(0.0) * dy.max(0.0))
+        } else {
+            dx.max(dy)
+        }
+    }
+}
+
+impl Default for Footprint {
+    /// [`Footprint::YOUBOT`].
+    fn default() -> Self {
+        Self::YOUBOT
+    }
 }
 
 /// True for a scanner-frame point (x forward, y left, metres) that is a return from the robot's
@@ -172,5 +215,19 @@ mod tests {
     #[test]
     fn circumradius_matches_footprint() {
         assert!((body_circumradius_m() - 0.3467).abs() < 1e-3);
+    }
+
+    #[test]
+    fn footprint_distance_is_signed() {
+        let f = Footprint::YOUBOT;
+        assert!((f.distance_m(Point2::new(0.39, 0.0)) - 0.1).abs() < 1e-6);
+        assert!((f.distance_m(Point2::new(0.0, -0.29)) - 0.1).abs() < 1e-6);
+        assert!((f.distance_m(Point2::new(0.32, 0.23)) - 0.05).abs() < 1e-6);
+        assert!((f.distance_m(Point2::new(0.0, 0.17)) + 0.02).abs() < 1e-6);
+        let small = Footprint {
+            half_length_m: 0.24,
+            half_width_m: 0.14,
+        };
+        assert!(small.distance_m(Point2::new(0.0, 0.17)) > 0.0);
     }
 }

@@ -16,6 +16,8 @@
 //! - [`replay`]: replays a capture into the firmware and compares its bytes (`rota-sim replay`).
 //! - [`urglog`]: maps real URG-04LX logs through the firmware's driver and grid (`rota-sim map`).
 //! - [`files`]: reads files named by inputs (worlds, captures) only if regular and bounded.
+//! - [`truth`]: the youBot's body, its URG mount and WGS-84 geodesy, declared here from the
+//!   datasheets rather than taken from the firmware under test.
 #![deny(missing_docs)]
 
 pub mod capture;
@@ -30,5 +32,6 @@ pub mod picture;
 pub mod replay;
 pub mod runner;
 pub mod serve;
+pub mod truth;
 pub mod urglog;
 pub mod world;

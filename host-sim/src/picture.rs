@@ -10,7 +10,7 @@
 use std::io::{self, BufWriter, Write};
 use std::path::Path;
 
-use rota_firmware::geometry::{BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M};
+use crate::truth::body::{BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M};
 
 use crate::world::shapes::Shape;
 use crate::world::{Geometry, Pose, World};
@@ -258,7 +258,7 @@ fn finite(p: (f64, f64)) -> bool {
 }
 
 fn footprint_corners(p: Pose) -> [(f64, f64); 4] {
-    let (hl, hw) = (BODY_HALF_LENGTH_M as f64, BODY_HALF_WIDTH_M as f64);
+    let (hl, hw) = (BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M);
     let (s, c) = p.theta.sin_cos();
     [(hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw)]
         .map(|(u, v)| (p.x + c * u - s * v, p.y + s * u + c * v))

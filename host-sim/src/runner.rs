@@ -26,12 +26,14 @@ pub use crate::faults::{FaultLink, Outage};
 use crate::link::{ByteLink, DevicePort, HostPort, Tap};
 use crate::metrics::{gps_goal, map_quality, PoseErrorTracker};
 use crate::noise::{Noise, NoiseModel, UrgStep};
+use crate::truth::body::{BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M};
+use crate::truth::geodesy::latlon_at;
 use crate::world::{Pose, World};
 use rota::ethercat::{EthercatError, LockstepBase};
 use rota_firmware::controller::{Controller, ControllerConfig, FaultReason, Goal, Maps, Phase};
 use rota_firmware::drivers::base::{BaseLink, BaseState, LinkError, STATUS_LEN, WHEELS};
-use rota_firmware::drivers::gp9::{north_east_to_latlon, GeoPoint};
-use rota_firmware::geometry::{Point2, BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M, URG_MOUNT};
+use rota_firmware::drivers::gp9::GeoPoint;
+use rota_firmware::geometry::{Footprint, Point2};
 use rota_firmware::map::{ClearanceGrid, GridGeometry, OccupancyGrid};
 use rota_firmware::nav::NavMode;
 use rota_firmware::plan::clearway::{ClearwayConfig, ClearwayPlanner};
@@ -413,10 +415,21 @@ pub fn grid_geometry_for(world: &World, noise: NoiseModel) -> GridGeometry {
 /// Builds the megabyte-sized maps and planner on a thread with a large stack, so it may be called
 /// from any thread.
 pub fn run_mission(world: &World, spec: &MissionSpec, taps: Option<LinkTaps>) -> MissionResult {
+    run_mission_with(world, spec, taps, &FirmwareSetup::default())
+}
+
+/// [`run_mission`] with a firmware told `setup` about the robot (the simulated robot itself stays
+/// the true one).
+pub fn run_mission_with(
+    world: &World,
+    spec: &MissionSpec,
+    taps: Option<LinkTaps>,
+    setup: &FirmwareSetup,
+) -> MissionResult {
     std::thread::scope(|s| {
         std::thread::Builder::new()
             .stack_size(256 << 20)
-            .spawn_scoped(s, || run_on_this_thread(world, spec, taps))
+            .spawn_scoped(s, || run_on_this_thread(world, spec, taps, setup))
             .map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
             .unwrap_or_else(|e| panic!("cannot spawn the simulation thread: {e}"))
     })
@@ -443,13 +456,34 @@ pub trait PlannerRun {
     fn run<P: Planner>(self, planner: &mut P, nav_mode: NavMode) -> Self::Output;
 }
 
+/// What the host tells the firmware about the robot, where a test wants it to differ from the
+/// firmware's defaults. The simulated robot is always the true one ([`crate::truth`]), so a wrong
+/// setting here shows as the contacts and misses it causes.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct FirmwareSetup {
+    /// The footprint the firmware plans routes and checks commands with (default: the firmware's
+    /// own youBot constants).
+    pub footprint: Footprint,
+}
+
 /// Builds the planner `kind` names, configured as a robot with the GPS that `noise` models would
 /// be, and runs `r` with it.
 pub fn with_planner<R: PlannerRun>(kind: PlannerKind, noise: NoiseModel, r: R) -> R::Output {
+    with_planner_for(kind, noise, &FirmwareSetup::default(), r)
+}
+
+/// [`with_planner`] for a firmware told `setup`.
+pub fn with_planner_for<R: PlannerRun>(
+    kind: PlannerKind,
+    noise: NoiseModel,
+    setup: &FirmwareSetup,
+    r: R,
+) -> R::Output {
     match kind {
         PlannerKind::Clearway => {
             let config = ClearwayConfig {
                 goal_uncertainty_m: goal_uncertainty_m(noise),
+                footprint: setup.footprint,
                 ..ClearwayConfig::default()
             };
             let mut planner = Box::new(ClearwayPlanner::new(config));
@@ -471,16 +505,23 @@ pub fn goal_uncertainty_m(noise: NoiseModel) -> f32 {
 
 /// The controller configuration of a simulated mission.
 pub fn controller_config(nav_mode: NavMode) -> ControllerConfig {
-    ControllerConfig {
+    controller_config_for(nav_mode, &FirmwareSetup::default())
+}
+
+/// [`controller_config`] for a firmware told `setup`.
+pub fn controller_config_for(nav_mode: NavMode, setup: &FirmwareSetup) -> ControllerConfig {
+    let mut config = ControllerConfig {
         nav_mode,
         ..Default::default()
-    }
+    };
+    config.nav.footprint = setup.footprint;
+    config
 }
 
 /// The goal as the firmware gets it: world metres, or latitude/longitude through `home`.
 pub fn firmware_goal(goal: (f64, f64), as_latlon: bool, home: GeoPoint) -> Goal {
     if as_latlon {
-        Goal::LatLon(north_east_to_latlon(home, goal.1, goal.0))
+        Goal::LatLon(latlon_at(home, goal.1, goal.0))
     } else {
         Goal::Metres(Point2::new(goal.0 as f32, goal.1 as f32))
     }
@@ -489,6 +530,7 @@ pub fn firmware_goal(goal: (f64, f64), as_latlon: bool, home: GeoPoint) -> Goal 
 struct Mission<'w> {
     world: &'w World,
     spec: &'w MissionSpec,
+    setup: &'w FirmwareSetup,
     taps: Option<LinkTaps>,
     maps: Box<Maps>,
 }
@@ -499,6 +541,7 @@ impl PlannerRun for Mission<'_> {
         simulate(
             self.world,
             self.spec,
+            self.setup,
             self.taps,
             &mut self.maps,
             planner,
@@ -507,7 +550,12 @@ impl PlannerRun for Mission<'_> {
     }
 }
 
-fn run_on_this_thread(world: &World, spec: &MissionSpec, taps: Option<LinkTaps>) -> MissionResult {
+fn run_on_this_thread(
+    world: &World,
+    spec: &MissionSpec,
+    taps: Option<LinkTaps>,
+    setup: &FirmwareSetup,
+) -> MissionResult {
     let geometry = grid_geometry_for(world, spec.noise);
     let mut maps = Box::new(Maps {
         grid: OccupancyGrid::new(geometry),
@@ -517,10 +565,11 @@ fn run_on_this_thread(world: &World, spec: &MissionSpec, taps: Option<LinkTaps>)
     let mission = Mission {
         world,
         spec,
+        setup,
         taps,
         maps,
     };
-    with_planner(spec.planner, spec.noise, mission)
+    with_planner_for(spec.planner, spec.noise, setup, mission)
 }
 
 struct Devices {
@@ -542,6 +591,7 @@ struct Devices {
 fn simulate<P: Planner>(
     world: &World,
     spec: &MissionSpec,
+    setup: &FirmwareSetup,
     taps: Option<LinkTaps>,
     maps: &mut Maps,
     planner: &mut P,
@@ -589,7 +639,8 @@ fn simulate<P: Planner>(
         scratch: Vec::with_capacity(4096),
     };
     let goal = firmware_goal(spec.goal, spec.goal_as_latlon, home);
-    let mut controller = Controller::new(controller_config(nav_mode), maps, planner, goal);
+    let mut controller =
+        Controller::new(controller_config_for(nav_mode, setup), maps, planner, goal);
 
     let mut pose = spec.start;
     let mut result = MissionResult {
@@ -727,12 +778,7 @@ fn simulate<P: Planner>(
         dev.base.sim_mut().advance(dt);
         let (vx, vy, w) = dev.base.sim().body_velocity();
         let next = integrate(pose, vx, vy, w, dt);
-        if world.swept_collision(
-            pose,
-            next,
-            BODY_HALF_LENGTH_M as f64,
-            BODY_HALF_WIDTH_M as f64,
-        ) {
+        if world.swept_collision(pose, next, BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M) {
             result.collisions += 1;
             if std::env::var_os("ROTA_DEBUG").is_some() {
                 eprintln!("collision at t={} pose={:?} next={:?} body=({vx:.3},{vy:.3},{w:.3}) cmd={:?} est={:?}", now_us, pose, next, report.command, report.pose);
@@ -747,11 +793,7 @@ fn simulate<P: Planner>(
         result.path_length_m += moved;
         pose = next;
         if moved > 0.0 || now_us % 100_000 == 0 {
-            let c = world.footprint_clearance(
-                pose,
-                BODY_HALF_LENGTH_M as f64,
-                BODY_HALF_WIDTH_M as f64,
-            );
+            let c = world.footprint_clearance(pose, BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M);
             result.min_clearance_m = result.min_clearance_m.min(c);
         }
         if let Some(&(lx, ly)) = result.trajectory.last() {
@@ -855,7 +897,7 @@ fn simulate<P: Planner>(
     result.estimator = *controller.estimator().stats();
     if result.min_clearance_m.is_infinite() {
         result.min_clearance_m =
-            world.footprint_clearance(pose, BODY_HALF_LENGTH_M as f64, BODY_HALF_WIDTH_M as f64);
+            world.footprint_clearance(pose, BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M);
     }
     let grid = &controller.maps().grid;
     result.map_occupied = grid
@@ -960,16 +1002,7 @@ fn serve_devices(
     dev.gp9_port.write(&dev.scratch);
 }
 
-/// The scanner's true pose in the world.
-pub(crate) fn sensor_pose(pose: Pose) -> Pose {
-    let (s, c) = pose.theta.sin_cos();
-    let (mx, my) = (URG_MOUNT.position.x as f64, URG_MOUNT.position.y as f64);
-    Pose {
-        x: pose.x + c * mx - s * my,
-        y: pose.y + s * mx + c * my,
-        theta: pose.theta,
-    }
-}
+pub(crate) use crate::truth::body::sensor_pose;
 
 /// Ray-casts one scan: raw URG readings for steps 0..=768 (mm, or error code 0 for no return
 /// within the URG's 5.6 m).

@@ -47,10 +47,10 @@ use crate::ethercat::raw::{run_before_ordinary_threads, serve_segment, RawCounte
 use crate::ethercat::YoubotSegment;
 use crate::noise::{Noise, NoiseModel};
 use crate::runner::{integrate, measure_scan, sensor_pose, wrap, CYCLE_US, DEFAULT_HOME};
+use crate::truth::body::{BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M};
 use crate::world::{Pose, World};
 use rota_firmware::drivers::base::BaseLink;
 use rota_firmware::drivers::gp9::GeoPoint;
-use rota_firmware::geometry::{BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M};
 use std::f64::consts::PI;
 use std::io::{self, ErrorKind, Read, Write};
 use std::net::{SocketAddr, TcpListener, TcpStream};
@@ -460,12 +460,10 @@ impl Sim<'_> {
             return;
         }
         let next = integrate(self.pose, vx, vy, w, dt);
-        if self.world.swept_collision(
-            self.pose,
-            next,
-            BODY_HALF_LENGTH_M as f64,
-            BODY_HALF_WIDTH_M as f64,
-        ) {
+        if self
+            .world
+            .swept_collision(self.pose, next, BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M)
+        {
             // The robot stays where it touched; the outcome is final.
             self.collided = true;
             self.min_clearance_m = 0.0;
@@ -475,11 +473,9 @@ impl Sim<'_> {
         self.path_length_m += moved;
         self.pose = next;
         if moved > 0.0 {
-            let c = self.world.footprint_clearance(
-                self.pose,
-                BODY_HALF_LENGTH_M as f64,
-                BODY_HALF_WIDTH_M as f64,
-            );
+            let c =
+                self.world
+                    .footprint_clearance(self.pose, BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M);
             self.min_clearance_m = self.min_clearance_m.min(c);
         }
     }
@@ -681,8 +677,8 @@ pub fn serve(
         path_length_m: 0.0,
         min_clearance_m: world.footprint_clearance(
             spec.start,
-            BODY_HALF_LENGTH_M as f64,
-            BODY_HALF_WIDTH_M as f64,
+            BODY_HALF_LENGTH_M,
+            BODY_HALF_WIDTH_M,
         ),
         scans: 0,
     };
@@ -1260,7 +1256,7 @@ mod tests {
         }
         assert!(sim.collided, "never reached the box: {:?}", sim.pose);
         assert!(sim.speed() == 0.0);
-        let front = sim.pose.x + BODY_HALF_LENGTH_M as f64;
+        let front = sim.pose.x + BODY_HALF_LENGTH_M;
         assert!(
             front <= 1.4 + 1e-9 && front > 1.3,
             "front at {front}, box face at 1.4"

@@ -15,7 +15,7 @@ pub mod safety;
 pub mod scan_guard;
 
 use crate::drivers::base::BodyVelocity;
-use crate::geometry::{wrap_angle, Point2, Pose2};
+use crate::geometry::{wrap_angle, Footprint, Point2, Pose2};
 use crate::map::ClearanceGrid;
 use crate::plan::Decision;
 use crate::time::Instant;
@@ -55,6 +55,8 @@ pub struct NavConfig {
     pub turn_in_place_above_rad: f32,
     /// Extra clearance the safety check keeps around the footprint, metres.
     pub safety_margin_m: f32,
+    /// The body the safety check keeps clear (default: the youBot's).
+    pub footprint: Footprint,
 }
 
 impl Default for NavConfig {
@@ -67,6 +69,7 @@ impl Default for NavConfig {
             heading_tolerance_rad: 0.05,
             turn_in_place_above_rad: 0.35,
             safety_margin_m: 0.02,
+            footprint: Footprint::YOUBOT,
         }
     }
 }
@@ -207,7 +210,9 @@ impl Navigator {
         if let Some(until) = self.escape_until {
             if now >= until {
                 self.escape_until = None;
-            } else if let Some(dir) = safety::escape_direction(grid, pose, ESCAPE_REACH_M, scan) {
+            } else if let Some(dir) =
+                safety::escape_direction(grid, pose, ESCAPE_REACH_M, scan, &self.config.footprint)
+            {
                 let back = BodyVelocity {
                     vx_m_s: dir.x * ESCAPE_SPEED_M_S,
                     vy_m_s: dir.y * ESCAPE_SPEED_M_S,

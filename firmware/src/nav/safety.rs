@@ -19,7 +19,7 @@
 use super::scan_guard::GuardPoint;
 use super::NavConfig;
 use crate::drivers::base::BodyVelocity;
-use crate::geometry::{body_circumradius_m, Point2, Pose2, BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M};
+use crate::geometry::{Footprint, Point2, Pose2};
 use crate::map::ClearanceGrid;
 
 /// Time the robot keeps moving on a command before the next scan can stop it, seconds.
@@ -43,7 +43,7 @@ pub fn make_safe<const W: usize, const H: usize>(
     scan: &[GuardPoint],
 ) -> BodyVelocity {
     let speed = Point2::new(v.vx_m_s, v.vy_m_s).norm();
-    let reach = body_circumradius_m()
+    let reach = config.footprint.circumradius_m()
         + config.safety_margin_m
         + stopping_distance(speed, config)
         + 2.0 * grid.fine_resolution_m();
@@ -106,19 +106,20 @@ fn map_stays_clear<const W: usize, const H: usize>(
 
 /// The robot-frame direction away from the nearest known obstacles within `reach_m` of the body
 /// (a unit vector), if there are any: where to back off to when every wanted motion is refused.
-/// Both the map's cells and the newest scan's returns `scan` push.
+/// Both the map's cells and the newest scan's returns `scan` push; distances are to `footprint`.
 pub fn escape_direction<const W: usize, const H: usize>(
     grid: &ClearanceGrid<W, H>,
     pose: &Pose2,
     reach_m: f32,
     scan: &[GuardPoint],
+    footprint: &Footprint,
 ) -> Option<Point2> {
     let mut near: heapless::Vec<Point2, MAX_NEAR> = heapless::Vec::new();
-    collect_near(grid, pose, body_circumradius_m() + reach_m, &mut near);
+    collect_near(grid, pose, footprint.circumradius_m() + reach_m, &mut near);
     // Push away from every close point, the closest the hardest.
     let mut push = Point2::default();
     for p in near.iter().copied().chain(scan.iter().map(|g| g.position)) {
-        let d = body_distance(p);
+        let d = footprint.distance_m(p);
         if d < reach_m && p.norm() > 1e-6 {
             let w = 1.0 / (d.max(0.002) * d.max(0.002));
             push = push - p * (w / p.norm());
@@ -164,12 +165,16 @@ pub fn no_blind_reversing(
     let speed = Point2::new(v.vx_m_s, v.vy_m_s).norm();
     let dir = Point2::new(v.vx_m_s / speed, v.vy_m_s / speed);
     let d = stopping_distance(speed, config) + config.safety_margin_m;
-    let rear = -(BODY_HALF_LENGTH_M + config.safety_margin_m);
+    let (half_length, half_width) = (
+        config.footprint.half_length_m,
+        config.footprint.half_width_m,
+    );
+    let rear = -(half_length + config.safety_margin_m);
     let steps = ((d / 0.02) as usize).clamp(1, 32);
     for k in 0..=steps {
         let shift = dir * (d * k as f32 / steps as f32);
         for j in 0..=8 {
-            let y = -BODY_HALF_WIDTH_M + 2.0 * BODY_HALF_WIDTH_M * j as f32 / 8.0;
+            let y = -half_width + 2.0 * half_width * j as f32 / 8.0;
             if !seen.is_seen(pose.transform(Point2::new(rear, y) + shift)) {
                 return BodyVelocity {
                     vx_m_s: 0.0,
@@ -180,18 +185,6 @@ pub fn no_blind_reversing(
         }
     }
     v
-}
-
-/// Signed distance from robot-frame point `q` to the bare body rectangle, metres: positive
-/// outside, negative (the depth) inside.
-fn body_distance(q: Point2) -> f32 {
-    let dx = q.x.abs() - BODY_HALF_LENGTH_M;
-    let dy = q.y.abs() - BODY_HALF_WIDTH_M;
-    if dx > 0.0 || dy > 0.0 {
-        libm::sqrtf(dx.max(0.0) * dx.max(0.0) + dy.max(0.0) * dy.max(0.0))
-    } else {
-        dx.max(dy)
-    }
 }
 
 /// Most samples of one stopping motion.
@@ -208,6 +201,8 @@ const SUBSTEPS: usize = 4;
 /// robot's position so far in its starting frame and the sine and cosine of minus its rotation.
 struct Sweep {
     samples: heapless::Vec<(Point2, f32, f32), MAX_SAMPLES>,
+    /// The body swept.
+    footprint: Footprint,
     /// Farthest any footprint point travels, metres.
     reach_m: f32,
     /// Largest translation from one sample to the next (or from the start to the first), metres.
@@ -227,6 +222,7 @@ impl Sweep {
         if speed == 0.0 && w == 0.0 {
             return Self {
                 samples,
+                footprint: config.footprint,
                 reach_m: 0.0,
                 max_shift_m: 0.0,
                 max_turn_rad: 0.0,
@@ -237,7 +233,7 @@ impl Sweep {
         let duration =
             REACTION_S + (speed / config.max_accel_m_s2).max(w.abs() / config.max_alpha_rad_s2);
         // The corners are a circumradius from the centre.
-        let reach_m = d + angle * body_circumradius_m();
+        let reach_m = d + angle * config.footprint.circumradius_m();
         let steps = ((reach_m / SAMPLE_SPACING_M) as usize).clamp(2, MAX_SAMPLES);
         let dt = duration / (steps * SUBSTEPS) as f32;
         let dir = if speed > 0.0 {
@@ -279,6 +275,7 @@ impl Sweep {
         }
         Self {
             samples,
+            footprint: config.footprint,
             reach_m,
             max_shift_m,
             max_turn_rad,
@@ -291,7 +288,7 @@ impl Sweep {
     /// into it. A point deep inside the body (the map says the robot already overlaps it: an
     /// artefact, or something that moved) is ignored rather than freezing the robot.
     fn keeps_clear(&self, p: Point2, want: f32) -> bool {
-        let now = body_distance(p);
+        let now = self.footprint.distance_m(p);
         if now < -ARTEFACT_DEPTH_M || now > want + self.reach_m + 1e-3 {
             return true;
         }
@@ -299,7 +296,8 @@ impl Sweep {
         let floor = if now < want { now - 1e-6 } else { want };
         let distance_at = |&(offset, s, c): &(Point2, f32, f32)| {
             let r = p - offset;
-            body_distance(Point2::new(c * r.x - s * r.y, s * r.x + c * r.y))
+            self.footprint
+                .distance_m(Point2::new(c * r.x - s * r.y, s * r.x + c * r.y))
         };
         // Coarse to fine: from one sample to the next the body moves at most `max_step_m`, so its
         // distance to the point changes at most that much; a coarse sample clear of the floor by

@@ -17,7 +17,7 @@
 pub mod astar;
 pub mod route;
 
-use crate::geometry::{body_circumradius_m, Point2, Pose2, BODY_HALF_WIDTH_M};
+use crate::geometry::{Footprint, Point2, Pose2};
 use crate::map::ClearanceGrid;
 use crate::plan::{Decision, MapView, Marker, MarkerKind, Planner};
 use astar::{AStar, SearchCost, SearchError};
@@ -47,6 +47,8 @@ pub struct ClearwayConfig {
     /// point nearest to it within this distance instead, and says "impossible" only when there is
     /// none. 0 (the default, the thesis's perfect GPS) disables this.
     pub goal_uncertainty_m: f32,
+    /// The body the route makes room for (default: the youBot's).
+    pub footprint: Footprint,
 }
 
 impl Default for ClearwayConfig {
@@ -59,6 +61,7 @@ impl Default for ClearwayConfig {
             waypoint_tolerance_m: 0.08,
             goal_tolerance_m: 0.05,
             goal_uncertainty_m: 0.0,
+            footprint: Footprint::YOUBOT,
         }
     }
 }
@@ -66,12 +69,12 @@ impl Default for ClearwayConfig {
 impl ClearwayConfig {
     /// Smallest clearance along a segment, metres.
     pub fn pass_radius_m(&self) -> f32 {
-        BODY_HALF_WIDTH_M + self.pass_margin_m
+        self.footprint.half_width_m + self.pass_margin_m
     }
 
     /// Clearance wanted where the robot turns in place, metres.
     pub fn turn_radius_m(&self) -> f32 {
-        body_circumradius_m() + self.turn_margin_m
+        self.footprint.circumradius_m() + self.turn_margin_m
     }
 }
 

@@ -29,8 +29,8 @@
 #[cfg(test)]
 mod tests;
 
+use crate::truth::geodesy::{latlon_at, north_east_of};
 pub use rota_firmware::drivers::gp9::GeoPoint;
-use rota_firmware::drivers::gp9::{latlon_to_north_east, north_east_to_latlon};
 use rota_protocol::gp9::registers::{
     self, ComRates5, ComRates6, ComSettings, Euler, Health, Ned3, Quaternion, FIRST_DATA_ADDRESS,
     LAST_CONFIG_ADDRESS, LAST_DATA_ADDRESS,
@@ -217,7 +217,7 @@ impl Gp9Emulator {
     fn set_home(&mut self, home: GeoPoint, up_m: f64) {
         self.home = home;
         self.home_up_m = up_m;
-        self.home_offset = latlon_to_north_east(self.config.home, home);
+        self.home_offset = north_east_of(self.config.home, home);
     }
 
     /// Bytes from the host; they are answered by the next [`Gp9Emulator::poll`].
@@ -321,11 +321,7 @@ impl Gp9Emulator {
             }
             Address::ResetToFactory => self.factory_reset(),
             Address::SetHomePosition => {
-                let here = north_east_to_latlon(
-                    self.config.home,
-                    self.reading.north_m,
-                    self.reading.east_m,
-                );
+                let here = latlon_at(self.config.home, self.reading.north_m, self.reading.east_m);
                 // The reading is relative to the configured home; keep its offset exact.
                 self.home = here;
                 self.home_offset = (self.reading.north_m, self.reading.east_m);
@@ -370,7 +366,7 @@ impl Gp9Emulator {
     }
 
     fn gps_point(&self) -> GeoPoint {
-        north_east_to_latlon(self.config.home, self.reading.north_m, self.reading.east_m)
+        latlon_at(self.config.home, self.reading.north_m, self.reading.east_m)
     }
 
     fn position(&self) -> (f64, f64, f64) {

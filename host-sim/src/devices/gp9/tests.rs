@@ -273,7 +273,8 @@ fn set_home_position_moves_the_origin_of_position() {
         out[0].data[3],
     ]);
     assert_eq!((n.north, n.east, n.up), (0.0, 0.0, 0.0));
-    let (dn, de) = latlon_to_north_east(Gp9EmulatorConfig::default().home, emu.home());
+    let (dn, de) =
+        crate::truth::geodesy::north_east_of(Gp9EmulatorConfig::default().home, emu.home());
     assert!((dn - 12.25).abs() < 1e-6 && (de + 3.5).abs() < 1e-6);
     // RESET_TO_FACTORY restores the configured home and rates.
     exchange(&mut emu, 0, &pkt(0x80, 0x01, &[1, 1, 1, 1]));
