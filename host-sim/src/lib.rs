@@ -6,10 +6,12 @@
 //!   controllers (process data and TMCL), each speaking only bytes through `rota-protocol`.
 //! - [`ethercat`]: the base as an emulated EtherCAT segment (KR-845 + four TMCM-1632 software
 //!   ESCs over [`devices::base::SimBase`]) that ethercrab drives in process.
-//! - [`link`]: in-memory byte links between the firmware and the emulated devices.
+//! - [`link`]: in-memory byte links between the firmware and the emulated devices, and the taps
+//!   that observe them and the base link.
 //! - [`picture`]: PNG/SVG pictures of a mission (world, map, trajectory, waypoints).
 //! - [`noise`]: seeded sensor noise models (`--noise none|datasheet`).
 //! - [`metrics`]: the estimator's pose error and the map's quality against the simulated truth.
+//! - [`rig`]: the firmware's assembly for a mission (spec, planner, controller config, goal, map).
 //! - [`runner`]: the lockstep mission runner behind `rota-sim run`.
 //! - [`serve`]: the emulated devices in real time on ptys, TCP and a Unix socket (`rota-sim serve`).
 //! - [`capture`]: capture files (every byte on every link, `rota-sim run --capture`).
@@ -30,6 +32,7 @@ pub mod metrics;
 pub mod noise;
 pub mod picture;
 pub mod replay;
+pub mod rig;
 pub mod runner;
 pub mod serve;
 pub mod truth;

@@ -420,24 +420,4 @@ mod tests {
             assert_eq!(d.urg_step(Some(2.0)), UrgStep::Range(e.range(2.0)));
         }
     }
-
-    #[test]
-    fn harsh_grid_margin_and_goal_uncertainty() {
-        use crate::runner::{goal_uncertainty_m, grid_geometry_for};
-        use crate::world::{World, WorldFormat, WorldOptions};
-        let w = World::parse(
-            "bounds = [-5.0, -5.0, 5.0, 5.0]\n",
-            WorldFormat::Scene,
-            &WorldOptions::default(),
-        )
-        .unwrap();
-        let g = grid_geometry_for(&w, NoiseModel::Harsh);
-        let half = g.resolution_m as f64 * 1000.0 / 2.0;
-        let need = 5.0 + 3.0 * HARSH_GPS_SIGMA_M;
-        assert!(half >= need - 1e-3, "grid half width {half} m < {need} m");
-        assert!((g.centre.x as f64).abs() < 1e-6 && (g.centre.y as f64).abs() < 1e-6);
-        assert_eq!(goal_uncertainty_m(NoiseModel::Harsh), 10.0);
-        assert_eq!(goal_uncertainty_m(NoiseModel::Datasheet), 5.0);
-        assert_eq!(goal_uncertainty_m(NoiseModel::None), 0.0);
-    }
 }

@@ -21,7 +21,7 @@
 use crate::capture::{base_sub, Capture, CaptureLink, Event, EventKind, WORLD_HASH};
 use crate::files::read_regular_file;
 use crate::link::{ByteLink, DevicePort, Direction, HostPort};
-use crate::runner::{controller_config, firmware_goal, with_planner, PlannerRun, CYCLE_US};
+use crate::rig::{controller_config, firmware_goal, with_planner, PlannerRun, CYCLE_US};
 use crate::world::limits::MAX_WORLD_FILE_LEN;
 use rota_firmware::controller::{Controller, Maps};
 use rota_firmware::drivers::base::{BaseLink, LinkError, LinkErrorKind, STATUS_LEN, WHEELS};

@@ -5,9 +5,8 @@ use rota_firmware::drivers::gp9::{latlon_to_north_east, north_east_to_latlon, Ge
 use rota_firmware::geometry::Footprint;
 use rota_firmware::plan::PlannerKind;
 use rota_host_sim::noise::NoiseModel;
-use rota_host_sim::runner::{
-    run_mission_with, FirmwareSetup, MissionResult, MissionSpec, DEFAULT_HOME,
-};
+use rota_host_sim::rig::{FirmwareSetup, MissionSpec, DEFAULT_HOME};
+use rota_host_sim::runner::{run_mission_with, MissionResult};
 use rota_host_sim::truth::geodesy::{latlon_at, north_east_of};
 use rota_host_sim::world::{World, WorldFormat, WorldOptions};
 use std::path::Path;

@@ -33,7 +33,7 @@ use super::sharpness::{self, Sharpness};
 use super::{LogEstimator, FREE_RANGE_M, LASER_MOUNT};
 use crate::devices::urg::{UrgEmulator, UrgEmulatorConfig, DEVICE_STEPS, SCAN_PERIOD_US};
 use crate::link::ByteLink;
-use crate::runner::CYCLE_US;
+use crate::rig::CYCLE_US;
 
 /// Smallest cell the pipeline picks, metres.
 pub const MIN_CELL_M: f32 = 0.02;

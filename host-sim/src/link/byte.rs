@@ -1,4 +1,4 @@
-//! In-memory byte links between the firmware and an emulated device.
+//! In-memory byte links between the firmware and an emulated serial device.
 //!
 //! A [`ByteLink`] is a pair of queues. The firmware end ([`HostPort`]) implements
 //! `embedded-hal-nb`'s non-blocking `serial::Read<u8>` and `serial::Write<u8>`, exactly what the
