@@ -8,6 +8,7 @@
 //!   ESCs over [`devices::base::SimBase`]) that ethercrab drives in process.
 //! - [`link`]: in-memory byte links between the firmware and the emulated devices, and the taps
 //!   that observe them and the base link.
+//! - [`physics`]: the true robot's motion and what its sensors measure (runner and serve).
 //! - [`picture`]: PNG/SVG pictures of a mission (world, map, trajectory, waypoints).
 //! - [`noise`]: seeded sensor noise models (`--noise none|datasheet`).
 //! - [`metrics`]: the estimator's pose error and the map's quality against the simulated truth.
@@ -30,6 +31,7 @@ pub mod files;
 pub mod link;
 pub mod metrics;
 pub mod noise;
+pub mod physics;
 pub mod picture;
 pub mod replay;
 pub mod rig;

@@ -17,21 +17,21 @@
 //! (`ROTA_TRACE=MICROSECONDS`: that often), and `ROTA_DEBUG=1` the state at a collision, on stderr.
 
 use crate::devices::base::{SimBase, SimBaseConfig};
-use crate::devices::gp9::{Gp9Emulator, Gp9EmulatorConfig, Gp9Reading};
+use crate::devices::gp9::{Gp9Emulator, Gp9EmulatorConfig};
 use crate::devices::urg::{UrgEmulator, UrgEmulatorConfig, DEVICE_STEPS};
 use crate::ethercat::{wheel_device, YoubotSegment};
 use crate::faults::{Edge, Injector, Serial};
 pub use crate::faults::{FaultLink, Outage};
 use crate::link::{BaseTap, ByteLink, DevicePort, HostPort, LinkTaps, TappedBase};
 use crate::metrics::{gps_goal, map_quality, PoseErrorTracker};
-use crate::noise::{Noise, UrgStep};
+use crate::noise::Noise;
+use crate::physics::{gp9_reading, measure_scan, ned_yaw, sensor_pose, Step, TrueRobot};
 use crate::rig::{
     controller_config_for, firmware_goal, grid_geometry_for, with_planner_for, FirmwareSetup,
     PlannerRun, CYCLE_US, DEFAULT_HOME,
 };
 /// The mission's description lives with the rest of the firmware's assembly in [`crate::rig`].
 pub use crate::rig::{BaseBus, MissionSpec};
-use crate::truth::body::{BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M};
 use crate::world::{Pose, World};
 use rota::ethercat::{EthercatError, LockstepBase};
 use rota_firmware::controller::{Controller, FaultReason, Maps, Phase};
@@ -42,11 +42,7 @@ use rota_firmware::nav::NavMode;
 use rota_firmware::plan::{MarkerKind, Planner};
 use rota_firmware::time::Instant;
 use rota_protocol::youbot::WHEEL_COMMAND_LEN;
-use std::f64::consts::PI;
 use std::sync::atomic::Ordering;
-
-/// The URG's range limit (PP DMAX), metres.
-const URG_MAX_RANGE_M: f64 = 5.6;
 
 /// The simulated base behind one of the two [`BaseBus`]es. One per mission, so the direct
 /// variant's half kilobyte inline is no waste; the segment (tens of kB) is boxed.
@@ -460,7 +456,8 @@ fn simulate<P: Planner>(
     let mut controller =
         Controller::new(controller_config_for(nav_mode, setup), maps, planner, goal);
 
-    let mut pose = spec.start;
+    let mut robot = TrueRobot::new(spec.start);
+    let mut pose = robot.pose;
     let mut result = MissionResult {
         outcome: Outcome::Timeout,
         returned_to_start: false,
@@ -595,25 +592,25 @@ fn simulate<P: Planner>(
         // Physics: the wheels move the true robot.
         dev.base.sim_mut().advance(dt);
         let (vx, vy, w) = dev.base.sim().body_velocity();
-        let next = integrate(pose, vx, vy, w, dt);
-        if world.swept_collision(pose, next, BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M) {
-            result.collisions += 1;
-            if std::env::var_os("ROTA_DEBUG").is_some() {
-                eprintln!("collision at t={} pose={:?} next={:?} body=({vx:.3},{vy:.3},{w:.3}) cmd={:?} est={:?}", now_us, pose, next, report.command, report.pose);
+        match robot.step(world, (vx, vy, w), dt) {
+            Step::Contact { next } => {
+                result.collisions += 1;
+                if std::env::var_os("ROTA_DEBUG").is_some() {
+                    eprintln!("collision at t={} pose={:?} next={:?} body=({vx:.3},{vy:.3},{w:.3}) cmd={:?} est={:?}", now_us, pose, next, report.command, report.pose);
+                }
+                result.outcome = Outcome::Collision;
+                // The run reports where the touching step would have ended.
+                pose = next;
+                now_us += CYCLE_US;
+                break;
             }
-            result.outcome = Outcome::Collision;
-            result.min_clearance_m = 0.0;
-            pose = next;
-            now_us += CYCLE_US;
-            break;
+            // Standing still near an obstacle still counts, sampled every 100 ms.
+            Step::Moved(moved) if moved == 0.0 && now_us % 100_000 == 0 => {
+                robot.sample_clearance(world)
+            }
+            Step::Moved(_) => {}
         }
-        let moved = ((next.x - pose.x).powi(2) + (next.y - pose.y).powi(2)).sqrt();
-        result.path_length_m += moved;
-        pose = next;
-        if moved > 0.0 || now_us % 100_000 == 0 {
-            let c = world.footprint_clearance(pose, BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M);
-            result.min_clearance_m = result.min_clearance_m.min(c);
-        }
+        pose = robot.pose;
         if let Some(&(lx, ly)) = result.trajectory.last() {
             if ((pose.x - lx).powi(2) + (pose.y - ly).powi(2)).sqrt() >= 0.02 {
                 result.trajectory.push((pose.x, pose.y));
@@ -709,13 +706,14 @@ fn simulate<P: Planner>(
     }
     result.sim_time_s = now_us as f64 * 1e-6;
     result.final_pose = pose;
+    result.path_length_m = robot.path_length_m;
+    result.min_clearance_m = robot.min_clearance_m;
     result.final_error_m = ((pose.x - spec.goal.0).powi(2) + (pose.y - spec.goal.1).powi(2)).sqrt();
     result.declared_impossible = controller.planner().impossible_declared();
     result.safety_interventions = controller.nav().safety_interventions;
     result.estimator = *controller.estimator().stats();
     if result.min_clearance_m.is_infinite() {
-        result.min_clearance_m =
-            world.footprint_clearance(pose, BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M);
+        result.min_clearance_m = robot.clearance(world);
     }
     let grid = &controller.maps().grid;
     result.map_occupied = grid
@@ -794,93 +792,21 @@ fn serve_devices(
     }
     let (en, ee) = dev.noise.gps_error(dt);
     let (vx, vy, _) = dev.base.sim().body_velocity();
-    let (s, c) = pose.theta.sin_cos();
     let no_fix = dev.faults.active(FaultLink::NoFix, now_us);
-    let mut yaw = wrap(PI / 2.0 - pose.theta + dev.noise.heading_error());
+    let mut yaw = ned_yaw(pose.theta, dev.noise.heading_error());
     if dev.faults.active(FaultLink::HeadingFreeze, now_us) {
         yaw = *dev.frozen_yaw.get_or_insert(yaw);
     }
-    let reading = Gp9Reading {
-        north_m: wrong_fix.unwrap_or(pose.y + en),
-        east_m: wrong_fix.unwrap_or(pose.x + ee),
-        up_m: 0.0,
-        roll_rad: 0.0,
-        pitch_rad: 0.0,
-        yaw_ned_rad: yaw,
-        vel_north_m_s: s * vx + c * vy,
-        vel_east_m_s: c * vx - s * vy,
-        gps_status: if no_fix { 0 } else { 3 },
-        sats_used: if no_fix { 0 } else { 8 },
-        hdop: 1.2,
-    };
+    let fix = (
+        wrong_fix.unwrap_or(pose.y + en),
+        wrong_fix.unwrap_or(pose.x + ee),
+    );
+    let reading = gp9_reading(pose, (vx, vy), fix, yaw, !no_fix);
     dev.gp9.poll(now_us, &reading);
     dev.scratch.clear();
     dev.gp9.drain_output(&mut dev.scratch);
     dev.faults.serial(Serial::Gp9, now_us, &mut dev.scratch);
     dev.gp9_port.write(&dev.scratch);
-}
-
-pub(crate) use crate::truth::body::sensor_pose;
-
-/// Ray-casts one scan: raw URG readings for steps 0..=768 (mm, or error code 0 for no return
-/// within the URG's 5.6 m).
-pub(crate) fn measure_scan(
-    world: &World,
-    sensor: Pose,
-    noise: &mut Noise,
-    out: &mut [u16; DEVICE_STEPS],
-) {
-    for (step, v) in out.iter_mut().enumerate() {
-        let bearing = (step as f64 - 384.0) * 2.0 * PI / 1024.0;
-        let hit = world.raycast(
-            (sensor.x, sensor.y),
-            sensor.theta + bearing,
-            URG_MAX_RANGE_M,
-        );
-        *v = match noise.urg_step(hit) {
-            UrgStep::Range(r) => {
-                let mm = (r * 1000.0).round();
-                if mm > 5600.0 {
-                    0
-                } else if mm < 20.0 {
-                    // Too close to measure: the URG's "step cannot be measured" code.
-                    19
-                } else {
-                    mm as u16
-                }
-            }
-            UrgStep::NoReturn => 0,
-            UrgStep::Code(c) => c,
-        };
-    }
-}
-
-/// Moves `pose` by the robot-frame twist (vx, vy, w) held for `dt` seconds (exact for a constant
-/// twist).
-pub fn integrate(pose: Pose, vx: f64, vy: f64, w: f64, dt: f64) -> Pose {
-    let dth = w * dt;
-    let (dx, dy) = if dth.abs() < 1e-9 {
-        (vx * dt, vy * dt)
-    } else {
-        let (s, c) = dth.sin_cos();
-        ((vx * s - vy * (1.0 - c)) / w, (vx * (1.0 - c) + vy * s) / w)
-    };
-    let (s, c) = pose.theta.sin_cos();
-    Pose {
-        x: pose.x + c * dx - s * dy,
-        y: pose.y + s * dx + c * dy,
-        theta: wrap(pose.theta + dth),
-    }
-}
-
-pub(crate) fn wrap(a: f64) -> f64 {
-    let mut a = a % (2.0 * PI);
-    if a > PI {
-        a -= 2.0 * PI;
-    } else if a <= -PI {
-        a += 2.0 * PI;
-    }
-    a
 }
 
 /// The `p`-th percentile (0..=100) of `samples`, or 0 for none.
@@ -897,36 +823,6 @@ pub fn percentile(samples: &[u64], p: f64) -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn integration_of_a_constant_twist_is_exact() {
-        // A quarter circle of radius 1 m: vx = 1 m/s, w = 1 rad/s, for π/2 s.
-        let p = integrate(
-            Pose {
-                x: 0.0,
-                y: 0.0,
-                theta: 0.0,
-            },
-            1.0,
-            0.0,
-            1.0,
-            PI / 2.0,
-        );
-        assert!((p.x - 1.0).abs() < 1e-9 && (p.y - 1.0).abs() < 1e-9);
-        assert!((p.theta - PI / 2.0).abs() < 1e-9);
-        let q = integrate(
-            Pose {
-                x: 0.0,
-                y: 0.0,
-                theta: PI / 2.0,
-            },
-            0.0,
-            1.0,
-            0.0,
-            2.0,
-        );
-        assert!((q.x + 2.0).abs() < 1e-9 && q.y.abs() < 1e-9);
-    }
 
     #[test]
     fn percentiles() {

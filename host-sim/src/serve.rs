@@ -46,13 +46,11 @@ use crate::devices::urg::{UrgEmulator, UrgEmulatorConfig, DEVICE_STEPS};
 use crate::ethercat::raw::{run_before_ordinary_threads, serve_segment, RawCounters, RawSocket};
 use crate::ethercat::YoubotSegment;
 use crate::noise::{Noise, NoiseModel};
+use crate::physics::{gp9_reading, measure_scan, ned_yaw, sensor_pose, Step, TrueRobot};
 use crate::rig::{CYCLE_US, DEFAULT_HOME};
-use crate::runner::{integrate, measure_scan, sensor_pose, wrap};
-use crate::truth::body::{BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M};
 use crate::world::{Pose, World};
 use rota_firmware::drivers::base::BaseLink;
 use rota_firmware::drivers::gp9::GeoPoint;
-use std::f64::consts::PI;
 use std::io::{self, ErrorKind, Read, Write};
 use std::net::{SocketAddr, TcpListener, TcpStream};
 use std::os::unix::net::{UnixListener, UnixStream};
@@ -433,11 +431,9 @@ struct Sim<'w> {
     world: &'w World,
     segment: Arc<Mutex<YoubotSegment>>,
     noise: Noise,
-    pose: Pose,
+    robot: TrueRobot,
     gps_error: (f64, f64),
     collided: bool,
-    path_length_m: f64,
-    min_clearance_m: f64,
     scans: u64,
 }
 
@@ -460,29 +456,14 @@ impl Sim<'_> {
         if self.collided {
             return;
         }
-        let next = integrate(self.pose, vx, vy, w, dt);
-        if self
-            .world
-            .swept_collision(self.pose, next, BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M)
-        {
+        if let Step::Contact { .. } = self.robot.step(self.world, (vx, vy, w), dt) {
             // The robot stays where it touched; the outcome is final.
             self.collided = true;
-            self.min_clearance_m = 0.0;
-            return;
-        }
-        let moved = ((next.x - self.pose.x).powi(2) + (next.y - self.pose.y).powi(2)).sqrt();
-        self.path_length_m += moved;
-        self.pose = next;
-        if moved > 0.0 {
-            let c =
-                self.world
-                    .footprint_clearance(self.pose, BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M);
-            self.min_clearance_m = self.min_clearance_m.min(c);
         }
     }
 
     fn poll_urg(&mut self, urg: &mut UrgEmulator, now_us: u64, out: &mut Vec<u8>) {
-        let sensor = sensor_pose(self.pose);
+        let sensor = sensor_pose(self.robot.pose);
         let (world, noise, scans) = (self.world, &mut self.noise, &mut self.scans);
         urg.poll(now_us, &mut |r: &mut [u16; DEVICE_STEPS]| {
             measure_scan(world, sensor, noise, r);
@@ -494,21 +475,10 @@ impl Sim<'_> {
     fn gp9_reading(&mut self) -> Gp9Reading {
         let (vx, vy, _) = lock(&self.segment).base().body_velocity();
         let (vx, vy) = if self.collided { (0.0, 0.0) } else { (vx, vy) };
-        let (s, c) = self.pose.theta.sin_cos();
+        let pose = self.robot.pose;
         let (en, ee) = self.gps_error;
-        Gp9Reading {
-            north_m: self.pose.y + en,
-            east_m: self.pose.x + ee,
-            up_m: 0.0,
-            roll_rad: 0.0,
-            pitch_rad: 0.0,
-            yaw_ned_rad: wrap(PI / 2.0 - self.pose.theta + self.noise.heading_error()),
-            vel_north_m_s: s * vx + c * vy,
-            vel_east_m_s: c * vx - s * vy,
-            gps_status: 3,
-            sats_used: 8,
-            hdop: 1.2,
-        }
+        let yaw = ned_yaw(pose.theta, self.noise.heading_error());
+        gp9_reading(pose, (vx, vy), (pose.y + en, pose.x + ee), yaw, true)
     }
 
     fn speed(&self) -> f64 {
@@ -672,17 +642,12 @@ pub fn serve(
         world,
         segment: segment.clone(),
         noise: Noise::new(spec.noise, spec.seed),
-        pose: spec.start,
+        robot: TrueRobot::new(spec.start),
         gps_error: (0.0, 0.0),
         collided: false,
-        path_length_m: 0.0,
-        min_clearance_m: world.footprint_clearance(
-            spec.start,
-            BODY_HALF_LENGTH_M,
-            BODY_HALF_WIDTH_M,
-        ),
         scans: 0,
     };
+    sim.robot.sample_clearance(world);
     let mut tcp_clients: Vec<TcpClient> = Vec::new();
     let mut input = Vec::with_capacity(4096);
     let mut output = Vec::with_capacity(8192);
@@ -793,9 +758,9 @@ pub fn serve(
             eprint!(
                 "\r  served {:7.1} s  ({:.2}, {:.2}, {:.2})  {} scans{}        ",
                 now.as_secs_f64(),
-                sim.pose.x,
-                sim.pose.y,
-                sim.pose.theta,
+                sim.robot.pose.x,
+                sim.robot.pose.y,
+                sim.robot.pose.theta,
                 sim.scans,
                 if sim.collided { "  COLLISION" } else { "" }
             );
@@ -820,7 +785,7 @@ pub fn serve(
     drop(cleanup);
 
     let final_error_m = spec.goal.map_or(0.0, |(gx, gy)| {
-        ((sim.pose.x - gx).powi(2) + (sim.pose.y - gy).powi(2)).sqrt()
+        ((sim.robot.pose.x - gx).powi(2) + (sim.robot.pose.y - gy).powi(2)).sqrt()
     });
     let final_speed_m_s = sim.speed();
     let ethercat = spec.base_ethercat.as_ref().map(|iface| {
@@ -849,13 +814,13 @@ pub fn serve(
     };
     Ok(ServeResult {
         outcome,
-        path_length_m: sim.path_length_m,
+        path_length_m: sim.robot.path_length_m,
         sim_time_s: sim_us as f64 * 1e-6,
         scans: sim.scans,
         collisions: u32::from(sim.collided),
-        min_clearance_m: sim.min_clearance_m,
+        min_clearance_m: sim.robot.min_clearance_m,
         final_error_m,
-        final_pose: sim.pose,
+        final_pose: sim.robot.pose,
         final_speed_m_s,
         ethercat,
     })
@@ -1233,15 +1198,13 @@ mod tests {
             world: &world,
             segment: segment.clone(),
             noise: Noise::new(NoiseModel::None, 0),
-            pose: Pose {
+            robot: TrueRobot::new(Pose {
                 x: 0.0,
                 y: 0.0,
                 theta: 0.0,
-            },
+            }),
             gps_error: (0.0, 0.0),
             collided: false,
-            path_length_m: 0.0,
-            min_clearance_m: f64::INFINITY,
             scans: 0,
         };
         let mut statuses = [[0u8; 16]; 4];
@@ -1255,16 +1218,16 @@ mod tests {
                 break;
             }
         }
-        assert!(sim.collided, "never reached the box: {:?}", sim.pose);
+        assert!(sim.collided, "never reached the box: {:?}", sim.robot.pose);
         assert!(sim.speed() == 0.0);
-        let front = sim.pose.x + BODY_HALF_LENGTH_M;
+        let front = sim.robot.pose.x + crate::truth::body::BODY_HALF_LENGTH_M;
         assert!(
             front <= 1.4 + 1e-9 && front > 1.3,
             "front at {front}, box face at 1.4"
         );
-        assert!(sim.path_length_m > 0.9 && sim.path_length_m < 1.2);
-        assert_eq!(sim.min_clearance_m, 0.0);
-        let frozen = sim.pose;
+        assert!(sim.robot.path_length_m > 0.9 && sim.robot.path_length_m < 1.2);
+        assert_eq!(sim.robot.min_clearance_m, 0.0);
+        let frozen = sim.robot.pose;
         for _ in 0..50 {
             lock(&segment)
                 .base_mut()
@@ -1272,6 +1235,6 @@ mod tests {
                 .unwrap();
             sim.step();
         }
-        assert_eq!((sim.pose.x, sim.pose.y), (frozen.x, frozen.y));
+        assert_eq!((sim.robot.pose.x, sim.robot.pose.y), (frozen.x, frozen.y));
     }
 }

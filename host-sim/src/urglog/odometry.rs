@@ -76,7 +76,7 @@ impl DiffDriveOdometry {
             let mid = self.theta_rad + 0.5 * dth;
             self.x_m += chord * mid.cos();
             self.y_m += chord * mid.sin();
-            self.theta_rad = crate::runner::wrap(self.theta_rad + dth);
+            self.theta_rad = crate::physics::wrap(self.theta_rad + dth);
             self.path_m += d.abs();
         }
         self.last = Some((left, right));
