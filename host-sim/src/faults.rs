@@ -25,7 +25,7 @@
 //! | `frames` | process-data frames lost | rate per cycle (0.05) |
 //! | `safeop` | a SubDevice out of OP (the bus reports "not operational") | — |
 
-use crate::noise::Rng;
+use crate::rng::Rng;
 
 /// One fault, active from `from_s` to `to_s`.
 #[derive(Debug, Clone, Copy, PartialEq)]

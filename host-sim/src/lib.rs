@@ -11,6 +11,8 @@
 //! - [`physics`]: the true robot's motion and what its sensors measure (runner and serve).
 //! - [`picture`]: PNG/SVG pictures of a mission (world, map, trajectory, waypoints).
 //! - [`noise`]: seeded sensor noise models (`--noise none|datasheet`).
+//! - [`rng`]: the one seeded random number generator (splitmix64).
+//! - [`stack`]: runs the firmware on a thread with a stack its maps fit in.
 //! - [`metrics`]: the estimator's pose error and the map's quality against the simulated truth.
 //! - [`rig`]: the firmware's assembly for a mission (spec, planner, controller config, goal, map).
 //! - [`runner`]: the lockstep mission runner behind `rota-sim run`.
@@ -35,8 +37,10 @@ pub mod physics;
 pub mod picture;
 pub mod replay;
 pub mod rig;
+pub mod rng;
 pub mod runner;
 pub mod serve;
+pub mod stack;
 pub mod truth;
 pub mod urglog;
 pub mod world;

@@ -22,6 +22,7 @@ use crate::capture::{base_sub, Capture, CaptureLink, Event, EventKind, WORLD_HAS
 use crate::files::read_regular_file;
 use crate::link::{ByteLink, DevicePort, Direction, HostPort};
 use crate::rig::{controller_config, firmware_goal, with_planner, PlannerRun, CYCLE_US};
+use crate::stack::{on_big_stack, FIRMWARE_STACK_BYTES};
 use crate::world::limits::MAX_WORLD_FILE_LEN;
 use rota_firmware::controller::{Controller, Maps};
 use rota_firmware::drivers::base::{BaseLink, LinkError, LinkErrorKind, STATUS_LEN, WHEELS};
@@ -166,12 +167,8 @@ pub fn replay(capture: &Capture) -> Result<ReplayOutcome, ReplayError> {
     if !(cx.is_finite() && cy.is_finite() && res.is_finite() && res > 0.0) {
         return Err(ReplayError::BadGrid);
     }
-    Ok(std::thread::scope(|s| {
-        std::thread::Builder::new()
-            .stack_size(256 << 20)
-            .spawn_scoped(s, || replay_on_this_thread(capture))
-            .map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
-            .unwrap_or_else(|e| panic!("cannot spawn the replay thread: {e}"))
+    Ok(on_big_stack(FIRMWARE_STACK_BYTES, "replay", || {
+        replay_on_this_thread(capture)
     }))
 }
 

@@ -32,6 +32,7 @@ use crate::rig::{
 };
 /// The mission's description lives with the rest of the firmware's assembly in [`crate::rig`].
 pub use crate::rig::{BaseBus, MissionSpec};
+use crate::stack::{on_big_stack, FIRMWARE_STACK_BYTES};
 use crate::world::{Pose, World};
 use rota::ethercat::{EthercatError, LockstepBase};
 use rota_firmware::controller::{Controller, FaultReason, Maps, Phase};
@@ -332,12 +333,8 @@ pub fn run_mission_with(
     taps: Option<LinkTaps>,
     setup: &FirmwareSetup,
 ) -> MissionResult {
-    std::thread::scope(|s| {
-        std::thread::Builder::new()
-            .stack_size(256 << 20)
-            .spawn_scoped(s, || run_on_this_thread(world, spec, taps, setup))
-            .map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
-            .unwrap_or_else(|e| panic!("cannot spawn the simulation thread: {e}"))
+    on_big_stack(FIRMWARE_STACK_BYTES, "simulation", || {
+        run_on_this_thread(world, spec, taps, setup)
     })
 }
 
@@ -498,7 +495,7 @@ fn simulate<P: Planner>(
     let max_us = (spec.max_sim_time_s * 1e6) as u64;
     let mut now_us = 0u64;
     let mut fault_since: Option<u64> = None;
-    let mut wrong_ticks = crate::noise::Rng::new(spec.seed ^ 0x7469_636b);
+    let mut wrong_ticks = crate::rng::Rng::new(spec.seed ^ 0x7469_636b);
     let mut last_phase: Option<Phase> = None;
     // ROTA_TRACE traces once per simulated second, ROTA_TRACE=MICROSECONDS that often; read once,
     // not every cycle.

@@ -20,13 +20,14 @@
 //!   over-current stop the motor. I²t is cleared by SAP 29, bit 16 by SAP 158, the others by
 //!   [`SimBase::clear_fault`].
 //! - Wheel slip: each wheel's ground speed is its rim speed times (1 − slip·u), u uniform in
-//!   [0, 1) drawn per wheel per [`SimBase::advance`] from a seeded splitmix64, minus the wheel's
+//!   [0, 1) drawn per wheel per [`SimBase::advance`] from a seeded splitmix64 ([`crate::rng`]), minus the wheel's
 //!   constant [`SimBaseConfig::grip_bias`]. Encoders see the motor, so slip makes odometry
 //!   overestimate motion.
 //!
 //! The true body velocity comes from this module's own mecanum forward kinematics in f64
 //! (youbot.md §2), written independently of the firmware's f32 code.
 
+use crate::rng::Rng;
 use core::convert::Infallible;
 
 use rota_firmware::drivers::base::{BaseLink, LinkError, STATUS_LEN};
@@ -91,25 +92,6 @@ impl Default for SimBaseConfig {
                 version: 200,
             },
         }
-    }
-}
-
-/// splitmix64: tiny, seeded, deterministic.
-#[derive(Debug, Clone)]
-struct SplitMix(u64);
-
-impl SplitMix {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [0, 1).
-    fn next_f64(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
     }
 }
 
@@ -239,7 +221,7 @@ impl Wheel {
 pub struct SimBase {
     config: SimBaseConfig,
     wheels: [Wheel; 4],
-    rng: SplitMix,
+    rng: Rng,
     time_s: f64,
     last_exchange_s: f64,
     timeout_ms: i32,
@@ -272,7 +254,7 @@ impl SimBase {
         Self {
             config,
             wheels: [w.clone(), w.clone(), w.clone(), w],
-            rng: SplitMix(config.seed),
+            rng: Rng::from_state(config.seed),
             time_s: 0.0,
             last_exchange_s: 0.0,
             timeout_ms: config.timeout_ms,
@@ -317,7 +299,7 @@ impl SimBase {
                 }
             }
             w.grip = if slip > 0.0 {
-                1.0 - slip * self.rng.next_f64()
+                1.0 - slip * self.rng.uniform()
             } else {
                 1.0
             } - self.config.grip_bias[i];

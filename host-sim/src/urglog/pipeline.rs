@@ -34,6 +34,7 @@ use super::{LogEstimator, FREE_RANGE_M, LASER_MOUNT};
 use crate::devices::urg::{UrgEmulator, UrgEmulatorConfig, DEVICE_STEPS, SCAN_PERIOD_US};
 use crate::link::ByteLink;
 use crate::rig::CYCLE_US;
+use crate::stack::on_big_stack;
 
 /// Smallest cell the pipeline picks, metres.
 pub const MIN_CELL_M: f32 = 0.02;
@@ -155,12 +156,9 @@ pub fn map_log(
     config: &PipelineConfig,
     estimators: Vec<Box<dyn LogEstimator + Send>>,
 ) -> LogMapping {
-    std::thread::scope(|s| {
-        std::thread::Builder::new()
-            .stack_size(64 << 20)
-            .spawn_scoped(s, || map_on_this_thread(log, config, estimators))
-            .map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
-            .unwrap_or_else(|e| panic!("cannot spawn the mapping thread: {e}"))
+    // The grids alone, no planner: a quarter of the firmware's stack is room enough.
+    on_big_stack(64 << 20, "mapping", || {
+        map_on_this_thread(log, config, estimators)
     })
 }
 

@@ -22,7 +22,7 @@ use std::fmt::Write as _;
 
 use super::shortest::{footprint_route_exists, shortest_path_m};
 use super::{World, WorldFormat, WorldOptions};
-use crate::noise::Rng;
+use crate::rng::Rng;
 
 /// Smallest clearance (m) between the start footprint and any obstacle.
 pub const START_CLEARANCE_M: f64 = 0.45;
