@@ -16,100 +16,34 @@
 //! error and counters, the route and the last match once per simulated second
 //! (`ROTA_TRACE=MICROSECONDS`: that often), and `ROTA_DEBUG=1` the state at a collision, on stderr.
 
-use crate::capture::{BaseTap, TappedBase};
 use crate::devices::base::{SimBase, SimBaseConfig};
-use crate::devices::gp9::{Gp9Emulator, Gp9EmulatorConfig, Gp9Reading};
+use crate::devices::gp9::{Gp9Emulator, Gp9EmulatorConfig};
 use crate::devices::urg::{UrgEmulator, UrgEmulatorConfig, DEVICE_STEPS};
 use crate::ethercat::{wheel_device, YoubotSegment};
 use crate::faults::{Edge, Injector, Serial};
 pub use crate::faults::{FaultLink, Outage};
-use crate::link::{ByteLink, DevicePort, HostPort, Tap};
+use crate::link::{BaseTap, ByteLink, DevicePort, HostPort, LinkTaps, TappedBase};
 use crate::metrics::{gps_goal, map_quality, PoseErrorTracker};
-use crate::noise::{Noise, NoiseModel, UrgStep};
+use crate::noise::Noise;
+use crate::physics::{gp9_reading, measure_scan, ned_yaw, sensor_pose, Step, TrueRobot};
+use crate::rig::{
+    controller_config_for, firmware_goal, grid_geometry_for, with_planner_for, FirmwareSetup,
+    PlannerRun, CYCLE_US, DEFAULT_HOME,
+};
+/// The mission's description lives with the rest of the firmware's assembly in [`crate::rig`].
+pub use crate::rig::{BaseBus, MissionSpec};
+use crate::stack::{on_big_stack, FIRMWARE_STACK_BYTES};
 use crate::world::{Pose, World};
 use rota::ethercat::{EthercatError, LockstepBase};
-use rota_firmware::controller::{Controller, ControllerConfig, FaultReason, Goal, Maps, Phase};
+use rota_firmware::controller::{Controller, FaultReason, Maps, Phase};
 use rota_firmware::drivers::base::{BaseLink, BaseState, LinkError, STATUS_LEN, WHEELS};
-use rota_firmware::drivers::gp9::{north_east_to_latlon, GeoPoint};
-use rota_firmware::geometry::{Point2, BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M, URG_MOUNT};
-use rota_firmware::map::{ClearanceGrid, GridGeometry, OccupancyGrid};
+use rota_firmware::drivers::gp9::GeoPoint;
+use rota_firmware::map::{ClearanceGrid, OccupancyGrid};
 use rota_firmware::nav::NavMode;
-use rota_firmware::plan::clearway::{ClearwayConfig, ClearwayPlanner};
-use rota_firmware::plan::thesis::{ThesisConfig, ThesisPlanner};
-use rota_firmware::plan::{MarkerKind, Planner, PlannerKind};
+use rota_firmware::plan::{MarkerKind, Planner};
 use rota_firmware::time::Instant;
 use rota_protocol::youbot::WHEEL_COMMAND_LEN;
-use std::f64::consts::PI;
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::Arc;
-
-/// Simulated time per control cycle, microseconds.
-pub const CYCLE_US: u64 = 10_000;
-/// The URG's range limit (PP DMAX), metres.
-const URG_MAX_RANGE_M: f64 = 5.6;
-
-/// GP9 home used when the world sets none: 38.75° N, 9.125° W (Lisbon). Both are exact in
-/// float32, the GP9's register format, so reading the home back loses nothing.
-pub const DEFAULT_HOME: GeoPoint = GeoPoint {
-    lat_deg: 38.75,
-    lon_deg: -9.125,
-};
-
-/// Everything a mission needs.
-#[derive(Debug, Clone)]
-pub struct MissionSpec {
-    /// Start pose, world frame.
-    pub start: Pose,
-    /// Goal, world frame, metres.
-    pub goal: (f64, f64),
-    /// Which planner.
-    pub planner: PlannerKind,
-    /// Noise model.
-    pub noise: NoiseModel,
-    /// Seed for every noise source.
-    pub seed: u64,
-    /// Longest simulated time before the run ends as `timeout`, seconds.
-    pub max_sim_time_s: f64,
-    /// Give the firmware the goal as latitude/longitude (through the GP9 home), as on the robot.
-    pub goal_as_latlon: bool,
-    /// Print progress to stderr.
-    pub progress: bool,
-    /// Link outages to inject (`--faults`).
-    pub faults: Vec<Outage>,
-    /// How the firmware reaches the simulated wheel controllers (`--base`).
-    pub base: BaseBus,
-}
-
-/// How the firmware reaches the simulated wheel controllers.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum BaseBus {
-    /// The firmware's `BaseLink` calls go straight to the simulated TMCM-1632s (their process
-    /// data and TMCL bytes, no bus).
-    #[default]
-    Direct,
-    /// Through the `rota` program's EtherCAT master (ethercrab) and the emulated EtherCAT
-    /// segment, one bus cycle per firmware exchange: the deployed code path.
-    EtherCat,
-}
-
-impl BaseBus {
-    /// Parses `--base`: `direct` or `ethercat`.
-    pub fn from_name(s: &str) -> Option<Self> {
-        match s {
-            "direct" => Some(Self::Direct),
-            "ethercat" => Some(Self::EtherCat),
-            _ => None,
-        }
-    }
-
-    /// The name `--base` takes.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Direct => "direct",
-            Self::EtherCat => "ethercat",
-        }
-    }
-}
+use std::sync::atomic::Ordering;
 
 /// The simulated base behind one of the two [`BaseBus`]es. One per mission, so the direct
 /// variant's half kilobyte inline is no waste; the segment (tens of kB) is boxed.
@@ -386,34 +320,6 @@ pub struct MissionResult {
     pub bad_packets: u64,
 }
 
-/// The fine grid geometry for a world: the thesis's 1 cm cells where the world fits in 10 m,
-/// otherwise the smallest cell that covers the world's bounds. With GPS noise the firmware's frame
-/// is off the true one by the GPS error, so the grid covers a margin of three standard deviations
-/// around the world too (6.4 m under datasheet noise, 12.7 m under harsh noise), or a biased start
-/// would fall off the map.
-pub fn grid_geometry_for(world: &World, noise: NoiseModel) -> GridGeometry {
-    let margin = 3.0 * noise.gps_sigma_m();
-    let [x0, y0, x1, y1] = world.bounds();
-    let (x0, y0, x1, y1) = (x0 - margin, y0 - margin, x1 + margin, y1 + margin);
-    let cells = OccupancyGrid::<1001, 1001>::WIDTH as f64 - 1.0;
-    let span = (x1 - x0).max(y1 - y0);
-    let res = (span / cells).max(0.01);
-    // Round up to a tenth of a millimetre so the figure prints cleanly.
-    let res = (res * 1e4).ceil() / 1e4;
-    // The thesis's 10 m map centred on the origin only where it covers the world: a small world
-    // off the origin (a cropped Moving AI map) gets a map centred on itself.
-    let origin_fits = x0 >= -5.0 && y0 >= -5.0 && x1 <= 5.0 && y1 <= 5.0;
-    let centre = if span <= 10.0 && origin_fits {
-        Point2::new(0.0, 0.0)
-    } else {
-        Point2::new(((x0 + x1) / 2.0) as f32, ((y0 + y1) / 2.0) as f32)
-    };
-    GridGeometry {
-        centre,
-        resolution_m: res as f32,
-    }
-}
-
 /// Runs one mission in `world` (see the module docs).
 ///
 /// Builds the megabyte-sized maps and planner on a thread with a large stack, so it may be called
@@ -455,82 +361,36 @@ pub fn run_mission_observed(
     taps: Option<LinkTaps>,
     observer: Option<&mut (dyn MissionObserver + Send)>,
 ) -> MissionResult {
-    std::thread::scope(|s| {
-        std::thread::Builder::new()
-            .stack_size(256 << 20)
-            .spawn_scoped(s, || run_on_this_thread(world, spec, taps, observer))
-            .map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
-            .unwrap_or_else(|e| panic!("cannot spawn the simulation thread: {e}"))
+    run_full(world, spec, taps, &FirmwareSetup::default(), observer)
+}
+
+/// [`run_mission`] with a firmware told `setup` about the robot (the simulated robot itself stays
+/// the true one).
+pub fn run_mission_with(
+    world: &World,
+    spec: &MissionSpec,
+    taps: Option<LinkTaps>,
+    setup: &FirmwareSetup,
+) -> MissionResult {
+    run_full(world, spec, taps, setup, None)
+}
+
+fn run_full(
+    world: &World,
+    spec: &MissionSpec,
+    taps: Option<LinkTaps>,
+    setup: &FirmwareSetup,
+    observer: Option<&mut (dyn MissionObserver + Send)>,
+) -> MissionResult {
+    on_big_stack(FIRMWARE_STACK_BYTES, "simulation", || {
+        run_on_this_thread(world, spec, taps, setup, observer)
     })
-}
-
-/// Observers for the three links' bytes (for capture files).
-pub struct LinkTaps {
-    /// URG link.
-    pub urg: Box<dyn Tap + Send>,
-    /// GP9 link.
-    pub gp9: Box<dyn Tap + Send>,
-    /// Base link (process-data exchanges and mailbox transactions).
-    pub base: Box<dyn BaseTap + Send>,
-    /// Simulated time, µs: set at the start of every cycle, so taps can stamp what they see.
-    pub clock: Arc<AtomicU64>,
-}
-
-/// Something to run with the planner a [`PlannerKind`] names (the runner and replay build the
-/// firmware the same way through [`with_planner`]).
-pub trait PlannerRun {
-    /// What the run returns.
-    type Output;
-    /// Runs with `planner` and the navigation mode that goes with it.
-    fn run<P: Planner>(self, planner: &mut P, nav_mode: NavMode) -> Self::Output;
-}
-
-/// Builds the planner `kind` names, configured as a robot with the GPS that `noise` models would
-/// be, and runs `r` with it.
-pub fn with_planner<R: PlannerRun>(kind: PlannerKind, noise: NoiseModel, r: R) -> R::Output {
-    match kind {
-        PlannerKind::Clearway => {
-            let config = ClearwayConfig {
-                goal_uncertainty_m: goal_uncertainty_m(noise),
-                ..ClearwayConfig::default()
-            };
-            let mut planner = Box::new(ClearwayPlanner::new(config));
-            r.run(&mut *planner, NavMode::Omni)
-        }
-        PlannerKind::Thesis => {
-            let mut planner = Box::new(ThesisPlanner::new(ThesisConfig::default()));
-            r.run(&mut *planner, NavMode::Thesis)
-        }
-    }
-}
-
-/// How far the true goal may lie from the one the firmware is given, metres: twice the GP9's
-/// CEP (about 94 % of fixes): 5 m under datasheet noise, 10 m under harsh noise, nothing with a
-/// perfect GPS.
-pub fn goal_uncertainty_m(noise: NoiseModel) -> f32 {
-    (2.0 * noise.gps_cep_m()) as f32
-}
-
-/// The controller configuration of a simulated mission.
-pub fn controller_config(nav_mode: NavMode) -> ControllerConfig {
-    ControllerConfig {
-        nav_mode,
-        ..Default::default()
-    }
-}
-
-/// The goal as the firmware gets it: world metres, or latitude/longitude through `home`.
-pub fn firmware_goal(goal: (f64, f64), as_latlon: bool, home: GeoPoint) -> Goal {
-    if as_latlon {
-        Goal::LatLon(north_east_to_latlon(home, goal.1, goal.0))
-    } else {
-        Goal::Metres(Point2::new(goal.0 as f32, goal.1 as f32))
-    }
 }
 
 struct Mission<'w, 'o> {
     world: &'w World,
     spec: &'w MissionSpec,
+    setup: &'w FirmwareSetup,
     taps: Option<LinkTaps>,
     maps: Box<Maps>,
     observer: Option<&'o mut (dyn MissionObserver + Send)>,
@@ -538,16 +398,8 @@ struct Mission<'w, 'o> {
 
 impl PlannerRun for Mission<'_, '_> {
     type Output = MissionResult;
-    fn run<P: Planner>(mut self, planner: &mut P, nav_mode: NavMode) -> MissionResult {
-        simulate(
-            self.world,
-            self.spec,
-            self.taps,
-            &mut self.maps,
-            planner,
-            nav_mode,
-            self.observer,
-        )
+    fn run<P: Planner>(self, planner: &mut P, nav_mode: NavMode) -> MissionResult {
+        simulate(self, planner, nav_mode)
     }
 }
 
@@ -555,6 +407,7 @@ fn run_on_this_thread(
     world: &World,
     spec: &MissionSpec,
     taps: Option<LinkTaps>,
+    setup: &FirmwareSetup,
     observer: Option<&mut (dyn MissionObserver + Send)>,
 ) -> MissionResult {
     let geometry = grid_geometry_for(world, spec.noise);
@@ -566,11 +419,12 @@ fn run_on_this_thread(
     let mission = Mission {
         world,
         spec,
+        setup,
         taps,
         maps,
         observer,
     };
-    with_planner(spec.planner, spec.noise, mission)
+    with_planner_for(spec.planner, spec.noise, setup, mission)
 }
 
 struct Devices {
@@ -590,14 +444,19 @@ struct Devices {
 }
 
 fn simulate<P: Planner>(
-    world: &World,
-    spec: &MissionSpec,
-    taps: Option<LinkTaps>,
-    maps: &mut Maps,
+    mission: Mission<'_, '_>,
     planner: &mut P,
     nav_mode: NavMode,
-    mut observer: Option<&mut (dyn MissionObserver + Send)>,
 ) -> MissionResult {
+    let Mission {
+        world,
+        spec,
+        setup,
+        taps,
+        mut maps,
+        mut observer,
+    } = mission;
+    let maps = &mut *maps;
     let home = world
         .gp9_home()
         .map(|(lat_deg, lon_deg)| GeoPoint { lat_deg, lon_deg })
@@ -640,9 +499,11 @@ fn simulate<P: Planner>(
         scratch: Vec::with_capacity(4096),
     };
     let goal = firmware_goal(spec.goal, spec.goal_as_latlon, home);
-    let mut controller = Controller::new(controller_config(nav_mode), maps, planner, goal);
+    let mut controller =
+        Controller::new(controller_config_for(nav_mode, setup), maps, planner, goal);
 
-    let mut pose = spec.start;
+    let mut robot = TrueRobot::new(spec.start);
+    let mut pose = robot.pose;
     let mut result = MissionResult {
         outcome: Outcome::Timeout,
         returned_to_start: false,
@@ -684,7 +545,7 @@ fn simulate<P: Planner>(
     let max_us = (spec.max_sim_time_s * 1e6) as u64;
     let mut now_us = 0u64;
     let mut fault_since: Option<u64> = None;
-    let mut wrong_ticks = crate::noise::Rng::new(spec.seed ^ 0x7469_636b);
+    let mut wrong_ticks = crate::rng::Rng::new(spec.seed ^ 0x7469_636b);
     let mut last_phase: Option<Phase> = None;
     // ROTA_TRACE traces once per simulated second, ROTA_TRACE=MICROSECONDS that often; read once,
     // not every cycle.
@@ -807,34 +668,25 @@ fn simulate<P: Planner>(
         // Physics: the wheels move the true robot.
         dev.base.sim_mut().advance(dt);
         let (vx, vy, w) = dev.base.sim().body_velocity();
-        let next = integrate(pose, vx, vy, w, dt);
-        if world.swept_collision(
-            pose,
-            next,
-            BODY_HALF_LENGTH_M as f64,
-            BODY_HALF_WIDTH_M as f64,
-        ) {
-            result.collisions += 1;
-            if std::env::var_os("ROTA_DEBUG").is_some() {
-                eprintln!("collision at t={} pose={:?} next={:?} body=({vx:.3},{vy:.3},{w:.3}) cmd={:?} est={:?}", now_us, pose, next, report.command, report.pose);
+        match robot.step(world, (vx, vy, w), dt) {
+            Step::Contact { next } => {
+                result.collisions += 1;
+                if std::env::var_os("ROTA_DEBUG").is_some() {
+                    eprintln!("collision at t={} pose={:?} next={:?} body=({vx:.3},{vy:.3},{w:.3}) cmd={:?} est={:?}", now_us, pose, next, report.command, report.pose);
+                }
+                result.outcome = Outcome::Collision;
+                // The run reports where the touching step would have ended.
+                pose = next;
+                now_us += CYCLE_US;
+                break;
             }
-            result.outcome = Outcome::Collision;
-            result.min_clearance_m = 0.0;
-            pose = next;
-            now_us += CYCLE_US;
-            break;
+            // Standing still near an obstacle still counts, sampled every 100 ms.
+            Step::Moved(moved) if moved == 0.0 && now_us % 100_000 == 0 => {
+                robot.sample_clearance(world)
+            }
+            Step::Moved(_) => {}
         }
-        let moved = ((next.x - pose.x).powi(2) + (next.y - pose.y).powi(2)).sqrt();
-        result.path_length_m += moved;
-        pose = next;
-        if moved > 0.0 || now_us % 100_000 == 0 {
-            let c = world.footprint_clearance(
-                pose,
-                BODY_HALF_LENGTH_M as f64,
-                BODY_HALF_WIDTH_M as f64,
-            );
-            result.min_clearance_m = result.min_clearance_m.min(c);
-        }
+        pose = robot.pose;
         if let Some(&(lx, ly)) = result.trajectory.last() {
             if ((pose.x - lx).powi(2) + (pose.y - ly).powi(2)).sqrt() >= 0.02 {
                 result.trajectory.push((pose.x, pose.y));
@@ -927,13 +779,14 @@ fn simulate<P: Planner>(
     }
     result.sim_time_s = now_us as f64 * 1e-6;
     result.final_pose = pose;
+    result.path_length_m = robot.path_length_m;
+    result.min_clearance_m = robot.min_clearance_m;
     result.final_error_m = ((pose.x - spec.goal.0).powi(2) + (pose.y - spec.goal.1).powi(2)).sqrt();
     result.declared_impossible = controller.planner().impossible_declared();
     result.safety_interventions = controller.nav().safety_interventions;
     result.estimator = *controller.estimator().stats();
     if result.min_clearance_m.is_infinite() {
-        result.min_clearance_m =
-            world.footprint_clearance(pose, BODY_HALF_LENGTH_M as f64, BODY_HALF_WIDTH_M as f64);
+        result.min_clearance_m = robot.clearance(world);
     }
     let grid = &controller.maps().grid;
     result.map_occupied = grid
@@ -1022,102 +875,21 @@ fn serve_devices(
     }
     let (en, ee) = dev.noise.gps_error(dt);
     let (vx, vy, _) = dev.base.sim().body_velocity();
-    let (s, c) = pose.theta.sin_cos();
     let no_fix = dev.faults.active(FaultLink::NoFix, now_us);
-    let mut yaw = wrap(PI / 2.0 - pose.theta + dev.noise.heading_error());
+    let mut yaw = ned_yaw(pose.theta, dev.noise.heading_error());
     if dev.faults.active(FaultLink::HeadingFreeze, now_us) {
         yaw = *dev.frozen_yaw.get_or_insert(yaw);
     }
-    let reading = Gp9Reading {
-        north_m: wrong_fix.unwrap_or(pose.y + en),
-        east_m: wrong_fix.unwrap_or(pose.x + ee),
-        up_m: 0.0,
-        roll_rad: 0.0,
-        pitch_rad: 0.0,
-        yaw_ned_rad: yaw,
-        vel_north_m_s: s * vx + c * vy,
-        vel_east_m_s: c * vx - s * vy,
-        gps_status: if no_fix { 0 } else { 3 },
-        sats_used: if no_fix { 0 } else { 8 },
-        hdop: 1.2,
-    };
+    let fix = (
+        wrong_fix.unwrap_or(pose.y + en),
+        wrong_fix.unwrap_or(pose.x + ee),
+    );
+    let reading = gp9_reading(pose, (vx, vy), fix, yaw, !no_fix);
     dev.gp9.poll(now_us, &reading);
     dev.scratch.clear();
     dev.gp9.drain_output(&mut dev.scratch);
     dev.faults.serial(Serial::Gp9, now_us, &mut dev.scratch);
     dev.gp9_port.write(&dev.scratch);
-}
-
-/// The scanner's true pose in the world.
-pub(crate) fn sensor_pose(pose: Pose) -> Pose {
-    let (s, c) = pose.theta.sin_cos();
-    let (mx, my) = (URG_MOUNT.position.x as f64, URG_MOUNT.position.y as f64);
-    Pose {
-        x: pose.x + c * mx - s * my,
-        y: pose.y + s * mx + c * my,
-        theta: pose.theta,
-    }
-}
-
-/// Ray-casts one scan: raw URG readings for steps 0..=768 (mm, or error code 0 for no return
-/// within the URG's 5.6 m).
-pub(crate) fn measure_scan(
-    world: &World,
-    sensor: Pose,
-    noise: &mut Noise,
-    out: &mut [u16; DEVICE_STEPS],
-) {
-    for (step, v) in out.iter_mut().enumerate() {
-        let bearing = (step as f64 - 384.0) * 2.0 * PI / 1024.0;
-        let hit = world.raycast(
-            (sensor.x, sensor.y),
-            sensor.theta + bearing,
-            URG_MAX_RANGE_M,
-        );
-        *v = match noise.urg_step(hit) {
-            UrgStep::Range(r) => {
-                let mm = (r * 1000.0).round();
-                if mm > 5600.0 {
-                    0
-                } else if mm < 20.0 {
-                    // Too close to measure: the URG's "step cannot be measured" code.
-                    19
-                } else {
-                    mm as u16
-                }
-            }
-            UrgStep::NoReturn => 0,
-            UrgStep::Code(c) => c,
-        };
-    }
-}
-
-/// Moves `pose` by the robot-frame twist (vx, vy, w) held for `dt` seconds (exact for a constant
-/// twist).
-pub fn integrate(pose: Pose, vx: f64, vy: f64, w: f64, dt: f64) -> Pose {
-    let dth = w * dt;
-    let (dx, dy) = if dth.abs() < 1e-9 {
-        (vx * dt, vy * dt)
-    } else {
-        let (s, c) = dth.sin_cos();
-        ((vx * s - vy * (1.0 - c)) / w, (vx * (1.0 - c) + vy * s) / w)
-    };
-    let (s, c) = pose.theta.sin_cos();
-    Pose {
-        x: pose.x + c * dx - s * dy,
-        y: pose.y + s * dx + c * dy,
-        theta: wrap(pose.theta + dth),
-    }
-}
-
-pub(crate) fn wrap(a: f64) -> f64 {
-    let mut a = a % (2.0 * PI);
-    if a > PI {
-        a -= 2.0 * PI;
-    } else if a <= -PI {
-        a += 2.0 * PI;
-    }
-    a
 }
 
 /// The `p`-th percentile (0..=100) of `samples`, or 0 for none.
@@ -1134,50 +906,6 @@ pub fn percentile(samples: &[u64], p: f64) -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn a_small_world_off_the_origin_gets_a_map_over_itself() {
-        let text =
-            "start = [2.0, -9.0, 0.0]\ngoal = [3.0, -5.0]\nbounds = [0.0, -12.0, 6.0, -3.0]\n";
-        let opts = crate::world::WorldOptions::default();
-        let w = World::parse(text, crate::world::WorldFormat::Scene, &opts).unwrap();
-        let g = grid_geometry_for(&w, NoiseModel::None);
-        assert!((g.centre.x - 3.0).abs() < 1e-6 && (g.centre.y + 7.5).abs() < 1e-6);
-        let t = "start = [0.0, 0.0, 0.0]\ngoal = [1.0, 1.0]\nbounds = [-5.0, -5.0, 5.0, 5.0]\n";
-        let w = World::parse(t, crate::world::WorldFormat::Scene, &opts).unwrap();
-        let g = grid_geometry_for(&w, NoiseModel::None);
-        assert_eq!((g.centre.x, g.centre.y, g.resolution_m), (0.0, 0.0, 0.01));
-    }
-
-    #[test]
-    fn integration_of_a_constant_twist_is_exact() {
-        // A quarter circle of radius 1 m: vx = 1 m/s, w = 1 rad/s, for π/2 s.
-        let p = integrate(
-            Pose {
-                x: 0.0,
-                y: 0.0,
-                theta: 0.0,
-            },
-            1.0,
-            0.0,
-            1.0,
-            PI / 2.0,
-        );
-        assert!((p.x - 1.0).abs() < 1e-9 && (p.y - 1.0).abs() < 1e-9);
-        assert!((p.theta - PI / 2.0).abs() < 1e-9);
-        let q = integrate(
-            Pose {
-                x: 0.0,
-                y: 0.0,
-                theta: PI / 2.0,
-            },
-            0.0,
-            1.0,
-            0.0,
-            2.0,
-        );
-        assert!((q.x + 2.0).abs() < 1e-9 && q.y.abs() < 1e-9);
-    }
 
     #[test]
     fn percentiles() {
