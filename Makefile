@@ -3,7 +3,7 @@ CARGO ?= cargo
 NOSTD_RUSTFLAGS = -C link-arg=-nostartfiles -C link-arg=-static -C link-arg=-nostdlib
 FUZZ_SECONDS ?= 20
 
-.PHONY: soak soak-ci fuzz-controller all build test unit lint fmt check-nostd fuzz-build fuzz-smoke bench bench-instructions bench-replan bench-render bench-parts noise-bench mission mission-thesis urg-maps rota clients
+.PHONY: soak soak-ci fuzz-controller all build test unit lint fmt check-nostd fuzz-build fuzz-smoke bench bench-instructions bench-poll bench-replan bench-render bench-parts noise-bench mission mission-thesis urg-maps rota clients
 
 all: build
 
@@ -74,7 +74,7 @@ fuzz-controller:
 ## The instruction-count and replanning benches run first and leave target/bench/instructions.json
 ## and target/bench/replan.json, which BENCHMARKS.md renders ("not run" without them).
 BENCH_QUICK ?=
-bench: bench-instructions bench-replan
+bench: bench-instructions bench-poll bench-replan
 	BENCH_QUICK=$(BENCH_QUICK) $(CARGO) run --release -p rota-host-sim --bin rota-bench
 
 ## Re-renders BENCHMARKS.md from target/bench/*.json without running the missions again.
@@ -91,6 +91,11 @@ bench-parts:
 bench-instructions:
 	IAI_CALLGRIND_SAVE_SUMMARY=json $(CARGO) bench -p rota-host-sim --bench instructions
 	python3 scripts/instructions-json.py "$${CARGO_TARGET_DIR:-target}" target/bench/instructions.json
+
+## Whole Controller::poll calls with a scan, in instructions under callgrind (real missions, only
+## the firmware's poll counted), merged into target/bench/instructions.json. Needs valgrind.
+bench-poll:
+	$(CARGO) bench -p rota-host-sim --bench poll
 
 ## Clearway's route check and re-plan against a from-scratch A* (the pathfinding crate) over real
 ## missions' map updates, in instructions under callgrind: target/bench/replan.json.

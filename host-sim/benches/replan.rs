@@ -264,45 +264,6 @@ fn read_log(path: &Path) -> Vec<Call> {
         .collect()
 }
 
-/// The instruction counts of callgrind's per-call dumps in `dir` (prefix `cg.out`), in dump order.
-fn read_dumps(dir: &Path) -> Vec<u64> {
-    let mut parts: Vec<(u32, u64)> = Vec::new();
-    for entry in std::fs::read_dir(dir).into_iter().flatten().flatten() {
-        let Ok(text) = std::fs::read_to_string(entry.path()) else {
-            continue;
-        };
-        let mut part = None;
-        let mut total = None;
-        let mut after = false;
-        for line in text.lines() {
-            if let Some(v) = line.strip_prefix("part: ") {
-                part = v.trim().parse::<u32>().ok();
-            } else if let Some(v) = line.strip_prefix("summary: ") {
-                total = v
-                    .split_whitespace()
-                    .next()
-                    .and_then(|v| v.parse::<u64>().ok());
-            } else if let Some(v) = line.strip_prefix("totals: ") {
-                total = total.or(v.split_whitespace().next().and_then(|v| v.parse().ok()));
-            } else if line.starts_with("desc: Trigger:") {
-                after = line.contains("Client Request");
-            }
-        }
-        if let (Some(p), Some(t), true) = (part, total, after) {
-            parts.push((p, t));
-        }
-    }
-    parts.sort();
-    parts.into_iter().map(|(_, t)| t).collect()
-}
-
-fn valgrind_available() -> bool {
-    Command::new("valgrind")
-        .arg("--version")
-        .output()
-        .is_ok_and(|o| o.status.success())
-}
-
 /// Runs the replay of `record` under callgrind; returns the calls with their instruction counts.
 fn replay_under_callgrind(record: &Path, dir: &Path) -> Vec<(Call, u64)> {
     let cg = dir.join("callgrind");
@@ -329,7 +290,7 @@ fn replay_under_callgrind(record: &Path, dir: &Path) -> Vec<(Call, u64)> {
         "the replay under callgrind failed: {status}"
     );
     let calls = read_log(&log);
-    let counts = read_dumps(&cg);
+    let counts = callgrind::read_dumps(&cg);
     assert_eq!(
         calls.len(),
         counts.len(),
@@ -443,7 +404,7 @@ fn main() {
     let record = dir.join("replan-record.bin");
     recording::write(&record, &recordings).expect("write the recording");
     let t = Instant::now();
-    let (method, measured): (&str, Vec<(Call, u64)>) = if valgrind_available() {
+    let (method, measured): (&str, Vec<(Call, u64)>) = if callgrind::valgrind_available() {
         (
             "callgrind instructions per call",
             replay_under_callgrind(&record, &dir),

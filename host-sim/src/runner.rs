@@ -35,7 +35,7 @@ pub use crate::rig::{BaseBus, MissionSpec};
 use crate::stack::{on_big_stack, FIRMWARE_STACK_BYTES};
 use crate::world::{Pose, World};
 use rota::ethercat::{EthercatError, LockstepBase};
-use rota_firmware::controller::{Controller, FaultReason, Maps, Phase};
+use rota_firmware::controller::{Controller, FaultReason, Maps, Phase, Report};
 use rota_firmware::drivers::base::{BaseLink, BaseState, LinkError, STATUS_LEN, WHEELS};
 use rota_firmware::drivers::gp9::GeoPoint;
 use rota_firmware::map::{ClearanceGrid, OccupancyGrid};
@@ -351,6 +351,11 @@ pub trait MissionObserver {
     fn period_us(&self) -> Option<u64>;
     /// Looks at the mission.
     fn observe(&mut self, snapshot: &Snapshot<'_>);
+    /// Called just before every `Controller::poll`, with the scans the firmware has processed so
+    /// far; with [`Self::after_poll`] it lets a bench count the instructions of single polls.
+    fn before_poll(&mut self, _scans: u32) {}
+    /// Called just after every `Controller::poll`, with its report.
+    fn after_poll(&mut self, _report: &Report) {}
 }
 
 /// [`run_mission`], shown to `observer` as it runs. The observer only reads: the mission's bytes
@@ -624,6 +629,9 @@ fn simulate<P: Planner>(
         let safe_op = dev.faults.active(FaultLink::SafeOp, now_us);
         dev.base.hold_faults(safe_op);
         serve_devices(&mut dev, world, pose, now_us, dt, wrong_fix);
+        if let Some(o) = observer.as_mut() {
+            o.before_poll(controller.scans());
+        }
         let t0 = std::time::Instant::now();
         let report = controller.poll(
             Instant::from_micros(now_us),
@@ -631,6 +639,9 @@ fn simulate<P: Planner>(
             &mut gp9_host,
             &mut dev.base,
         );
+        if let Some(o) = observer.as_mut() {
+            o.after_poll(&report);
+        }
         result.control_cycles += 1;
         if report.scan_processed || report.planned {
             result.cycle_us.push(t0.elapsed().as_micros() as u64);

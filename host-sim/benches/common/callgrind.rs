@@ -3,6 +3,9 @@
 //! the sequence is a no-op (the rotations of `rdi` add up to 128 bits) and costs a few cycles.
 #![allow(dead_code)]
 
+use std::path::Path;
+use std::process::Command;
+
 /// `VG_USERREQ_TOOL_BASE('C', 'T')`: callgrind's request numbers start here.
 const CALLGRIND_BASE: u64 = (b'C' as u64) << 24 | (b'T' as u64) << 16;
 const DUMP_STATS: u64 = CALLGRIND_BASE;
@@ -66,4 +69,44 @@ pub fn measure<T>(f: impl FnOnce() -> T) -> T {
     dump_stats();
     stop_instrumentation();
     out
+}
+
+/// The instruction counts of callgrind's per-call dumps in `dir` (prefix `cg.out`), in dump order.
+pub fn read_dumps(dir: &Path) -> Vec<u64> {
+    let mut parts: Vec<(u32, u64)> = Vec::new();
+    for entry in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+        let Ok(text) = std::fs::read_to_string(entry.path()) else {
+            continue;
+        };
+        let mut part = None;
+        let mut total = None;
+        let mut after = false;
+        for line in text.lines() {
+            if let Some(v) = line.strip_prefix("part: ") {
+                part = v.trim().parse::<u32>().ok();
+            } else if let Some(v) = line.strip_prefix("summary: ") {
+                total = v
+                    .split_whitespace()
+                    .next()
+                    .and_then(|v| v.parse::<u64>().ok());
+            } else if let Some(v) = line.strip_prefix("totals: ") {
+                total = total.or(v.split_whitespace().next().and_then(|v| v.parse().ok()));
+            } else if line.starts_with("desc: Trigger:") {
+                after = line.contains("Client Request");
+            }
+        }
+        if let (Some(p), Some(t), true) = (part, total, after) {
+            parts.push((p, t));
+        }
+    }
+    parts.sort();
+    parts.into_iter().map(|(_, t)| t).collect()
+}
+
+/// True when `valgrind` runs here.
+pub fn valgrind_available() -> bool {
+    Command::new("valgrind")
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success())
 }
