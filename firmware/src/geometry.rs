@@ -1,7 +1,7 @@
 //! Planar geometry: points, poses, body velocities and laser rays, and the youBot's footprint and
 //! sensor mount.
 //!
-//! World frame (`interfaces.md`): x east, y north, metres; heading θ in radians,
+//! World frame (`docs/interfaces.md`): x east, y north, metres; heading θ in radians,
 //! counter-clockwise from +x. Robot frame: x forward, y left (REP-103).
 
 use core::f32::consts::PI;

@@ -8,7 +8,7 @@ use embedded_hal_nb::serial::{ErrorKind, ErrorType, Read, Write};
 use rota_firmware::drivers::urg::{Scan, UrgConfig, UrgDriver, UrgState, STEPS};
 use rota_firmware::time::Instant;
 
-// ---- fixtures, re-declared from scip.md (not imported from rota-protocol) ----
+// ---- fixtures, re-declared from docs/scip.md (not imported from rota-protocol) ----
 
 const QT_OK: &[u8] = b"QT\n00P\n\n";
 const PP_R1: &[u8] = b"PP\n00P\nMODL:URG-04LX(Hokuyo Automatic Co.,Ltd.);N\nDMIN:20;4\nDMAX:5600;_\nARES:1024;\\\nAMIN:44;7\nAMAX:725;o\nAFRT:384;6\nSCAN:600;e\n\n";

@@ -13,7 +13,7 @@
 //! use rota_protocol::gp9::{Address, PacketRepr};
 //! use rota_protocol::scip::{Reply, ReplyFramer, Request, Status};
 //!
-//! // SCIP: parse a host request line, then frame and check the sensor's reply (scip.md §2).
+//! // SCIP: parse a host request line, then frame and check the sensor's reply (docs/scip.md §2).
 //! let request = Request::parse(b"BM").unwrap();
 //! let mut line = [0u8; 8];
 //! let n = request.emit(&mut line).unwrap();
@@ -30,7 +30,7 @@
 //! assert_eq!(reply.echo(), b"BM");
 //! assert_eq!(reply.status(), rota_protocol::scip::StatusLine::Scip2(Status::Command(2)));
 //!
-//! // GP9: a health read request, byte for byte as gp9.md §1 lists it.
+//! // GP9: a health read request, byte for byte as docs/gp9.md §1 lists it.
 //! let mut buf = [0u8; 16];
 //! let n = PacketRepr::read(Address::Health).emit_into(&mut buf).unwrap();
 //! assert_eq!(&buf[..n], &[0x73, 0x6E, 0x70, 0x00, 0x55, 0x01, 0xA6]);

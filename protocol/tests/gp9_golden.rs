@@ -1,4 +1,4 @@
-//! Golden vectors: every byte example of gp9.md §1 "Worked byte examples", re-declared here.
+//! Golden vectors: every byte example of docs/gp9.md §1 "Worked byte examples", re-declared here.
 
 use rota_protocol::gp9::registers::{ComRates5, ComSettings, Euler, Health, Ned3};
 use rota_protocol::gp9::{Address, Framer, FramerEvent, GpsStatus, PacketRepr};
@@ -34,7 +34,7 @@ const POSITION_BROADCAST: [u8; 23] = [
 const HEALTH_PACKET: [u8; 11] = [
     0x73, 0x6E, 0x70, 0x80, 0x55, 0x20, 0x0C, 0x2C, 0x60, 0x02, 0xDE,
 ];
-/// rsl-comm-py's way of sending ZERO_GYROS: a write of 1 (gp9.md §1, verified).
+/// rsl-comm-py's way of sending ZERO_GYROS: a write of 1 (docs/gp9.md §1, verified).
 const ZERO_GYROS_AS_WRITE: [u8; 11] = [
     0x73, 0x6E, 0x70, 0x80, 0xAD, 0x00, 0x00, 0x00, 0x01, 0x02, 0x7F,
 ];

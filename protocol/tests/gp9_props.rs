@@ -3,7 +3,7 @@
 use proptest::prelude::*;
 use rota_protocol::gp9::{Address, Framer, FramerEvent, PacketRepr, PacketType};
 
-/// Sum of all bytes, re-declared (gp9.md §1 "Checksum").
+/// Sum of all bytes, re-declared (docs/gp9.md §1 "Checksum").
 fn sum(bytes: &[u8]) -> u16 {
     bytes.iter().map(|&b| u16::from(b)).sum()
 }

@@ -1,4 +1,4 @@
-//! Golden vectors from scip.md (real recordings R1/R3 and computed tables), re-declared here.
+//! Golden vectors from docs/scip.md (real recordings R1/R3 and computed tables), re-declared here.
 
 use rota_protocol::scip::{
     countdown_echo, decode, encode, sum, Body, Command, EncodeError, Encoding, InfoLine, Reply,

@@ -1,4 +1,4 @@
-//! youBot wire formats against byte layouts re-declared from youbot.md §1.2–§1.7.
+//! youBot wire formats against byte layouts re-declared from docs/youbot.md §1.2–§1.7.
 
 use proptest::prelude::*;
 use rota_protocol::youbot::process::{ControllerMode, StatusFlags, WheelCommand, WheelStatus};
@@ -7,7 +7,7 @@ use rota_protocol::youbot::{
     Error, TmclReplyRepr, TmclRequestRepr, WheelCommandRepr, WheelStatusRepr,
 };
 
-// youbot.md §1.3 / §1.7, re-declared.
+// docs/youbot.md §1.3 / §1.7, re-declared.
 const MODE_VELOCITY: u8 = 2;
 const SAP: u8 = 5;
 const GAP: u8 = 6;

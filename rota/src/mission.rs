@@ -1,7 +1,7 @@
 //! The control loop on the robot: the firmware's `Controller::poll` every cycle against real
 //! ports and a base link, until the mission ends, a fault lasts too long, or a signal arrives.
 //!
-//! Exit status (interfaces.md contract, see the README): 0 reached; 3 impossible and back at the
+//! Exit status (docs/interfaces.md contract, see the README): 0 reached; 3 impossible and back at the
 //! start; 5 near the goal; 6 stuck; 4 stopped by a lasting fault; 130 interrupted; 1 a device
 //! missing or silent at start-up.
 
@@ -252,7 +252,7 @@ fn silent_device<P: Planner>(m: &Mission, c: &Controller<'_, P>, now: Instant) -
     }
 }
 
-/// Velocity 0 on every wheel for a few cycles, so the controllers hold still (youbot.md §1.3)
+/// Velocity 0 on every wheel for a few cycles, so the controllers hold still (docs/youbot.md §1.3)
 /// before the link goes quiet and their own timeout takes over.
 pub fn stop_wheels<B: BaseLink>(base: &mut B) {
     let zero = WheelCommandRepr {

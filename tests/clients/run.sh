@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Real third-party clients against `rota-sim serve`: hokuyolx over TCP (URG) and rsl-comm-py
-# on the GP9 pty (scip.md §5, gp9.md §4). Creates a venv, installs the clients from PyPI,
+# on the GP9 pty (docs/scip.md §5, docs/gp9.md §4). Creates a venv, installs the clients from PyPI,
 # builds and starts the simulator, runs the Python tests, stops the simulator with SIGTERM and
 # checks its summary. Exits non-zero on any failure.
 #

@@ -1,4 +1,4 @@
-"""hokuyolx 0.9.0 (PyPI) against `rota-sim serve --urg-tcp` (scip.md §5: `tsync=False,
+"""hokuyolx 0.9.0 (PyPI) against `rota-sim serve --urg-tcp` (docs/scip.md §5: `tsync=False,
 convert_time=False` for a URG-04LX)."""
 import os
 import unittest

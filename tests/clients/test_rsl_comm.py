@@ -1,5 +1,5 @@
-"""rsl-comm-py 0.1.11 `UM7Serial` against `rota-sim serve --gp9-pty` (gp9.md §4). GP9
-addresses, re-declared from gp9.md §2: DREG_HEALTH 0x55, CREG_COM_RATES5 0x05, EULER 0x78
+"""rsl-comm-py 0.1.11 `UM7Serial` against `rota-sim serve --gp9-pty` (docs/gp9.md §4). GP9
+addresses, re-declared from docs/gp9.md §2: DREG_HEALTH 0x55, CREG_COM_RATES5 0x05, EULER 0x78
 (BL3, 19 bytes), POSITION 0x7B (BL4, 23 bytes); Euler int16 / 5215.18917 = radians."""
 import math
 import os
@@ -64,7 +64,7 @@ class RslCommTest(unittest.TestCase):
 
     def test_4_euler_matches_true_heading(self):
         _, _, theta = pose()
-        want_yaw = math.pi / 2 - theta  # NED yaw from north, clockwise (interfaces.md)
+        want_yaw = math.pi / 2 - theta  # NED yaw from north, clockwise (docs/interfaces.md)
         seen = 0
         for p in self.dev.recv_broadcast_packet(EULER, 19, lambda p: p, num_packets=5,
                                                 flush_buffer_on_start=True):

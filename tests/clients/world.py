@@ -1,12 +1,12 @@
 """Expected URG-04LX ranges in a Rota `.toml` world (boxes and closed bounds), computed here
-independently of the simulator: the test's own ray caster (interfaces.md frames, scip.md §3
+independently of the simulator: the test's own ray caster (docs/interfaces.md frames, docs/scip.md §3
 steps)."""
 import math
 import tomllib
 
-# interfaces.md: the URG sits 0.3005 m ahead of the robot centre, on its forward axis.
+# docs/interfaces.md: the URG sits 0.3005 m ahead of the robot centre, on its forward axis.
 URG_AHEAD_M = 0.3005
-# scip.md §3: 1024 steps per turn, step 384 straight ahead, measured steps 44..725.
+# docs/scip.md §3: 1024 steps per turn, step 384 straight ahead, measured steps 44..725.
 ARES, AFRT, AMIN, AMAX = 1024, 384, 44, 725
 DMIN_MM, DMAX_MM = 20, 5600
 

@@ -1,10 +1,10 @@
-//! Cutting packets out of a byte stream (gp9.md §1 layout, §3 lessons from the ROS driver).
+//! Cutting packets out of a byte stream (docs/gp9.md §1 layout, §3 lessons from the ROS driver).
 //!
 //! The length of a packet comes from its PT byte, never from where the next `snp` appears, so a
-//! payload containing `73 6E 70` is not split (the rsl-comm-py limitation in gp9.md §4). When a
+//! payload containing `73 6E 70` is not split (the rsl-comm-py limitation in docs/gp9.md §4). When a
 //! candidate is rejected (bad checksum, or a PT byte announcing a batch of 0) only its leading
 //! `s` is dropped and the scan restarts at the next byte, so a real packet that began inside the
-//! rejected bytes is still found (unlike ROSUM7's `Comms::receive`, gp9.md §3).
+//! rejected bytes is still found (unlike ROSUM7's `Comms::receive`, docs/gp9.md §3).
 
 use nom::bytes::streaming::{tag, take};
 use nom::number::streaming::{be_u16, be_u8};

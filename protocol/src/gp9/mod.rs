@@ -1,4 +1,4 @@
-//! CH Robotics binary packets as the GP9 GPS-aided AHRS speaks them (gp9.md §1, §2).
+//! CH Robotics binary packets as the GP9 GPS-aided AHRS speaks them (docs/gp9.md §1, §2).
 //!
 //! Layers:
 //! - [`packet_type`]: the PT byte (has-data, batch, batch length, hidden, command-failed).
@@ -10,7 +10,7 @@
 //!   any chunking and resynchronises on `snp` after junk or a bad checksum.
 //!
 //! Registers are 32-bit big-endian words; floats are IEEE-754 single precision, big-endian
-//! (gp9.md §1 "Data byte order").
+//! (docs/gp9.md §1 "Data byte order").
 
 pub mod framer;
 pub mod packet;
@@ -22,7 +22,7 @@ pub use packet::{Error, Packet, PacketRepr, RegisterWords};
 pub use packet_type::PacketType;
 pub use registers::{Address, GpsStatus};
 
-/// The three sync bytes that open every packet: ASCII `snp` (gp9.md §1).
+/// The three sync bytes that open every packet: ASCII `snp` (docs/gp9.md §1).
 pub const SYNC: [u8; 3] = *b"snp";
 /// Bytes before the data section: `s n p PT ADDR`.
 pub const HEADER_LEN: usize = 5;
@@ -31,14 +31,14 @@ pub const CHECKSUM_LEN: usize = 2;
 /// Bytes of a packet without data (read request, command, COMMAND_COMPLETE / COMMAND_FAILED).
 pub const MIN_PACKET_LEN: usize = HEADER_LEN + CHECKSUM_LEN;
 /// Largest batch, in registers. The datasheet says 16 but the 4-bit field encodes at most 15
-/// (gp9.md §1 "Max batch", inconsistency 4).
+/// (docs/gp9.md §1 "Max batch", inconsistency 4).
 pub const MAX_BATCH_LEN: usize = 15;
 /// Bytes of one register.
 pub const REGISTER_LEN: usize = 4;
 /// Longest legal packet, bytes: a 15-register batch (7 + 60).
 pub const MAX_PACKET_LEN: usize = MIN_PACKET_LEN + MAX_BATCH_LEN * REGISTER_LEN;
 
-/// The packet checksum: unsigned 16-bit sum of every byte given (gp9.md §1 "Checksum"; the sum
+/// The packet checksum: unsigned 16-bit sum of every byte given (docs/gp9.md §1 "Checksum"; the sum
 /// of a 65-byte prefix cannot wrap, but wrapping arithmetic keeps hostile lengths panic-free).
 pub fn checksum(bytes: &[u8]) -> u16 {
     bytes

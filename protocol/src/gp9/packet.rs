@@ -1,4 +1,4 @@
-//! The zero-copy packet view and its validated representation (gp9.md §1, DS pp. 19–22).
+//! The zero-copy packet view and its validated representation (docs/gp9.md §1, DS pp. 19–22).
 //!
 //! Layout: `s n p PT ADDR D0 … D(N-1) CHK_hi CHK_lo`, N from PT (0, 4 or 4·BL). Once
 //! [`Packet::check_len`] has succeeded no accessor panics; bytes from a device must go through

@@ -1,4 +1,4 @@
-//! The PT ("packet type") byte, gp9.md §1 (DS Tables 10/11).
+//! The PT ("packet type") byte, docs/gp9.md §1 (DS Tables 10/11).
 
 /// Bit 7: a data section follows the address.
 const HAS_DATA: u8 = 0x80;
@@ -89,7 +89,7 @@ impl PacketType {
         }
     }
 
-    /// Bytes of the data section: 0 without data, else 4 per register (gp9.md §1 layout).
+    /// Bytes of the data section: 0 without data, else 4 per register (docs/gp9.md §1 layout).
     pub const fn data_len(self) -> usize {
         if self.has_data {
             self.register_count() as usize * crate::gp9::REGISTER_LEN

@@ -1,4 +1,4 @@
-//! The GP9 register map Rota uses, and typed register values (gp9.md §2, DS pp. 22–61).
+//! The GP9 register map Rota uses, and typed register values (docs/gp9.md §2, DS pp. 22–61).
 //!
 //! Config registers start at 0x00, data registers at 0x55, commands at 0xAA. Every register is a
 //! 32-bit word; a field in bits 31:16 is sent first.
@@ -98,7 +98,7 @@ enum_with_unknown! {
     }
 }
 
-/// First data register (gp9.md §2).
+/// First data register (docs/gp9.md §2).
 pub const FIRST_DATA_ADDRESS: u8 = 0x55;
 /// Last data register (DS: data registers run 85–154).
 pub const LAST_DATA_ADDRESS: u8 = 0x9A;
@@ -107,13 +107,13 @@ pub const LAST_CONFIG_ADDRESS: u8 = 0x4D;
 /// First command address.
 pub const FIRST_COMMAND_ADDRESS: u8 = 0xAA;
 
-/// Euler angle scale: raw int16 ÷ this = radians (32768 / 2π; gp9.md §2 "Euler scaling").
+/// Euler angle scale: raw int16 ÷ this = radians (32768 / 2π; docs/gp9.md §2 "Euler scaling").
 pub const EULER_SCALE: f32 = 5_215.189;
 /// Quaternion scale: raw int16 ÷ this = component (32768 / 1.1).
 pub const QUAT_SCALE: f32 = 29_789.09;
 
 impl Address {
-    /// True for command addresses (0xAA and above, gp9.md §2 Commands), known or not.
+    /// True for command addresses (0xAA and above, docs/gp9.md §2 Commands), known or not.
     pub fn is_command(self) -> bool {
         let b: u8 = self.into();
         // 0xFD..=0xFF are the error replies, not commands.
@@ -403,7 +403,7 @@ impl RateCode {
     pub const ONE_HZ: RateCode = RateCode(4);
 
     /// Broadcast period for the RATES6 health table, microseconds; `None` when off.
-    /// Codes 0 off, 1 0.125 Hz, 2 0.25, 3 0.5, 4 1, 5 2, 6 4 Hz, 7–15 → 1 Hz (gp9.md §2).
+    /// Codes 0 off, 1 0.125 Hz, 2 0.25, 3 0.5, 4 1, 5 2, 6 4 Hz, 7–15 → 1 Hz (docs/gp9.md §2).
     pub fn health_period_us(self) -> Option<u64> {
         match self.0 & 0x0F {
             0 => None,

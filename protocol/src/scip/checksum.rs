@@ -1,4 +1,4 @@
-//! The SCIP line sum (scip.md §1 "Checksum"): add the bytes before the sum character, keep the
+//! The SCIP line sum (docs/scip.md §1 "Checksum"): add the bytes before the sum character, keep the
 //! low 6 bits, add 0x30, so a sum is always in `0x30..=0x6F`.
 
 /// The sum character of `bytes`.
@@ -14,7 +14,7 @@ pub const fn sum(bytes: &[u8]) -> u8 {
 
 /// Whether a line (its content, without the LF) ends in a correct sum.
 ///
-/// Two forms are accepted, as urg_c does (scip.md §1): the sum of everything before the sum
+/// Two forms are accepted, as urg_c does (docs/scip.md §1): the sum of everything before the sum
 /// character, or, for info lines `NAME:value;S`, the sum of everything before the `;`. Real
 /// sensors use the second form on every info line.
 ///

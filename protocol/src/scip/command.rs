@@ -1,4 +1,4 @@
-//! Requests, host to sensor (scip.md §1 "Request", §2): `<2-char symbol><fixed-width decimal
+//! Requests, host to sensor (docs/scip.md §1 "Request", §2): `<2-char symbol><fixed-width decimal
 //! params>[;<string>]`, then a terminator (LF, CR or CRLF; [`Request::emit`] writes LF).
 
 use nom::bytes::complete::{tag, take, take_while_m_n};
@@ -7,11 +7,11 @@ use nom::IResult;
 use super::encoding::Encoding;
 use super::{put, put_decimal, EncodeError};
 
-/// The longest `;` string a request may carry, in characters (scip.md §1).
+/// The longest `;` string a request may carry, in characters (docs/scip.md §1).
 pub const MAX_TAG_LEN: usize = 16;
 
 /// The `;` string of a request, checked: at most 16 characters, each a letter, digit, space,
-/// `.`, `_`, `+` or `@` (scip.md §1).
+/// `.`, `_`, `+` or `@` (docs/scip.md §1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct Tag<'a>(&'a [u8]);
 
@@ -50,7 +50,7 @@ pub struct ScanRange {
 
 impl ScanRange {
     /// Number of values a reply carries: ceil((end - start + 1) / cluster), 0 if end < start
-    /// (scip.md §2 "Cluster count").
+    /// (docs/scip.md §2 "Cluster count").
     pub fn value_count(&self) -> usize {
         if self.end < self.start {
             return 0;
@@ -61,7 +61,7 @@ impl ScanRange {
     }
 }
 
-/// A command of the URG-04LX set (scip.md §2), with its parameters.
+/// A command of the URG-04LX set (docs/scip.md §2), with its parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Command {
     /// `VV`: version lines.

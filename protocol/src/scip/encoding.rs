@@ -1,4 +1,4 @@
-//! SCIP character encodings (scip.md §1 "Encodings"): each character carries 6 bits plus 0x30,
+//! SCIP character encodings (docs/scip.md §1 "Encodings"): each character carries 6 bits plus 0x30,
 //! most significant first.
 
 use super::EncodeError;

@@ -7,7 +7,7 @@ pub const MAX_LINE_LEN: usize = 128;
 
 /// Longest legal reply, bytes: an MS/MD scan message over all 769 steps with a 16-character
 /// tag: echo 31+1, status 4, time 6, 769·3 = 2307 data characters in 37 lines (+2 each),
-/// final LF (scip.md §1 "Data blocks").
+/// final LF (docs/scip.md §1 "Data blocks").
 const LARGEST_LEGAL_REPLY: usize = 32 + 4 + 6 + 2307 + 2 * 37 + 1;
 
 /// Capacity of [`ReplyFramer`]'s buffer, bytes: the largest legal reply plus margin.
@@ -22,7 +22,7 @@ pub const MAX_REQUEST_LINE_LEN: usize = 64;
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FramerError {
     /// `byte` cannot occur in a reply (only LF and printable ASCII `0x20..=0x7E` can; replies
-    /// use LF only, scip.md §1).
+    /// use LF only, docs/scip.md §1).
     InvalidByte {
         /// The offending byte.
         byte: u8,
@@ -204,7 +204,7 @@ impl core::fmt::Display for LineError {
 impl core::error::Error for LineError {}
 
 /// Device-side splitter: cuts the host's bytes into request lines terminated by LF, CR or CRLF
-/// (scip.md §1 "Request"), keeps partial lines across calls and skips empty lines (so CRLF and
+/// (docs/scip.md §1 "Request"), keeps partial lines across calls and skips empty lines (so CRLF and
 /// urg_library's bare `\n` yield nothing extra).
 #[derive(Debug, Clone)]
 pub struct RequestSplitter<const N: usize = MAX_REQUEST_LINE_LEN> {

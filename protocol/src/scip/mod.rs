@@ -1,7 +1,7 @@
-//! Hokuyo SCIP 2.0 as the URG-04LX(-UG01) speaks it (scip.md), both directions, no heap.
+//! Hokuyo SCIP 2.0 as the URG-04LX(-UG01) speaks it (docs/scip.md), both directions, no heap.
 //!
-//! - [`checksum`]: the 6-bit line sum (scip.md §1 "Checksum").
-//! - [`encoding`]: the 2-, 3- and 4-character value encodings (scip.md §1 "Encodings").
+//! - [`checksum`]: the 6-bit line sum (docs/scip.md §1 "Checksum").
+//! - [`encoding`]: the 2-, 3- and 4-character value encodings (docs/scip.md §1 "Encodings").
 //! - [`status`]: status codes, unknown ones kept.
 //! - [`command`]: requests (host to sensor): parse and encode, with the optional `;tag`.
 //! - [`response`]: replies (sensor to host): a checked view over one whole reply, and an encoder.

@@ -1,4 +1,4 @@
-//! Replies, sensor to host (scip.md §1 "Response", "Data blocks"; §2 MD/MS):
+//! Replies, sensor to host (docs/scip.md §1 "Response", "Data blocks"; §2 MD/MS):
 //!
 //! ```text
 //! <request line echoed>\n
@@ -12,7 +12,7 @@ use super::encoding::{decode, encode, Encoding, EncodingError};
 use super::status::{Status, StatusLine};
 use super::{ensure_len, put, EncodeError};
 
-/// Encoded characters per data line before its sum (scip.md §1 "Data blocks").
+/// Encoded characters per data line before its sum (docs/scip.md §1 "Data blocks").
 pub const DATA_LINE_CHARS: usize = 64;
 
 /// One `NAME:value;S` line of a VV, PP or II reply.
@@ -29,7 +29,7 @@ pub struct InfoLine<'a> {
 pub enum Body<'a> {
     /// Nothing (QT, BM, errors, the MD/MS acknowledgement...).
     Empty,
-    /// Info lines (VV, PP, II); each sum leaves out the `;` (scip.md §1).
+    /// Info lines (VV, PP, II); each sum leaves out the `;` (docs/scip.md §1).
     Info(&'a [InfoLine<'a>]),
     /// One 4-character time line, milliseconds (TM1).
     Timestamp(u32),
@@ -166,7 +166,7 @@ fn emit_time_line(out: &mut [u8], pos: &mut usize, t: u32) -> Result<(), EncodeE
 
 /// Writes the echo of one MD/MS scan message: `echo` (the request line as sent) with its
 /// 2-digit scans field (bytes 13..15) replaced by `remaining`, the scans still to come after
-/// this one (scip.md §2 MD/MS: the first of N carries N−1, the last `00`; unlimited stays `00`).
+/// this one (docs/scip.md §2 MD/MS: the first of N carries N−1, the last `00`; unlimited stays `00`).
 pub fn countdown_echo(echo: &[u8], remaining: u8, out: &mut [u8]) -> Result<usize, EncodeError> {
     let is_stream = matches!(echo, [b'M', b'D' | b'S', ..]) && echo.len() >= 15;
     if !is_stream {

@@ -1,4 +1,4 @@
-//! Status codes (scip.md §1 "Status codes", §2 per command).
+//! Status codes (docs/scip.md §1 "Status codes", §2 per command).
 
 /// A two-character SCIP 2.0 status. Codes whose meaning depends on the command (`01`–`97`) are
 /// kept as their number; codes outside every known form are kept as their bytes.
@@ -85,7 +85,7 @@ impl Status {
 }
 
 /// A reply's status line: SCIP 2.0's two characters plus sum, or SCIP 1.1's single character
-/// (scip.md §4: what a 1.1 unit sends after the QT echo, and the answer to `SCIP2.0`).
+/// (docs/scip.md §4: what a 1.1 unit sends after the QT echo, and the answer to `SCIP2.0`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum StatusLine {
     /// `<2-char code><sum>`.

@@ -1,6 +1,6 @@
 //! youBot base wire formats: the per-wheel EtherCAT process data of a Trinamic TMCM-1632 (or
 //! TMCM-174) wheel controller and the raw 8-byte TMCL messages it takes in its mailbox
-//! (youbot.md §1.2–§1.7).
+//! (docs/youbot.md §1.2–§1.7).
 //!
 //! - [`process`]: the 5-byte wheel command (master → wheel) and the wheel status (wheel →
 //!   master), controller modes and status flag bits.

@@ -1,4 +1,4 @@
-//! Per-wheel process data of a TMCM-1632 as youbot_driver lays it out (youbot.md §1.2–§1.4).
+//! Per-wheel process data of a TMCM-1632 as youbot_driver lays it out (docs/youbot.md §1.2–§1.4).
 //!
 //! ```text
 //! wheel command (RxPDO, master → wheel), 5 bytes, little-endian, packed
@@ -47,7 +47,7 @@ mod field {
 }
 
 enum_with_unknown! {
-    /// Controller mode byte of the wheel command (youbot.md §1.3).
+    /// Controller mode byte of the wheel command (docs/youbot.md §1.3).
     pub enum ControllerMode {
         /// 0: motor stop.
         MotorStop = 0,
@@ -68,7 +68,7 @@ enum_with_unknown! {
     }
 }
 
-/// The u32 error/status flags of a wheel status, also TMCL parameter 156 (youbot.md §1.4).
+/// The u32 error/status flags of a wheel status, also TMCL parameter 156 (docs/youbot.md §1.4).
 /// Unknown bits are kept.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub struct StatusFlags(pub u32);

@@ -1,5 +1,5 @@
 //! Raw TMCL mailbox messages, as youbot_driver writes them into the wheel's SM0 mailbox and reads
-//! them from SM1 (youbot.md §1.7). Not CoE: no mailbox header, the value is big-endian.
+//! them from SM1 (docs/youbot.md §1.7). Not CoE: no mailbox header, the value is big-endian.
 //!
 //! ```text
 //! request, 8 bytes                         reply, 8 bytes
@@ -25,7 +25,7 @@ use super::{check_len, read4, write4, Error};
 /// Length of every TMCL request and reply, bytes.
 pub const TMCL_LEN: usize = 8;
 
-/// TMCL parameter numbers the base path uses (youbot.md §1.7 table).
+/// TMCL parameter numbers the base path uses (docs/youbot.md §1.7 table).
 pub mod param {
     /// Axis parameter 15: "init BLDC"; reads whether commutation is done.
     pub const INITIALIZE_JOINT: u8 = 15;
@@ -66,7 +66,7 @@ mod field {
 }
 
 enum_with_unknown! {
-    /// TMCL instruction numbers (youbot.md §1.7).
+    /// TMCL instruction numbers (docs/youbot.md §1.7).
     pub enum Opcode {
         /// 1: rotate right.
         Ror = 1,
@@ -98,7 +98,7 @@ enum_with_unknown! {
 }
 
 enum_with_unknown! {
-    /// TMCL reply status byte (youbot.md §1.7, `ProtocolDefinitions.hpp`).
+    /// TMCL reply status byte (docs/youbot.md §1.7, `ProtocolDefinitions.hpp`).
     pub enum TmclStatus {
         /// 100: success.
         Ok = 100,
@@ -404,7 +404,7 @@ impl TmclReplyRepr {
     }
 }
 
-/// A controller's answer to TMCL 136: ASCII `<type>V<version>`, e.g. `1632V200` (youbot.md
+/// A controller's answer to TMCL 136: ASCII `<type>V<version>`, e.g. `1632V200` (docs/youbot.md
 /// §1.1); bytes after the version (padding) are ignored.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct FirmwareVersion {

@@ -1,5 +1,5 @@
 //! Mecanum kinematics and unit conversions with youbot_driver's constants and signs
-//! (youbot.md §1.5, §1.6 and §2; `FourSwedishWheelOmniBaseKinematic.cpp`, `YouBotJoint.cpp`).
+//! (docs/youbot.md §1.5, §1.6 and §2; `FourSwedishWheelOmniBaseKinematic.cpp`, `YouBotJoint.cpp`).
 //!
 //! Robot frame: x forward, y left, ω counter-clockwise (REP-103). Wheel order FL, FR, BL, BR.
 //! Left wheels turn negative for forward motion: the mirroring lives in these signs, not in
@@ -25,7 +25,7 @@ pub const ENCODER_TICKS_PER_MOTOR_REV: f32 = 4000.0;
 /// Nominal motor speed (thesis: 5250 rpm), motor rpm.
 pub const MOTOR_NOMINAL_RPM: f32 = 5250.0;
 
-/// Wheel angular velocities, rad/s, FL, FR, BL, BR, for a body velocity (youbot.md §2).
+/// Wheel angular velocities, rad/s, FL, FR, BL, BR, for a body velocity (docs/youbot.md §2).
 pub fn inverse_kinematics(v: BodyVelocity) -> [f32; 4] {
     let r = WHEEL_RADIUS_M;
     let vy = v.vy_m_s / SLIDE_RATIO;
@@ -38,7 +38,7 @@ pub fn inverse_kinematics(v: BodyVelocity) -> [f32; 4] {
     ]
 }
 
-/// Body velocity from wheel angular velocities, rad/s, FL, FR, BL, BR (youbot.md §2; works
+/// Body velocity from wheel angular velocities, rad/s, FL, FR, BL, BR (docs/youbot.md §2; works
 /// on wheel angle increments too, giving a body-frame displacement).
 pub fn forward_kinematics(w: [f32; 4]) -> BodyVelocity {
     let [fl, fr, bl, br] = w;
@@ -54,7 +54,7 @@ pub fn forward_kinematics(w: [f32; 4]) -> BodyVelocity {
 const RPM_PER_WHEEL_RAD_S: f32 = 60.0 / (2.0 * PI * GEAR_RATIO);
 
 /// Velocity setpoint, motor rpm, for a wheel speed in rad/s: round(ω / gear · 60 / 2π)
-/// (youbot.md §1.5). Saturates at the i32 range; NaN gives 0.
+/// (docs/youbot.md §1.5). Saturates at the i32 range; NaN gives 0.
 pub fn wheel_rad_s_to_motor_rpm(w: f32) -> i32 {
     // `as` saturates and maps NaN to 0, which is what a setpoint wants.
     libm::roundf(w * RPM_PER_WHEEL_RAD_S) as i32
@@ -67,7 +67,7 @@ pub fn motor_rpm_to_wheel_rad_s(rpm: i32) -> f32 {
 }
 
 /// Wheel angle, radians, for an encoder tick count (or tick difference): ticks / 4000 · gear ·
-/// 2π (youbot.md §1.5).
+/// 2π (docs/youbot.md §1.5).
 pub fn ticks_to_wheel_rad(ticks: i32) -> f32 {
     ticks as f32 / ENCODER_TICKS_PER_MOTOR_REV * GEAR_RATIO * 2.0 * PI
 }

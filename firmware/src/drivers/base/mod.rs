@@ -1,19 +1,19 @@
 //! The youBot base: four TMCM-1632 wheel controllers on EtherCAT, seen at the process-data level
-//! through [`BaseLink`] (youbot.md §1, §6).
+//! through [`BaseLink`] (docs/youbot.md §1, §6).
 //!
 //! - [`kinematics`]: mecanum inverse/forward kinematics and motor-rpm conversions.
 //! - [`odometry`]: dead reckoning from wrapping encoder ticks.
 //! - [`YoubotBase`]: the sans-IO driver, one [`YoubotBase::poll`] per cycle: start-up sequence,
 //!   velocity setpoints, odometry, fault flags and the command watchdog.
 //!
-//! Start-up (youbot.md §1.1, §1.8, `YouBotBase.cpp`): TMCL 136 on every wheel must answer
+//! Start-up (docs/youbot.md §1.1, §1.8, `YouBotBase.cpp`): TMCL 136 on every wheel must answer
 //! `<type>V<version>` with type 1632 or 174 and version 148 or 200, the same on all four; then
 //! SAP 158 clears the EtherCAT-timeout flag on every wheel; then, if any wheel lacks status bit 15,
 //! **the wheels turn**: 100 motor rpm on all four (firmware 2.00; mode 7 on 1.48) until all report
 //! bit 15, at most 5 s; then velocity mode with the caller's setpoints. All four wheels at the same
 //! +100 rpm spin the base in place, slowly (≈ 0.05 rad/s).
 //!
-//! Faults (youbot.md §1.4, §1.8, §5 issue #10): an EtherCAT-timeout flag (bit 16) is cleared with
+//! Faults (docs/youbot.md §1.4, §1.8, §5 issue #10): an EtherCAT-timeout flag (bit 16) is cleared with
 //! SAP 158 whenever it is seen; I²t (bit 17) stops the base, waits
 //! [`YoubotBaseConfig::i2t_cooldown`] and then clears it with SAP 29; over-current, voltage,
 //! temperature and sensor flags stop the base for as long as any wheel reports them. Those are
@@ -42,7 +42,7 @@ use rota_protocol::youbot::{
 };
 
 /// Bytes of wheel status [`BaseLink::exchange`] delivers per wheel: the 16 every source agrees on
-/// (ticks, mA, rpm, flags; youbot.md §1.2). The real TxPDO is probably longer (youbot_driver
+/// (ticks, mA, rpm, flags; docs/youbot.md §1.2). The real TxPDO is probably longer (youbot_driver
 /// casts 32 bytes, microblx 20); a backend copies the first 16 bytes of each wheel's inputs.
 pub const STATUS_LEN: usize = 16;
 
@@ -77,7 +77,7 @@ pub trait BaseLink {
     /// The transport's own error.
     type Error: core::fmt::Debug;
 
-    /// One cycle: sends four wheel commands (5 bytes each, youbot.md §1.2) and receives four
+    /// One cycle: sends four wheel commands (5 bytes each, docs/youbot.md §1.2) and receives four
     /// wheel statuses.
     fn exchange(
         &mut self,
@@ -86,7 +86,7 @@ pub trait BaseLink {
     ) -> Result<(), LinkError<Self::Error>>;
 
     /// One TMCL mailbox transaction with wheel `wheel` (0..4): 8 request bytes out, 8 reply
-    /// bytes back (youbot.md §1.7).
+    /// bytes back (docs/youbot.md §1.7).
     fn mailbox(
         &mut self,
         wheel: usize,
@@ -854,7 +854,7 @@ impl YoubotBase {
         }
     }
 
-    /// SAP 158 on every wheel reporting bit 16 (youbot.md §5 issue #10).
+    /// SAP 158 on every wheel reporting bit 16 (docs/youbot.md §5 issue #10).
     fn clear_timeout_flags<L: BaseLink>(&mut self, link: &mut L) -> Result<(), BaseError> {
         let mut result = Ok(());
         for wheel in 0..WHEELS {

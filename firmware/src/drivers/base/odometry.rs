@@ -1,4 +1,4 @@
-//! Wheel odometry from wrapping encoder ticks (youbot.md §2 "Odometry", §1.5).
+//! Wheel odometry from wrapping encoder ticks (docs/youbot.md §2 "Odometry", §1.5).
 //!
 //! Differences between successive tick readings are taken with `wrapping_sub`, so the i32 wrap
 //! (≈ 6.2 km of travel) is invisible. Unlike youbot_driver, which adds the heading increment

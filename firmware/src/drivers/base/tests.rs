@@ -1,10 +1,10 @@
 //! The base driver against a scripted link. Wire bytes and constants are re-declared here from
-//! youbot.md rather than imported, so a wrong constant in the driver cannot confirm itself.
+//! docs/youbot.md rather than imported, so a wrong constant in the driver cannot confirm itself.
 
 use super::*;
 use std::collections::VecDeque;
 
-// youbot.md §1.3, §1.4, §1.7.
+// docs/youbot.md §1.3, §1.4, §1.7.
 const MODE_STOP: u8 = 0;
 const MODE_VELOCITY: u8 = 2;
 const BIT_OVER_CURRENT: u32 = 1 << 0;
@@ -182,7 +182,7 @@ fn ready_flags() -> u32 {
 
 #[test]
 fn kinematics_golden_numbers() {
-    // youbot.md §2 derived numbers: 0.8 m/s straight = 16.84 rad/s = 4156 motor rpm.
+    // docs/youbot.md §2 derived numbers: 0.8 m/s straight = 16.84 rad/s = 4156 motor rpm.
     let w = inverse_kinematics(BodyVelocity::new(0.8, 0.0, 0.0));
     assert!((w[1] - 16.842).abs() < 1e-3, "{w:?}");
     assert_eq!(w.map(wheel_rad_s_to_motor_rpm), [-4156, 4156, -4156, 4156]);

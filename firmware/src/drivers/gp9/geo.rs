@@ -1,4 +1,4 @@
-//! Latitude/longitude ↔ local north/east metres about a home point (interfaces.md: GP9 frame).
+//! Latitude/longitude ↔ local north/east metres about a home point (docs/interfaces.md: GP9 frame).
 
 /// WGS-84 semi-major axis, metres.
 const WGS84_A: f64 = 6_378_137.0;

@@ -1,6 +1,6 @@
 //! CH Robotics GP9 GPS-aided AHRS: a sans-IO driver over an `embedded-hal-nb` serial port.
 //!
-//! Start-up (gp9.md §2 broadcast-rate registers, §3 lessons from the ROS drivers): write
+//! Start-up (docs/gp9.md §2 broadcast-rate registers, §3 lessons from the ROS drivers): write
 //! CREG_COM_RATES1..7 so the unit broadcasts only what Rota uses (Euler and position at
 //! [`Gp9Config::euler_hz`] / [`Gp9Config::position_hz`], health at code
 //! [`Gp9Config::health_code`], everything else off, RATES7 ASCII sentences included because they
@@ -14,7 +14,7 @@
 //! [`Gp9Driver::fix`] hands out a pose only while both position and heading are younger than
 //! [`Gp9Config::max_age`] and, if [`Gp9Config::require_gps_lock`], DREG_HEALTH says GPS_ST = 3.
 //!
-//! Frames (interfaces.md): the GP9 is NED, yaw ψ from north clockwise; the world heading is
+//! Frames (docs/interfaces.md): the GP9 is NED, yaw ψ from north clockwise; the world heading is
 //! θ = wrap(π/2 − ψ), counter-clockwise from east.
 
 mod geo;
@@ -51,7 +51,7 @@ pub struct Gp9Config {
     pub euler_hz: u8,
     /// Position broadcast rate written to COM_RATES5, Hz (default 25, the GPS's own rate).
     pub position_hz: u8,
-    /// Health rate code written to COM_RATES6 (default 4 = 1 Hz; gp9.md §2 code table).
+    /// Health rate code written to COM_RATES6 (default 4 = 1 Hz; docs/gp9.md §2 code table).
     pub health_code: u8,
     /// Time to wait for an acknowledgement after a request has left, before resending.
     pub ack_timeout: Duration,
@@ -256,7 +256,7 @@ impl Gp9Driver {
     }
 
     /// The unit's home, read back from CREG_HOME_NORTH/EAST at start-up (float32 degrees, so
-    /// about 0.4 m coarse; gp9.md §2 precision note).
+    /// about 0.4 m coarse; docs/gp9.md §2 precision note).
     pub fn home(&self) -> Option<GeoPoint> {
         Some(GeoPoint {
             lat_deg: f64::from(self.home_lat?),

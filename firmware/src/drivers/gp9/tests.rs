@@ -1,4 +1,4 @@
-//! Driver tests against a scripted serial port. Packet bytes are built here from gp9.md §1
+//! Driver tests against a scripted serial port. Packet bytes are built here from docs/gp9.md §1
 //! (sum checksum, big-endian) rather than with rota-protocol's encoder.
 
 use super::*;

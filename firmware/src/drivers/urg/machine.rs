@@ -8,10 +8,10 @@ use super::{Scan, UrgConfig, UrgFaults, STEPS};
 use crate::time::{Duration, Instant};
 
 /// The continuous scan request: steps 44..=725, cluster 1, interval 0, unlimited
-/// (scip.md §2 MD/MS; what urg_library's `get_distance` sends).
+/// (docs/scip.md §2 MD/MS; what urg_library's `get_distance` sends).
 pub const STREAM_REQUEST: &[u8] = b"MD0044072501000";
 
-/// Parameters checked in the PP reply (scip.md §3): the code relies on every one.
+/// Parameters checked in the PP reply (docs/scip.md §3): the code relies on every one.
 const EXPECTED_PARAMETERS: [(&[u8], &[u8]); 7] = [
     (b"DMIN", b"20"),
     (b"DMAX", b"5600"),
@@ -76,7 +76,7 @@ enum Phase {
     Streaming,
 }
 
-/// Unwraps the sensor's 24-bit millisecond timer (scip.md §3 "Timestamp").
+/// Unwraps the sensor's 24-bit millisecond timer (docs/scip.md §3 "Timestamp").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 struct TimeUnwrap {
     last: Option<u32>,

@@ -1,11 +1,11 @@
-//! Hokuyo URG-04LX-UG01 driver over SCIP 2.0 (scip.md), sans-IO.
+//! Hokuyo URG-04LX-UG01 driver over SCIP 2.0 (docs/scip.md), sans-IO.
 //!
 //! Two layers: [`machine`] is the protocol state machine (whole replies in, request bytes and
 //! scans out, time passed in); [`UrgDriver`] pumps an `embedded-hal-nb` serial port through a
 //! [`ReplyFramer`] into it and writes what it queues, never blocking (`WouldBlock` on write
 //! leaves the rest queued for the next poll).
 //!
-//! Connecting follows Hokuyo's library (scip.md §5 urg_c/urg_library): drain stale bytes, `QT`;
+//! Connecting follows Hokuyo's library (docs/scip.md §5 urg_c/urg_library): drain stale bytes, `QT`;
 //! a one-character status after the QT echo means SCIP 1.1, answered with `SCIP2.0`; `0E` means
 //! time-adjust mode, left with `TM2`; then `PP` (model and every parameter this code relies on
 //! checked), `VV`, and the continuous `MD0044072501000` (steps 44..=725, no clustering, until
@@ -23,7 +23,7 @@ use crate::time::{Duration, Instant};
 
 pub use machine::{UrgMachine, UrgState};
 
-/// Values per scan: steps AMIN 44 ..= AMAX 725 (scip.md §3).
+/// Values per scan: steps AMIN 44 ..= AMAX 725 (docs/scip.md §3).
 pub const STEPS: usize = 682;
 /// Step of index 0 (AMIN).
 pub const FIRST_STEP: u16 = 44;
@@ -35,7 +35,7 @@ pub const FRONT_STEP: u16 = 384;
 pub const STEPS_PER_TURN: u16 = 1024;
 /// Angle between neighbouring steps, radians (360° / [`STEPS_PER_TURN`] ≈ 0.352°).
 pub const STEP_RAD: f32 = 2.0 * core::f32::consts::PI / STEPS_PER_TURN as f32;
-/// Shortest valid range, millimetres (DMIN); smaller values are error codes (scip.md §3).
+/// Shortest valid range, millimetres (DMIN); smaller values are error codes (docs/scip.md §3).
 pub const MIN_RANGE_MM: u16 = 20;
 /// Longest valid range, millimetres (DMAX).
 pub const MAX_RANGE_MM: u16 = 5600;
@@ -68,7 +68,7 @@ const MAX_READS_PER_POLL: usize = 8192;
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct UrgConfig {
     /// Time spent discarding stale bytes before the first `QT` of a connect (urg_library
-    /// drains for 140 ms, scip.md §5).
+    /// drains for 140 ms, docs/scip.md §5).
     pub drain: Duration,
     /// Silence after which the sensor is declared lost: no byte for this long while a reply or
     /// a scan is due (a scan comes every 100 ms).
@@ -128,7 +128,7 @@ pub struct Scan {
     /// When the poll that completed the scan ran.
     pub received_at: Instant,
     /// Raw values, millimetres, index `i` = step 44 + i; values below 20 are error codes
-    /// (scip.md §3 table), never distances.
+    /// (docs/scip.md §3 table), never distances.
     pub ranges_mm: [u16; STEPS],
 }
 
@@ -143,7 +143,7 @@ impl Scan {
     }
 
     /// Bearing of value `index`, radians counter-clockwise from straight ahead:
-    /// (step − 384)·2π/1024 with step = 44 + index (scip.md §3).
+    /// (step − 384)·2π/1024 with step = 44 + index (docs/scip.md §3).
     pub fn bearing_rad(index: usize) -> f32 {
         let step = i32::from(FIRST_STEP) + index as i32;
         (step - i32::from(FRONT_STEP)) as f32 * STEP_RAD

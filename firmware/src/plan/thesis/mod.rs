@@ -1,4 +1,4 @@
-//! The thesis's planner (thesis.md, sections 4.2.3–4.2.4 of the thesis), implemented as written.
+//! The thesis's planner (docs/thesis.md, sections 4.2.3–4.2.4 of the thesis), implemented as written.
 //!
 //! Each [`Planner::step`]:
 //! 1. brings the dilated map ([`dilation`], `bwmorph(maps,'dilate',35)`) up to date from the grid's
