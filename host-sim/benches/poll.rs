@@ -58,8 +58,7 @@ impl MissionObserver for PollCounter {
     fn observe(&mut self, _snapshot: &Snapshot<'_>) {}
 
     fn before_poll(&mut self, scans: u32) {
-        let due =
-            scans > 0 && scans.is_multiple_of(EVERY) && self.armed_at.is_none_or(|a| a != scans);
+        let due = scans > 0 && scans % EVERY == 0 && self.armed_at.is_none_or(|a| a != scans);
         if due {
             self.armed_at = Some(scans);
             self.measuring = true;
