@@ -1,5 +1,5 @@
 //! `rota-sim run --capture` and `rota-sim replay`: a short mission captured and replayed, edited
-//! captures, damaged captures, determinism (interfaces.md "rota-sim replay CAPTURE").
+//! captures, damaged captures, determinism (docs/interfaces.md "rota-sim replay CAPTURE").
 
 use rota_host_sim::capture::{fix_record_crc, read_capture, record_spans, CaptureError};
 use rota_host_sim::replay::{replay, ReplayOutcome};
@@ -17,7 +17,7 @@ const LINK_BASE: u8 = 3;
 const TO_DEVICE: u8 = 0;
 const TO_HOST: u8 = 1;
 const SUB_EXCHANGE: u8 = 1;
-// gp9.md register map: POSITION_N, a big-endian float32, metres north of home.
+// docs/gp9.md register map: POSITION_N, a big-endian float32, metres north of home.
 /// DREG_EULER_PHI_THETA: the Euler batch (roll/pitch word, then yaw in the next word's top half).
 const GP9_EULER: u8 = 0x78;
 
@@ -140,7 +140,7 @@ fn the_same_seed_gives_byte_identical_captures() {
     assert!(again == base_capture(), "captures differ");
 }
 
-/// Packets inside a GP9 record payload: (start, total length), per gp9.md (PT bits 7 has data,
+/// Packets inside a GP9 record payload: (start, total length), per docs/gp9.md (PT bits 7 has data,
 /// 6 batch, 5..2 batch length; 16-bit big-endian sum checksum).
 fn gp9_packets(p: &[u8]) -> Vec<(usize, usize)> {
     let mut out = Vec::new();

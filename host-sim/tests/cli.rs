@@ -302,7 +302,7 @@ fn the_json_names_scans_and_control_cycles_and_a_pipe_gets_no_carriage_returns()
     assert_eq!(
         json["cycles"].as_u64(),
         Some(scans),
-        "interfaces.md: cycles = scans"
+        "docs/interfaces.md: cycles = scans"
     );
     // A scan every 100 ms, a control cycle every 10 ms, for 3 s (the first scans wait for the
     // URG's start-up).

@@ -3,7 +3,7 @@
 //! hooks as the master sees them.
 //!
 //! These check our emulation against ethercrab and against youbot_driver's documented
-//! behaviour (youbot.md §1), not against a real base: the SII contents are assumptions
+//! behaviour (docs/youbot.md §1), not against a real base: the SII contents are assumptions
 //! (docs/ethercat-emulation.md).
 //!
 //! Pattern (the one a youBot backend over ethercrab should follow): one thread,

@@ -1,5 +1,5 @@
 //! The emulated URG-04LX-UG01 alone, checked with rota-protocol's parsers and byte fixtures
-//! re-declared from scip.md.
+//! re-declared from docs/scip.md.
 
 use rota_host_sim::devices::urg::{UrgEmulator, UrgEmulatorConfig, DEVICE_STEPS};
 use rota_protocol::scip::{Encoding, Reply, ReplyFramer, Status, StatusLine};

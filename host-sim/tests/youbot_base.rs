@@ -1,6 +1,6 @@
 //! The firmware's `YoubotBase` driver against the simulated TMCM-1632 controllers, in lockstep:
 //! tests of the firmware, kept apart from the simulator's own (`src/devices/base.rs`). Wire
-//! constants are re-declared from youbot.md.
+//! constants are re-declared from docs/youbot.md.
 
 use rota_firmware::drivers::base::{
     BaseFault, BaseLink, BaseState, LinkError, YoubotBase, YoubotBaseConfig, STATUS_LEN,

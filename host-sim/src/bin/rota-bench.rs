@@ -1069,7 +1069,7 @@ fn write_markdown(out: &Path, suite: &Value, bench_dir: &Path) {
         scatter, maze, office and trap walled in).\n\n",
     );
     // Moving AI cell sizes.
-    md.push_str("### How Moving AI cells are scaled\n\nA cell becomes M x M metres, x = (col + 0.5 − W/2)·M, y = (H/2 − row − 0.5)·M (interfaces.md's `.map` rule; row 0 at the top). M per map, so that the narrowest passage is wider than the youBot's 0.38 m:\n\n| map | M (m) | why |\n|---|---|---|\n");
+    md.push_str("### How Moving AI cells are scaled\n\nA cell becomes M x M metres, x = (col + 0.5 − W/2)·M, y = (H/2 − row − 0.5)·M (docs/interfaces.md's `.map` rule; row 0 at the top). M per map, so that the narrowest passage is wider than the youBot's 0.38 m:\n\n| map | M (m) | why |\n|---|---|---|\n");
     for c in suite["movingai_cells"].as_array().unwrap_or(&empty) {
         let _ = writeln!(
             md,

@@ -225,7 +225,7 @@ pub fn run(a: RunArgs) -> Result<ExitCode, CliError> {
         "path_length_m": round3(r.path_length_m),
         "sim_time_s": round3(r.sim_time_s),
         "wall_time_s": round3(wall_time_s),
-        // interfaces.md: `cycles` = navigation cycles, one per scan; `scans` says so by name.
+        // docs/interfaces.md: `cycles` = navigation cycles, one per scan; `scans` says so by name.
         "cycles": r.cycles,
         "scans": r.cycles,
         "control_cycles": r.control_cycles,
