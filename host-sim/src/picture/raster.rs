@@ -265,23 +265,14 @@ fn obstacles(pen: &mut Pen, input: &PictureInput, view: &View) {
             let corner = |c: usize, r: usize| p(e[0] + c as f64 * m, e[3] - r as f64 * m);
             let blocked =
                 |c: i64, r: i64| c >= 0 && r >= 0 && g.cell_blocked(c as usize, r as usize);
-            for row in 0..gh {
-                let mut col = 0;
-                while col < gw {
-                    if !g.cell_blocked(col, row) {
-                        col += 1;
-                        continue;
-                    }
-                    let c0 = col;
-                    while col < gw && g.cell_blocked(col, row) {
-                        col += 1;
-                    }
-                    let (x0, y0) = corner(c0, row);
-                    let (x1, y1) = corner(col, row + 1);
-                    if let Some(r) = Rect::from_ltrb(x0, y0, x1, y1) {
-                        fill.push_rect(r);
-                    }
+            for (row, c0, c1) in g.blocked_runs() {
+                let (x0, y0) = corner(c0, row);
+                let (x1, y1) = corner(c1, row + 1);
+                if let Some(r) = Rect::from_ltrb(x0, y0, x1, y1) {
+                    fill.push_rect(r);
                 }
+            }
+            for row in 0..gh {
                 // The outline: every side of a blocked cell that faces a free one.
                 for c in 0..gw {
                     if !g.cell_blocked(c, row) {

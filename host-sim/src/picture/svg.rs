@@ -255,28 +255,17 @@ pub(super) fn svg(input: &PictureInput, l: &Layout) -> String {
             }
             Geometry::Grid(g) => {
                 // One rectangle per run of blocked cells in a row (no outline: it would show seams).
-                let (gw, gh, m) = g.dims();
+                let (_, _, m) = g.dims();
                 let e = g.extent();
-                for row in 0..gh {
-                    let mut col = 0;
-                    while col < gw {
-                        if !g.cell_blocked(col, row) {
-                            col += 1;
-                            continue;
-                        }
-                        let c0 = col;
-                        while col < gw && g.cell_blocked(col, row) {
-                            col += 1;
-                        }
-                        let (x0, y0) = p(e[0] + c0 as f64 * m, e[3] - row as f64 * m);
-                        let (x1, y1) = p(e[0] + col as f64 * m, e[3] - (row + 1) as f64 * m);
-                        let _ = writeln!(
-                            s,
-                            "<rect x=\"{x0:.2}\" y=\"{y0:.2}\" width=\"{:.2}\" height=\"{:.2}\"/>",
-                            x1 - x0,
-                            y1 - y0
-                        );
-                    }
+                for (row, c0, col) in g.blocked_runs() {
+                    let (x0, y0) = p(e[0] + c0 as f64 * m, e[3] - row as f64 * m);
+                    let (x1, y1) = p(e[0] + col as f64 * m, e[3] - (row + 1) as f64 * m);
+                    let _ = writeln!(
+                        s,
+                        "<rect x=\"{x0:.2}\" y=\"{y0:.2}\" width=\"{:.2}\" height=\"{:.2}\"/>",
+                        x1 - x0,
+                        y1 - y0
+                    );
                 }
             }
         }

@@ -175,6 +175,27 @@ impl GridMap {
         col < self.w && row < self.h && self.cells[(self.h - 1 - row) * self.w + col] != 0
     }
 
+    /// The runs of blocked cells, row by row from the top: `(row, first column, one past the
+    /// last column)` (pictures draw one rectangle per run).
+    pub fn blocked_runs(&self) -> impl Iterator<Item = (usize, usize, usize)> + '_ {
+        (0..self.h).flat_map(move |row| {
+            let mut col = 0;
+            core::iter::from_fn(move || {
+                while col < self.w && !self.cell_blocked(col, row) {
+                    col += 1;
+                }
+                if col >= self.w {
+                    return None;
+                }
+                let c0 = col;
+                while col < self.w && self.cell_blocked(col, row) {
+                    col += 1;
+                }
+                Some((row, c0, col))
+            })
+        })
+    }
+
     #[inline]
     fn blocked_g(&self, c: i64, g: i64) -> bool {
         if c < 0 || g < 0 || c >= self.w as i64 || g >= self.h as i64 {
