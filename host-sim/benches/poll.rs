@@ -17,7 +17,6 @@ mod callgrind;
 
 use rota_firmware::controller::Report;
 use rota_firmware::plan::PlannerKind;
-use rota_host_sim::noise::NoiseModel;
 use rota_host_sim::runner::{
     run_mission_observed, MissionObserver, MissionSpec, Outcome, Snapshot,
 };
@@ -84,16 +83,12 @@ impl MissionObserver for PollCounter {
 
 fn spec(planner: PlannerKind, world: &World) -> MissionSpec {
     MissionSpec {
-        start: world.start().expect("the world has a start"),
-        goal: world.goal().expect("the world has a goal"),
-        planner,
-        noise: NoiseModel::None,
         seed: 1,
-        max_sim_time_s: 900.0,
-        goal_as_latlon: true,
-        progress: false,
-        faults: Vec::new(),
-        base: Default::default(),
+        ..MissionSpec::new(
+            world.start().expect("the world has a start"),
+            world.goal().expect("the world has a goal"),
+            planner,
+        )
     }
 }
 

@@ -53,6 +53,26 @@ pub struct MissionSpec {
     pub base: BaseBus,
 }
 
+impl MissionSpec {
+    /// A mission from `start` to `goal` with `planner` in the thesis's conditions, as the CLI's
+    /// defaults make it: no noise, seed 0, 900 s at most, the goal given as latitude/longitude, no
+    /// faults, the direct base, no progress output. Change fields with struct update syntax.
+    pub fn new(start: Pose, goal: (f64, f64), planner: PlannerKind) -> Self {
+        Self {
+            start,
+            goal,
+            planner,
+            noise: NoiseModel::None,
+            seed: 0,
+            max_sim_time_s: 900.0,
+            goal_as_latlon: true,
+            progress: false,
+            faults: Vec::new(),
+            base: BaseBus::Direct,
+        }
+    }
+}
+
 /// How the firmware reaches the simulated wheel controllers.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum BaseBus {

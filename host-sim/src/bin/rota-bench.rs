@@ -466,16 +466,9 @@ fn run_case(case: &Case, pictures: Option<&Path>) -> Vec<Mission> {
         .iter()
         .map(|&planner| {
             let spec = MissionSpec {
-                start: case.start,
-                goal: case.goal,
-                planner,
-                noise: NoiseModel::None,
                 seed: 1,
                 max_sim_time_s: MAX_SIM_TIME_S,
-                goal_as_latlon: true,
-                progress: false,
-                faults: Vec::new(),
-                base: Default::default(),
+                ..MissionSpec::new(case.start, case.goal, planner)
             };
             // The picture, when this case has one, is drawn by the mission's observer at its end
             // (the firmware's whole map: occupied, seen free, unknown).
@@ -596,16 +589,9 @@ fn speed(reps: usize, only: Option<PlannerKind>) -> Vec<Value> {
                 continue;
             }
             let spec = MissionSpec {
-                start,
-                goal,
-                planner,
-                noise: NoiseModel::None,
                 seed: 1,
                 max_sim_time_s: MAX_SIM_TIME_S,
-                goal_as_latlon: true,
-                progress: false,
-                faults: Vec::new(),
-                base: Default::default(),
+                ..MissionSpec::new(start, goal, planner)
             };
             let mut walls = Vec::new();
             let mut cpus = Vec::new();
