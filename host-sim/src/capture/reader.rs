@@ -1,0 +1,265 @@
+//! Reading a capture back: [`read_capture`] checks every record and decodes the link events.
+
+use super::error::CaptureError;
+use super::format::{
+    base_sub, kind, CaptureLink, EXCHANGE_LEN, FILE_HEADER_LEN, FORMAT_VERSION, MAGIC,
+    MAILBOX_REQUEST_LEN, MAX_FILE_LEN, STATUSES_LEN,
+};
+use super::link_error::decode_link_error;
+use super::params::CaptureParams;
+use super::record::{bad_payload, bad_record, Records};
+use crate::files::{read_regular_file, FileError};
+use crate::link::Direction;
+use rota_firmware::drivers::base::{LinkErrorKind, STATUS_LEN, WHEELS};
+use rota_protocol::youbot::WHEEL_COMMAND_LEN;
+use std::path::Path;
+
+/// A record's content, decoded.
+#[derive(Debug, Clone, PartialEq)]
+pub enum EventKind {
+    /// Serial bytes on the URG or GP9 link.
+    Serial {
+        /// [`CaptureLink::Urg`] or [`CaptureLink::Gp9`].
+        link: CaptureLink,
+        /// Which way they went.
+        direction: Direction,
+        /// The bytes.
+        bytes: Vec<u8>,
+    },
+    /// A process-data exchange (two records: commands, then statuses or error).
+    Exchange {
+        /// The four wheel commands the firmware sent.
+        commands: [[u8; WHEEL_COMMAND_LEN]; WHEELS],
+        /// The four statuses it got, or the link error.
+        result: Result<[[u8; STATUS_LEN]; WHEELS], LinkErrorKind>,
+    },
+    /// A mailbox transaction (two records: request, then reply or error).
+    Mailbox {
+        /// Wheel index the firmware addressed.
+        wheel: u32,
+        /// The request bytes.
+        request: [u8; 8],
+        /// The reply, or the link error.
+        result: Result<[u8; 8], LinkErrorKind>,
+    },
+}
+
+/// One event of a capture: a serial-data record or a base transaction.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Event {
+    /// Index of its (first) record in the file; the parameters record is 0.
+    pub record: u64,
+    /// Byte offset of that record in the file.
+    pub offset: u64,
+    /// Simulated time, µs.
+    pub time_us: u64,
+    /// What it is.
+    pub kind: EventKind,
+}
+
+/// A capture file, read and checked.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Capture {
+    /// The run's parameters.
+    pub params: CaptureParams,
+    /// Link events in file order.
+    pub events: Vec<Event>,
+    /// The last cycle's simulated time, µs (the end record's time).
+    pub end_time_us: u64,
+    /// Records in the file, the end record included.
+    pub records: u64,
+}
+
+/// Reads and checks a capture file: only a regular file of at most [`MAX_FILE_LEN`] bytes is
+/// read (a FIFO or a device is refused without reading, see [`crate::files`]).
+pub fn read_capture_file(path: &Path) -> Result<Capture, CaptureError> {
+    let bytes = read_regular_file(path, MAX_FILE_LEN).map_err(|e| match e {
+        FileError::Io(kind) => CaptureError::Io(kind),
+        FileError::NotRegular => CaptureError::NotRegularFile,
+        FileError::TooLarge { len, .. } => CaptureError::TooLarge { len },
+    })?;
+    read_capture(&bytes)
+}
+
+/// Parses and checks a whole capture (module docs); any damage is an error, never a partial
+/// capture.
+pub fn read_capture(bytes: &[u8]) -> Result<Capture, CaptureError> {
+    if bytes.len() < MAGIC.len() || bytes[..MAGIC.len()] != MAGIC {
+        // A file cut inside the magic is as unreadable as a foreign one, but say truncated
+        // when what is there matches.
+        if bytes.len() < MAGIC.len() && MAGIC.starts_with(bytes) {
+            return Err(CaptureError::Truncated {
+                record: 0,
+                offset: 0,
+            });
+        }
+        return Err(CaptureError::BadMagic);
+    }
+    let header = bytes
+        .get(MAGIC.len()..FILE_HEADER_LEN)
+        .ok_or(CaptureError::Truncated {
+            record: 0,
+            offset: 0,
+        })?;
+    let version = u16::from_le_bytes([header[0], header[1]]);
+    let flags = u16::from_le_bytes([header[2], header[3]]);
+    if version != FORMAT_VERSION || flags != 0 {
+        return Err(CaptureError::UnsupportedVersion { version, flags });
+    }
+    let mut recs = Records {
+        data: bytes,
+        pos: FILE_HEADER_LEN,
+        index: 0,
+    };
+    let eof = |recs: &Records<'_>| CaptureError::Truncated {
+        record: recs.index,
+        offset: bytes.len() as u64,
+    };
+
+    let first = recs.next()?.ok_or_else(|| eof(&recs))?;
+    if first.codes != [kind::PARAMS, 0, 0, 0] || first.time_us != 0 {
+        return Err(bad_record(&first));
+    }
+    let text = std::str::from_utf8(first.payload).map_err(|_| bad_payload(&first))?;
+    let params = CaptureParams::parse(text).map_err(|error| CaptureError::BadParams {
+        offset: first.offset,
+        error,
+    })?;
+
+    let mut events = Vec::new();
+    let mut last_time = 0u64;
+    loop {
+        let r = recs.next()?.ok_or_else(|| eof(&recs))?;
+        if r.time_us < last_time && r.codes[0] != kind::END {
+            return Err(CaptureError::TimeBackwards {
+                record: r.index,
+                offset: r.offset,
+                time_us: r.time_us,
+                previous_us: last_time,
+            });
+        }
+        match r.codes {
+            [kind::END, 0, 0, 0] => {
+                if r.time_us < last_time {
+                    return Err(CaptureError::TimeBackwards {
+                        record: r.index,
+                        offset: r.offset,
+                        time_us: r.time_us,
+                        previous_us: last_time,
+                    });
+                }
+                let count: [u8; 8] = r.payload.try_into().map_err(|_| bad_payload(&r))?;
+                let stored = u64::from_le_bytes(count);
+                if stored != r.index {
+                    return Err(CaptureError::BadCount {
+                        record: r.index,
+                        offset: r.offset,
+                        stored,
+                    });
+                }
+                if recs.pos != bytes.len() {
+                    return Err(CaptureError::TrailingBytes {
+                        offset: recs.pos as u64,
+                    });
+                }
+                return Ok(Capture {
+                    params,
+                    events,
+                    end_time_us: r.time_us,
+                    records: r.index + 1,
+                });
+            }
+            [kind::DATA, link @ (1 | 2), dir @ (0 | 1), 0] => {
+                if r.payload.is_empty() {
+                    return Err(bad_payload(&r));
+                }
+                last_time = r.time_us;
+                events.push(Event {
+                    record: r.index,
+                    offset: r.offset,
+                    time_us: r.time_us,
+                    kind: EventKind::Serial {
+                        link: if link == 1 {
+                            CaptureLink::Urg
+                        } else {
+                            CaptureLink::Gp9
+                        },
+                        direction: if dir == 0 {
+                            Direction::ToDevice
+                        } else {
+                            Direction::ToHost
+                        },
+                        bytes: r.payload.to_vec(),
+                    },
+                });
+            }
+            [kind::DATA, 3, 0, sub @ (base_sub::EXCHANGE | base_sub::MAILBOX_REQUEST)] => {
+                last_time = r.time_us;
+                let answer = recs.next()?.ok_or_else(|| eof(&recs))?;
+                if answer.time_us != r.time_us {
+                    return Err(bad_record(&answer));
+                }
+                let kind = if sub == base_sub::EXCHANGE {
+                    let mut commands = [[0u8; WHEEL_COMMAND_LEN]; WHEELS];
+                    if r.payload.len() != EXCHANGE_LEN {
+                        return Err(bad_payload(&r));
+                    }
+                    for (c, p) in commands
+                        .iter_mut()
+                        .zip(r.payload.chunks_exact(WHEEL_COMMAND_LEN))
+                    {
+                        c.copy_from_slice(p);
+                    }
+                    let result = match answer.codes {
+                        [kind::DATA, 3, 1, base_sub::STATUSES] => {
+                            if answer.payload.len() != STATUSES_LEN {
+                                return Err(bad_payload(&answer));
+                            }
+                            let mut st = [[0u8; STATUS_LEN]; WHEELS];
+                            for (s, p) in st.iter_mut().zip(answer.payload.chunks_exact(STATUS_LEN))
+                            {
+                                s.copy_from_slice(p);
+                            }
+                            Ok(st)
+                        }
+                        [kind::DATA, 3, 1, base_sub::LINK_ERROR] => {
+                            Err(decode_link_error(answer.payload)
+                                .ok_or_else(|| bad_payload(&answer))?)
+                        }
+                        _ => return Err(bad_record(&answer)),
+                    };
+                    EventKind::Exchange { commands, result }
+                } else {
+                    let p: &[u8; MAILBOX_REQUEST_LEN] =
+                        r.payload.try_into().map_err(|_| bad_payload(&r))?;
+                    let wheel = u32::from_le_bytes([p[0], p[1], p[2], p[3]]);
+                    let mut request = [0u8; 8];
+                    request.copy_from_slice(&p[4..]);
+                    let result = match answer.codes {
+                        [kind::DATA, 3, 1, base_sub::MAILBOX_REPLY] => Ok(answer
+                            .payload
+                            .try_into()
+                            .map_err(|_| bad_payload(&answer))?),
+                        [kind::DATA, 3, 1, base_sub::LINK_ERROR] => {
+                            Err(decode_link_error(answer.payload)
+                                .ok_or_else(|| bad_payload(&answer))?)
+                        }
+                        _ => return Err(bad_record(&answer)),
+                    };
+                    EventKind::Mailbox {
+                        wheel,
+                        request,
+                        result,
+                    }
+                };
+                events.push(Event {
+                    record: r.index,
+                    offset: r.offset,
+                    time_us: r.time_us,
+                    kind,
+                });
+            }
+            _ => return Err(bad_record(&r)),
+        }
+    }
+}
