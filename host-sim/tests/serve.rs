@@ -3,90 +3,14 @@
 //! the `rota` program driving the served robot to the goal of worlds/thesis-simple.toml in real
 //! time. Protocol bytes are re-declared here from scip.md, not imported.
 
-use std::io::{BufRead, BufReader, Read, Write};
+mod common;
+
+use common::{build_rota, scratch, wait_for, Served};
+use std::io::{Read, Write};
 use std::net::TcpStream;
-use std::path::{Path, PathBuf};
-use std::process::{Child, ChildStdout, Command, Stdio};
+use std::path::Path;
+use std::process::Command;
 use std::time::{Duration, Instant};
-
-const SERVE: &str = env!("CARGO_BIN_EXE_rota-sim");
-
-fn workspace() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rota-serve-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-/// A running `rota-sim serve`, killed if the test fails before it ends it.
-struct Served {
-    child: Child,
-    stdout: BufReader<ChildStdout>,
-    /// The device lines, in order.
-    lines: Vec<String>,
-}
-
-impl Served {
-    fn start(args: &[&str], devices: usize) -> Self {
-        let world = workspace().join("worlds/thesis-simple.toml");
-        let mut child = Command::new(SERVE)
-            .arg("serve")
-            .arg("--world")
-            .arg(&world)
-            .args(args)
-            .args(["--quiet", "--duration", "600"])
-            .stdout(Stdio::piped())
-            .stderr(Stdio::inherit())
-            .spawn()
-            .expect("start rota-sim serve");
-        let mut stdout = BufReader::new(child.stdout.take().unwrap());
-        let mut lines = Vec::new();
-        for _ in 0..devices {
-            let mut l = String::new();
-            stdout.read_line(&mut l).unwrap();
-            assert!(!l.is_empty(), "serve ended before announcing its devices");
-            lines.push(l.trim().to_string());
-        }
-        Self {
-            child,
-            stdout,
-            lines,
-        }
-    }
-
-    fn line(&self, kind: &str) -> &str {
-        self.lines
-            .iter()
-            .find(|l| l.starts_with(kind))
-            .unwrap_or_else(|| panic!("no `{kind}` line in {:?}", self.lines))
-    }
-
-    /// SIGTERM, then the last stdout line as JSON.
-    fn stop(mut self) -> serde_json::Value {
-        let status = Command::new("kill")
-            .args(["-TERM", &self.child.id().to_string()])
-            .status()
-            .unwrap();
-        assert!(status.success());
-        let mut rest = String::new();
-        self.stdout.read_to_string(&mut rest).unwrap();
-        let code = self.child.wait().unwrap();
-        assert!(code.success(), "serve exited with {code:?}");
-        let last = rest.lines().last().unwrap_or("").to_string();
-        serde_json::from_str(&last).unwrap_or_else(|e| panic!("last line `{last}`: {e}"))
-    }
-}
-
-impl Drop for Served {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
 
 /// SCIP 2.0 sum: the low 6 bits of the byte sum, plus 0x30 (scip.md §1).
 fn sum(bytes: &[u8]) -> u8 {
@@ -126,7 +50,7 @@ fn open_pty(link: &str) -> serialport::TTYPort {
 
 #[test]
 fn pty_answers_qt_pp_vv_well_within_140_ms_and_serve_cleans_up() {
-    let dir = scratch("pty");
+    let dir = scratch("serve", "pty");
     let link = dir.join("urg");
     let served = Served::start(&["--urg-pty", link.to_str().unwrap()], 1);
     assert!(served.line("urg-pty").contains("/dev/pts/"));
@@ -243,22 +167,6 @@ fn tcp_urg_scans_match_the_world() {
     assert!(json["cycles"].as_u64().unwrap() >= 1, "{json}");
 }
 
-/// Builds the `rota` program (same profile as this test) and returns its path.
-fn build_rota() -> PathBuf {
-    let release = !cfg!(debug_assertions);
-    let mut cmd = Command::new(env!("CARGO"));
-    cmd.current_dir(workspace())
-        .args(["build", "-p", "rota", "--bin", "rota", "--quiet"]);
-    if release {
-        cmd.arg("--release");
-    }
-    let status = cmd.status().expect("run cargo build for rota");
-    assert!(status.success(), "building rota failed");
-    let bin = Path::new(SERVE).with_file_name("rota");
-    assert!(bin.exists(), "{} not built", bin.display());
-    bin
-}
-
 fn full_serve(dir: &Path) -> Served {
     Served::start(
         &[
@@ -284,32 +192,17 @@ fn rota_cmd(rota: &Path, dir: &Path) -> Command {
     c
 }
 
-/// Waits for `child` at most `limit`; kills it and panics past that.
-fn wait_for(child: &mut Child, limit: Duration) -> std::process::ExitStatus {
-    let t0 = Instant::now();
-    loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            return s;
-        }
-        if t0.elapsed() > limit {
-            let _ = child.kill();
-            panic!("rota still running after {limit:?}");
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
-}
-
 #[test]
 fn rota_drives_the_served_robot_to_the_goal_in_real_time() {
     let rota = build_rota();
-    let dir = scratch("mission");
+    let dir = scratch("serve", "mission");
     let served = full_serve(&dir);
     // thesis-simple's goal is (-2, 3).
     let mut child = rota_cmd(&rota, &dir)
         .args(["--goal", "-2,3"])
         .spawn()
         .unwrap();
-    let status = wait_for(&mut child, Duration::from_secs(300));
+    let status = wait_for(&mut child, Duration::from_secs(300), String::new);
     assert_eq!(status.code(), Some(0), "rota: {status:?}");
     // Let the wheels come to rest on the simulator's side.
     std::thread::sleep(Duration::from_secs(1));
@@ -323,7 +216,7 @@ fn rota_drives_the_served_robot_to_the_goal_in_real_time() {
 #[test]
 fn rota_stops_on_sigterm_with_130_and_refuses_what_it_cannot_do() {
     let rota = build_rota();
-    let dir = scratch("signals");
+    let dir = scratch("serve", "signals");
     let served = full_serve(&dir);
 
     // A second --base is a usage error (exit 2), not "the last one wins".
@@ -360,7 +253,7 @@ fn rota_stops_on_sigterm_with_130_and_refuses_what_it_cannot_do() {
         .args(["-TERM", &child.id().to_string()])
         .status()
         .unwrap();
-    let status = wait_for(&mut child, Duration::from_secs(10));
+    let status = wait_for(&mut child, Duration::from_secs(10), String::new);
     assert_eq!(status.code(), Some(130));
     // The motors ramp down at their acceleration limit (well under a second from top speed).
     std::thread::sleep(Duration::from_secs(1));

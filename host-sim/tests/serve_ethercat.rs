@@ -7,13 +7,14 @@
 //! without them the veth tests print why they are skipped and pass. The refusals at the end run
 //! anywhere.
 
-use std::io::{BufRead, BufReader, Read};
+mod common;
+
+use common::{build_rota, cargo_build, scratch, wait_for, workspace, Served, SERVE};
 use std::path::{Path, PathBuf};
-use std::process::{Child, ChildStdout, Command, ExitStatus, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-const SERVE: &str = env!("CARGO_BIN_EXE_rota-sim");
 const MUSL: &str = "x86_64-unknown-linux-musl";
 /// thesis-simple's goal, as tests/serve.rs drives it.
 const GOAL: &str = "-2,3";
@@ -21,17 +22,6 @@ const GOAL: &str = "-2,3";
 /// One bus at a time: two rota programs and two segments on a 2-core machine would only test
 /// the scheduler (ethercrab's PDU timeout in rota is 10 ms).
 static BUS: Mutex<()> = Mutex::new(());
-
-fn workspace() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rota-serve-ecat-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 /// A veth pair, deleted when dropped (deleting one end removes both).
 struct Veth {
@@ -93,83 +83,28 @@ impl Drop for Veth {
     }
 }
 
-/// A running `rota-sim serve`, killed if the test fails before it ends it.
-struct Served {
-    child: Child,
-    stdout: BufReader<ChildStdout>,
-}
-
-impl Served {
-    fn start(dir: &Path, iface: &str) -> Self {
-        let mut child = Command::new(SERVE)
-            .arg("serve")
-            .arg("--world")
-            .arg(workspace().join("worlds/thesis-simple.toml"))
-            .arg("--urg-pty")
-            .arg(dir.join("urg"))
-            .arg("--gp9-pty")
-            .arg(dir.join("gp9"))
-            .args(["--base-ethercat", iface, "--quiet", "--duration", "600"])
-            .stdout(Stdio::piped())
-            .stderr(Stdio::inherit())
-            .spawn()
-            .expect("start rota-sim serve");
-        let mut stdout = BufReader::new(child.stdout.take().unwrap());
-        let mut lines = Vec::new();
-        for _ in 0..3 {
-            let mut l = String::new();
-            stdout.read_line(&mut l).unwrap();
-            assert!(!l.is_empty(), "serve ended before announcing its devices");
-            lines.push(l.trim().to_string());
-        }
-        assert_eq!(lines[2], format!("base-ethercat {iface}"), "{lines:?}");
-        Self { child, stdout }
-    }
-
-    /// SIGTERM, then the last stdout line as JSON.
-    fn stop(mut self) -> serde_json::Value {
-        let status = Command::new("kill")
-            .args(["-TERM", &self.child.id().to_string()])
-            .status()
-            .unwrap();
-        assert!(status.success());
-        let mut rest = String::new();
-        self.stdout.read_to_string(&mut rest).unwrap();
-        let code = self.child.wait().unwrap();
-        assert!(code.success(), "serve exited with {code:?}");
-        let last = rest.lines().last().unwrap_or("").to_string();
-        serde_json::from_str(&last).unwrap_or_else(|e| panic!("last line `{last}`: {e}"))
-    }
-}
-
-impl Drop for Served {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-fn cargo_build(args: &[&str]) {
-    let status = Command::new(env!("CARGO"))
-        .current_dir(workspace())
-        .arg("build")
-        .args(args)
-        .arg("--quiet")
-        .status()
-        .expect("run cargo build");
-    assert!(status.success(), "cargo build {args:?} failed");
-}
-
-/// Builds the `rota` program as tests/serve.rs does (same profile as this test).
-fn build_rota() -> PathBuf {
-    let mut args = vec!["-p", "rota", "--bin", "rota"];
-    if !cfg!(debug_assertions) {
-        args.push("--release");
-    }
-    cargo_build(&args);
-    let bin = Path::new(SERVE).with_file_name("rota");
-    assert!(bin.exists(), "{} not built", bin.display());
-    bin
+/// serve with the URG and GP9 on ptys in `dir` and the wheels as an EtherCAT segment on
+/// `iface`.
+fn start_served(dir: &Path, iface: &str) -> Served {
+    let (urg, gp9) = (dir.join("urg"), dir.join("gp9"));
+    let served = Served::start(
+        &[
+            "--urg-pty",
+            urg.to_str().unwrap(),
+            "--gp9-pty",
+            gp9.to_str().unwrap(),
+            "--base-ethercat",
+            iface,
+        ],
+        3,
+    );
+    assert_eq!(
+        served.lines[2],
+        format!("base-ethercat {iface}"),
+        "{:?}",
+        served.lines
+    );
+    served
 }
 
 /// The static `rota` (release, musl), if that target is installed.
@@ -233,22 +168,6 @@ fn rota_log(dir: &Path) -> String {
     }
 }
 
-/// Waits for `child` at most `limit`; kills it and panics past that.
-fn wait_for(child: &mut Child, limit: Duration, dir: &Path) -> ExitStatus {
-    let t0 = Instant::now();
-    loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            return s;
-        }
-        if t0.elapsed() > limit {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("rota still running after {limit:?}:\n{}", rota_log(dir));
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
-}
-
 /// Checks what the EtherCAT endpoint reported: frames both ways, none refused, the wheels
 /// cycled and the start-up's TMCL went through the mailboxes.
 fn check_bus(json: &serde_json::Value, iface: &str) {
@@ -275,11 +194,13 @@ fn static_rota_drives_thesis_simple_to_the_goal_over_a_veth_pair() {
     };
     let rota = build_static_rota().unwrap_or_else(build_rota);
     eprintln!("driving {}", rota.display());
-    let dir = scratch("reach");
-    let served = Served::start(&dir, &veth.b);
+    let dir = scratch("serve-ecat", "reach");
+    let served = start_served(&dir, &veth.b);
     let t0 = Instant::now();
     let mut child = rota_cmd(&rota, &dir, &veth.a).spawn().unwrap();
-    let status = wait_for(&mut child, Duration::from_secs(300), &dir);
+    let status = wait_for(&mut child, Duration::from_secs(300), || {
+        format!(":\n{}", rota_log(&dir))
+    });
     assert_eq!(
         status.code(),
         Some(0),
@@ -304,8 +225,8 @@ fn rota_over_a_veth_pair_stops_the_wheels_on_sigterm_with_130() {
         return;
     };
     let rota = build_rota();
-    let dir = scratch("sigterm");
-    let served = Served::start(&dir, &veth.b);
+    let dir = scratch("serve-ecat", "sigterm");
+    let served = start_served(&dir, &veth.b);
     let mut child = rota_cmd(&rota, &dir, &veth.a)
         .arg("--quiet")
         .spawn()
@@ -321,7 +242,9 @@ fn rota_over_a_veth_pair_stops_the_wheels_on_sigterm_with_130() {
         .args(["-TERM", &child.id().to_string()])
         .status()
         .unwrap();
-    let status = wait_for(&mut child, Duration::from_secs(10), &dir);
+    let status = wait_for(&mut child, Duration::from_secs(10), || {
+        format!(":\n{}", rota_log(&dir))
+    });
     assert_eq!(status.code(), Some(130), "{}", rota_log(&dir));
     // The motors ramp down at their acceleration limit (well under a second from top speed).
     std::thread::sleep(Duration::from_secs(1));

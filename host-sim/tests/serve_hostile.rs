@@ -5,121 +5,32 @@
 //! absurd `--duration` is a usage error. Protocol bytes are re-declared here from scip.md and
 //! docs/base-socket.md, not imported.
 
-use std::io::{BufRead, BufReader, ErrorKind, Read, Write};
+mod common;
+
+use common::{scratch, world, Served, SERVE};
+use std::io::{ErrorKind, Read, Write};
 use std::net::TcpStream;
 use std::os::unix::net::UnixStream;
-use std::path::{Path, PathBuf};
-use std::process::{Child, ChildStdout, Command, Stdio};
+use std::path::Path;
+use std::process::Command;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-const SERVE: &str = env!("CARGO_BIN_EXE_rota-sim");
 /// docs/base-socket.md: connections served at once.
 const MAX_BASE_CLIENTS: usize = 8;
 /// docs/base-socket.md error codes.
 const ERR_NOT_OWNER: u8 = 6;
 const ERR_TOO_MANY_CLIENTS: u8 = 7;
 
-fn world() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../worlds/thesis-simple.toml")
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rota-hostile-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-/// A running `rota-sim serve`, killed if the test fails before it ends it.
-struct Served {
-    child: Child,
-    stdout: BufReader<ChildStdout>,
-    lines: Vec<String>,
-}
-
-impl Served {
-    fn start(args: &[&str], devices: usize) -> Self {
-        let mut child = Command::new(SERVE)
-            .arg("serve")
-            .arg("--world")
-            .arg(world())
-            .args(args)
-            .args(["--quiet", "--duration", "600"])
-            .stdout(Stdio::piped())
-            .stderr(Stdio::inherit())
-            .spawn()
-            .expect("start rota-sim serve");
-        let mut stdout = BufReader::new(child.stdout.take().unwrap());
-        let mut lines = Vec::new();
-        for _ in 0..devices {
-            let mut l = String::new();
-            stdout.read_line(&mut l).unwrap();
-            assert!(!l.is_empty(), "serve ended before announcing its devices");
-            lines.push(l.trim().to_string());
-        }
-        Self {
-            child,
-            stdout,
-            lines,
-        }
-    }
-
-    fn tcp_addr(&self) -> String {
-        let l = self
-            .lines
-            .iter()
-            .find(|l| l.starts_with("urg-tcp"))
-            .expect("an urg-tcp line");
-        l.split_whitespace().nth(1).unwrap().to_string()
-    }
-
-    /// serve's resident memory, kB (VmRSS in /proc/PID/status).
-    fn rss_kb(&self) -> u64 {
-        let status = std::fs::read_to_string(format!("/proc/{}/status", self.child.id())).unwrap();
-        status
-            .lines()
-            .find_map(|l| l.strip_prefix("VmRSS:"))
-            .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
-            .expect("VmRSS in /proc/PID/status")
-    }
-
-    /// SIGTERM; waits at most `limit` for serve to end. The last stdout line as JSON, and how
-    /// long serve took to end.
-    fn stop_within(mut self, limit: Duration) -> (serde_json::Value, Duration) {
-        let t0 = Instant::now();
-        let status = Command::new("kill")
-            .args(["-TERM", &self.child.id().to_string()])
-            .status()
-            .unwrap();
-        assert!(status.success());
-        let code = loop {
-            if let Some(code) = self.child.try_wait().unwrap() {
-                break code;
-            }
-            assert!(
-                t0.elapsed() < limit,
-                "serve still running {limit:?} after SIGTERM"
-            );
-            std::thread::sleep(Duration::from_millis(10));
-        };
-        let took = t0.elapsed();
-        assert!(code.success(), "serve exited with {code:?}");
-        let mut rest = String::new();
-        self.stdout.read_to_string(&mut rest).unwrap();
-        let last = rest.lines().last().unwrap_or("").to_string();
-        let json =
-            serde_json::from_str(&last).unwrap_or_else(|e| panic!("last line `{last}`: {e}"));
-        (json, took)
-    }
-}
-
-impl Drop for Served {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
+/// serve's resident memory, kB (VmRSS in /proc/PID/status).
+fn rss_kb(served: &Served) -> u64 {
+    let status = std::fs::read_to_string(format!("/proc/{}/status", served.pid())).unwrap();
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+        .expect("VmRSS in /proc/PID/status")
 }
 
 /// Reads until the SCIP reply's closing empty line; None past `limit`.
@@ -173,8 +84,8 @@ fn flood(addr: String, laser: bool, stop: Arc<AtomicBool>, dropped: Arc<AtomicU6
 #[test]
 fn a_gd_flood_on_tcp_does_not_stall_a_polite_client_or_grow_memory() {
     let served = Served::start(&["--urg-tcp", "127.0.0.1:0"], 1);
-    let addr = served.tcp_addr();
-    let rss_before = served.rss_kb();
+    let addr = served.address("urg-tcp");
+    let rss_before = rss_kb(&served);
 
     // The polite client: laser on, then one GD at a time, waiting for each reply.
     let mut polite = TcpStream::connect(&addr).unwrap();
@@ -215,7 +126,7 @@ fn a_gd_flood_on_tcp_does_not_stall_a_polite_client_or_grow_memory() {
         assert!(r.starts_with(b"GD0044072501\n00P\n"));
         worst = worst.max(took);
         replies += 1;
-        rss_max = rss_max.max(served.rss_kb());
+        rss_max = rss_max.max(rss_kb(&served));
     }
     stop.store(true, Ordering::Relaxed);
     for f in flooders {
@@ -291,7 +202,7 @@ fn flood_base(mut s: UnixStream, stop: Arc<AtomicBool>) -> bool {
 
 #[test]
 fn a_base_client_that_never_reads_does_not_hold_serve_past_sigterm() {
-    let dir = scratch("sigterm");
+    let dir = scratch("hostile", "sigterm");
     let path = dir.join("base");
     let served = Served::start(&["--base-socket", path.to_str().unwrap()], 1);
     let stop = Arc::new(AtomicBool::new(false));
@@ -312,7 +223,7 @@ fn a_base_client_that_never_reads_does_not_hold_serve_past_sigterm() {
 
 #[test]
 fn a_base_client_that_never_reads_is_dropped_and_the_wheels_go_to_the_next() {
-    let dir = scratch("noread");
+    let dir = scratch("hostile", "noread");
     let path = dir.join("base");
     let served = Served::start(&["--base-socket", path.to_str().unwrap()], 1);
     let stop = Arc::new(AtomicBool::new(false));
@@ -352,7 +263,7 @@ fn a_base_client_that_never_reads_is_dropped_and_the_wheels_go_to_the_next() {
 
 #[test]
 fn base_clients_past_the_limit_are_refused_with_an_error_frame() {
-    let dir = scratch("limit");
+    let dir = scratch("hostile", "limit");
     let path = dir.join("base");
     let served = Served::start(&["--base-socket", path.to_str().unwrap()], 1);
     let mut held: Vec<UnixStream> = (0..MAX_BASE_CLIENTS).map(|_| base_client(&path)).collect();
@@ -417,7 +328,7 @@ fn base_clients_past_the_limit_are_refused_with_an_error_frame() {
 
 #[test]
 fn a_second_base_client_is_not_the_owner_while_the_first_is_connected() {
-    let dir = scratch("owner");
+    let dir = scratch("hostile", "owner");
     let path = dir.join("base");
     let served = Served::start(&["--base-socket", path.to_str().unwrap()], 1);
     let mut first = base_client(&path);
@@ -453,7 +364,7 @@ fn a_second_base_client_is_not_the_owner_while_the_first_is_connected() {
 
 #[test]
 fn a_second_serve_on_a_live_base_socket_is_refused_and_a_stale_one_replaced() {
-    let dir = scratch("twice");
+    let dir = scratch("hostile", "twice");
     let path = dir.join("base");
     let p = path.to_str().unwrap();
     let served = Served::start(&["--base-socket", p], 1);
