@@ -151,7 +151,7 @@ pub const HARSH_RUN_CODE: u16 = 7;
 /// Shortest spurious return, metres.
 pub const HARSH_SHORT_MIN_M: f64 = 0.05;
 /// The URG's range limit (PP DMAX), metres: spurious returns where there is no return lie below it.
-const URG_LIMIT_M: f64 = 5.6;
+const URG_LIMIT_M: f64 = crate::truth::urg::MAX_RANGE_M;
 /// Time constant of the GPS error's wander, seconds.
 pub const GPS_TAU_S: f64 = 120.0;
 /// GP9 heading error σ, radians (1° as 3σ).

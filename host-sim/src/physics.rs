@@ -10,13 +10,14 @@ use crate::devices::gp9::Gp9Reading;
 use crate::devices::urg::DEVICE_STEPS;
 use crate::noise::{Noise, UrgStep};
 use crate::truth::body::{BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M};
+use crate::truth::urg::{step_bearing_rad, MAX_RANGE_M, MAX_RANGE_MM, MIN_RANGE_MM};
 use crate::world::{Pose, World};
 use std::f64::consts::PI;
 
 pub use crate::truth::body::sensor_pose;
 
 /// The URG's range limit (PP DMAX), metres.
-pub const URG_MAX_RANGE_M: f64 = 5.6;
+pub const URG_MAX_RANGE_M: f64 = MAX_RANGE_M;
 
 /// The true robot: where it is, how far it has gone and how close it has come to an obstacle.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -114,7 +115,7 @@ pub fn wrap(a: f64) -> f64 {
 /// (mm, or error code 0 for no return within the URG's 5.6 m).
 pub fn measure_scan(world: &World, sensor: Pose, noise: &mut Noise, out: &mut [u16; DEVICE_STEPS]) {
     for (step, v) in out.iter_mut().enumerate() {
-        let bearing = (step as f64 - 384.0) * 2.0 * PI / 1024.0;
+        let bearing = step_bearing_rad(step);
         let hit = world.raycast(
             (sensor.x, sensor.y),
             sensor.theta + bearing,
@@ -123,9 +124,9 @@ pub fn measure_scan(world: &World, sensor: Pose, noise: &mut Noise, out: &mut [u
         *v = match noise.urg_step(hit) {
             UrgStep::Range(r) => {
                 let mm = (r * 1000.0).round();
-                if mm > 5600.0 {
+                if mm > f64::from(MAX_RANGE_MM) {
                     0
-                } else if mm < 20.0 {
+                } else if mm < f64::from(MIN_RANGE_MM) {
                     // Too close to measure: the URG's "step cannot be measured" code.
                     19
                 } else {

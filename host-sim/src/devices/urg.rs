@@ -17,17 +17,20 @@
 
 use std::collections::VecDeque;
 
+use crate::truth::urg;
+
 use rota_protocol::scip::{
     countdown_echo, Body, Command, Encoding, InfoLine, ReplyRepr, Request, RequestError,
     RequestSplitter, ScanRange, Status, StatusLine,
 };
 
 /// Steps the sensor reports, 0..=768; angle(step) = (step − 384)·2π/1024 radians,
-/// counter-clockwise positive (scip.md §3).
-pub const DEVICE_STEPS: usize = 769;
+/// counter-clockwise positive (scip.md §3). The geometry is the simulator's
+/// ([`crate::truth::urg`]).
+pub const DEVICE_STEPS: usize = urg::STEPS;
 
 /// Last step index, 768.
-const LAST_STEP: u16 = (DEVICE_STEPS - 1) as u16;
+const LAST_STEP: u16 = urg::LAST_STEP;
 
 /// One scan every 100 ms at 600 rpm (scip.md §3 "Timing"), microseconds.
 pub const SCAN_PERIOD_US: u64 = 100_000;
@@ -533,12 +536,12 @@ const MODEL: &str = "URG-04LX(Hokuyo Automatic Co.,Ltd.)";
 fn parameter_lines() -> Vec<(&'static str, String)> {
     vec![
         ("MODL", MODEL.into()),
-        ("DMIN", "20".into()),
-        ("DMAX", "5600".into()),
-        ("ARES", "1024".into()),
-        ("AMIN", "44".into()),
-        ("AMAX", "725".into()),
-        ("AFRT", "384".into()),
+        ("DMIN", urg::MIN_RANGE_MM.to_string()),
+        ("DMAX", urg::MAX_RANGE_MM.to_string()),
+        ("ARES", urg::STEPS_PER_REVOLUTION.to_string()),
+        ("AMIN", urg::FIRST_MEASURED_STEP.to_string()),
+        ("AMAX", urg::LAST_MEASURED_STEP.to_string()),
+        ("AFRT", urg::FRONT_STEP.to_string()),
         ("SCAN", "600".into()),
     ]
 }
