@@ -254,8 +254,9 @@ pub struct MissionResult {
     pub min_clearance_m: f64,
     /// Distance between the true final position and the goal, metres.
     pub final_error_m: f64,
-    /// Wall time of each firmware poll that did the heavy work (mapped a scan or stepped the
-    /// planner), microseconds.
+    /// CPU time of each firmware poll that did the heavy work (mapped a scan or stepped the
+    /// planner), microseconds: the running thread's own CPU time (`CLOCK_THREAD_CPUTIME_ID`), so
+    /// other processes on a shared machine do not inflate it as they do wall time.
     pub cycle_us: Vec<u64>,
     /// True robot centre, sampled every 2 cm of travel.
     pub trajectory: Vec<(f64, f64)>,
@@ -624,7 +625,7 @@ fn simulate<P: Planner>(
         let safe_op = dev.faults.active(FaultLink::SafeOp, now_us);
         dev.base.hold_faults(safe_op);
         serve_devices(&mut dev, world, pose, now_us, dt, wrong_fix);
-        let t0 = std::time::Instant::now();
+        let t0 = thread_cpu_time_ns();
         let report = controller.poll(
             Instant::from_micros(now_us),
             &mut urg_host,
@@ -633,7 +634,9 @@ fn simulate<P: Planner>(
         );
         result.control_cycles += 1;
         if report.scan_processed || report.planned {
-            result.cycle_us.push(t0.elapsed().as_micros() as u64);
+            result
+                .cycle_us
+                .push(thread_cpu_time_ns().saturating_sub(t0) / 1_000);
         }
         if report.scan_processed {
             result.cycles += 1;
@@ -901,6 +904,24 @@ pub fn percentile(samples: &[u64], p: f64) -> u64 {
     v.sort_unstable();
     let idx = ((p / 100.0) * (v.len() - 1) as f64).round() as usize;
     v[idx.min(v.len() - 1)]
+}
+
+/// CPU time the calling thread has used so far, nanoseconds (`CLOCK_THREAD_CPUTIME_ID`); 0 if
+/// the clock cannot be read. Times the firmware's work without the time the thread waited for
+/// a core.
+fn thread_cpu_time_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid timespec for the call to write; the clock id is a constant.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    if rc != 0 {
+        return 0;
+    }
+    let secs = u64::try_from(ts.tv_sec).unwrap_or(0);
+    let nanos = u64::try_from(ts.tv_nsec).unwrap_or(0);
+    secs.saturating_mul(1_000_000_000).saturating_add(nanos)
 }
 
 #[cfg(test)]
