@@ -15,7 +15,7 @@
 //!
 //! Offsets count the bytes the firmware sent on one link since the start: for the serial links
 //! the bytes themselves, for the base each transaction's subtype byte (1 exchange, 3 mailbox)
-//! followed by its request payload (capture.rs module docs), so an exchange where a mailbox
+//! followed by its request payload (the `capture` module docs), so an exchange where a mailbox
 //! transaction was recorded shows up as a difference in that first byte.
 
 use crate::capture::{base_sub, Capture, CaptureLink, Event, EventKind, WORLD_HASH};
