@@ -45,7 +45,8 @@ pub enum CaptureError {
         /// CRC of the record's bytes.
         computed: u32,
     },
-    /// A record's length field exceeds [`MAX_PAYLOAD`] (or [`MAX_PARAMS_LEN`]).
+    /// A record's length field exceeds [`MAX_PAYLOAD`](super::MAX_PAYLOAD) (or
+    /// [`MAX_PARAMS_LEN`](super::MAX_PARAMS_LEN)).
     TooLong {
         /// Record index.
         record: u64,

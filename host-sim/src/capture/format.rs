@@ -21,8 +21,8 @@ pub const RECORD_CRC_LEN: usize = 4;
 pub const MAX_PAYLOAD: usize = 1 << 20;
 /// Longest parameters payload, bytes.
 pub const MAX_PARAMS_LEN: usize = 64 << 10;
-/// Largest capture file [`read_capture_file`] accepts, bytes (a 15-minute mission is about
-/// 30 MB).
+/// Largest capture file [`read_capture_file`](super::read_capture_file) accepts, bytes (a
+/// 15-minute mission is about 30 MB).
 pub const MAX_FILE_LEN: u64 = 1 << 32;
 
 /// The record CRC: CRC-32/ISO-HDLC.

@@ -42,7 +42,7 @@
 //! | 3 | 2 | 1 | its answer: 4 × 16 status bytes, same wheel order |
 //! | 3 | 3 | 0 | mailbox request: wheel (u32), 8 TMCL request bytes (youbot.md §1.7) |
 //! | 3 | 4 | 1 | its answer: 8 TMCL reply bytes |
-//! | 3 | 5 | 1 | the answer was a link error: code (u8), a (u32), b (u32), see [`LinkErrorKind`] |
+//! | 3 | 5 | 1 | the answer was a link error: code (u8), a (u32), b (u32), see [`LinkErrorKind`](rota_firmware::drivers::base::LinkErrorKind) |
 //!
 //! Every base request record (sub 1 or 3) is followed directly by its answer (sub 2 or 5, and 4
 //! or 5 respectively) with the same time. Error codes: 1 transport, 2 working counter (a =
@@ -55,10 +55,12 @@
 //!
 //! # Writing
 //!
-//! [`CaptureWriter`] buffers records and hands out [`LinkTaps`] for the runner: byte [`Tap`]s for
-//! the URG and GP9 [`ByteLink`](crate::link::ByteLink)s, a [`BaseTap`] that the runner's
-//! [`TappedBase`] reports every base transaction to, and the shared simulated clock the runner
-//! sets at the start of each cycle so records carry their cycle's time.
+//! [`CaptureWriter`] buffers records and hands out [`LinkTaps`](crate::link::LinkTaps) for the
+//! runner: byte [`Tap`](crate::link::Tap)s for the URG and GP9
+//! [`ByteLink`](crate::link::ByteLink)s, a [`BaseTap`](crate::link::BaseTap) that the runner's
+//! [`TappedBase`](crate::link::TappedBase) reports every base transaction to, and the shared
+//! simulated clock the runner sets at the start of each cycle so records carry their cycle's
+//! time.
 
 mod error;
 mod format;

@@ -4,19 +4,20 @@
 //!
 //! | type | direction | payload |
 //! |---|---|---|
-//! | [`EXCHANGE`](self::EXCHANGE) `0x01` | client → server | 4 × 5 command bytes, FL FR BL BR (youbot.md §1.2) |
-//! | [`EXCHANGE_REPLY`](self::EXCHANGE_REPLY) `0x81` | server → client | 4 × `STATUS_LEN` (16) status bytes |
-//! | [`MAILBOX`](self::MAILBOX) `0x02` | client → server | wheel index (0..4), 8 TMCL request bytes (youbot.md §1.7) |
-//! | [`MAILBOX_REPLY`](self::MAILBOX_REPLY) `0x82` | server → client | 8 TMCL reply bytes |
-//! | [`ERROR`](self::ERROR) `0xFF` | server → client | 1 error code ([`ErrorCode`]) |
+//! | [`EXCHANGE`] `0x01` | client → server | 4 × 5 command bytes, FL FR BL BR (youbot.md §1.2) |
+//! | [`EXCHANGE_REPLY`] `0x81` | server → client | 4 × `STATUS_LEN` (16) status bytes |
+//! | [`MAILBOX`] `0x02` | client → server | wheel index (0..4), 8 TMCL request bytes (youbot.md §1.7) |
+//! | [`MAILBOX_REPLY`] `0x82` | server → client | 8 TMCL reply bytes |
+//! | [`ERROR`] `0xFF` | server → client | 1 error code ([`ErrorCode`]) |
 //!
 //! One reply per request, in order. A request with an unknown type or a wrong length gets an
-//! error reply; a length above [`MAX_PAYLOAD`](self::MAX_PAYLOAD) closes the connection
+//! error reply; a length above [`MAX_PAYLOAD`] closes the connection
 //! (the stream cannot be resynchronised). The first connection to send an exchange or mailbox
 //! request owns the wheels until it disconnects; the others' get
-//! [`NotOwner`](self::ErrorCode::NotOwner). A reply the client does not take within
-//! [`BASE_WRITE_LIMIT`](super::BASE_WRITE_LIMIT) closes the connection; past [`MAX_BASE_CLIENTS`](super::MAX_BASE_CLIENTS) connections a new one
-//! gets one [`TooManyClients`](self::ErrorCode::TooManyClients) frame and is closed.
+//! [`NotOwner`](ErrorCode::NotOwner). A reply the client does not take within
+//! [`BASE_WRITE_LIMIT`](super::BASE_WRITE_LIMIT) closes the connection; past
+//! [`MAX_BASE_CLIENTS`](super::MAX_BASE_CLIENTS) connections a new one gets one
+//! [`TooManyClients`](ErrorCode::TooManyClients) frame and is closed.
 
 /// Request: one process-data cycle.
 pub const EXCHANGE: u8 = 0x01;

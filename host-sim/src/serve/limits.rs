@@ -14,7 +14,8 @@ pub const MAX_READ_PER_TICK: usize = 16 * 1024;
 /// URG TCP clients served at once; a connection past it is closed at once.
 pub const MAX_TCP_CLIENTS: usize = 128;
 /// Base-socket clients served at once (one thread each); a connection past it gets an
-/// [`ErrorCode::TooManyClients`](super::base_socket::ErrorCode::TooManyClients) frame and is closed.
+/// [`ErrorCode::TooManyClients`](super::base_socket::ErrorCode::TooManyClients) frame and is
+/// closed.
 pub const MAX_BASE_CLIENTS: usize = 8;
 /// Connections accepted per listener per loop at most.
 pub(super) const MAX_ACCEPTS_PER_TICK: usize = 16;

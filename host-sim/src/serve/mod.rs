@@ -4,10 +4,11 @@
 //! One thread owns the world, the true robot pose and the serial devices. Every loop (about
 //! every [`IO_TICK`]) it reads what clients wrote, lets the physics catch up with the wall clock
 //! in fixed [`CYCLE_US`] steps (the runner's physics: the base emulator's `advance`, the mecanum
-//! forward kinematics through [`integrate`], the swept footprint check), lets the URG and GP9
-//! emulators advance to the wall clock, and writes their output. Replies therefore leave within a
-//! few milliseconds, well inside the 140 ms that urg_c/urg_library allow for QT, PP and VV
-//! (scip.md §5, §7), and the GP9 keeps broadcasting, which rsl-comm-py needs (gp9.md §4).
+//! forward kinematics through [`integrate`](crate::physics::integrate), the swept footprint
+//! check), lets the URG and GP9 emulators advance to the wall clock, and writes their output.
+//! Replies therefore leave within a few milliseconds, well inside the 140 ms that
+//! urg_c/urg_library allow for QT, PP and VV (scip.md §5, §7), and the GP9 keeps broadcasting,
+//! which rsl-comm-py needs (gp9.md §4).
 //!
 //! - URG on a pseudo-terminal (`--urg-pty LINK`) and/or TCP (`--urg-tcp ADDR`); every TCP
 //!   connection gets its own emulated sensor, as if each client had its own unit. The loop
