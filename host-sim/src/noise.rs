@@ -3,10 +3,10 @@
 //! `--noise datasheet` models the devices' stated errors:
 //! - URG-04LX-UG01 ranges: ±30 mm below 1 m and ±3 % of the range beyond (thesis 3.1), taken as the
 //!   3σ bound of a Gaussian error.
-//! - GP9 position: 2.5 m CEP (gp9.md §5). CEP is the median radial error, 1.1774 σ for a circular
+//! - GP9 position: 2.5 m CEP (docs/gp9.md §5). CEP is the median radial error, 1.1774 σ for a circular
 //!   Gaussian, so σ = 2.12 m per axis. GPS error wanders slowly rather than jumping, so each axis is
 //!   a first-order Gauss–Markov process with a 120 s time constant.
-//! - GP9 heading: ±1° dynamic (gp9.md §5), as a 3σ bound of white noise.
+//! - GP9 heading: ±1° dynamic (docs/gp9.md §5), as a 3σ bound of white noise.
 //! - Wheels: slip, a small random loss of each wheel's traction (modelled by the base emulator):
 //!   grip uniform in [1 − 0.02, 1] per wheel per step.
 //!
@@ -126,7 +126,7 @@ pub enum UrgStep {
     Code(u16),
 }
 
-/// GP9 position CEP under datasheet noise, metres (gp9.md §5).
+/// GP9 position CEP under datasheet noise, metres (docs/gp9.md §5).
 pub const GPS_CEP_M: f64 = 2.5;
 /// GP9 position error σ per axis, metres (2.5 m CEP / 1.1774).
 pub const GPS_SIGMA_M: f64 = 2.5 / 1.1774;
@@ -151,7 +151,7 @@ pub const HARSH_RUN_CODE: u16 = 7;
 /// Shortest spurious return, metres.
 pub const HARSH_SHORT_MIN_M: f64 = 0.05;
 /// The URG's range limit (PP DMAX), metres: spurious returns where there is no return lie below it.
-const URG_LIMIT_M: f64 = 5.6;
+const URG_LIMIT_M: f64 = crate::truth::urg::MAX_RANGE_M;
 /// Time constant of the GPS error's wander, seconds.
 pub const GPS_TAU_S: f64 = 120.0;
 /// GP9 heading error σ, radians (1° as 3σ).

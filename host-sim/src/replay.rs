@@ -1,4 +1,4 @@
-//! Replay of a capture file (`rota-sim replay CAPTURE`, interfaces.md).
+//! Replay of a capture file (`rota-sim replay CAPTURE`, docs/interfaces.md).
 //!
 //! The firmware is rebuilt exactly as the runner built it, from the capture's parameters alone
 //! (planner, goal, GP9 home, grid geometry: the world is not loaded, since every byte the
@@ -15,7 +15,7 @@
 //!
 //! Offsets count the bytes the firmware sent on one link since the start: for the serial links
 //! the bytes themselves, for the base each transaction's subtype byte (1 exchange, 3 mailbox)
-//! followed by its request payload (capture.rs module docs), so an exchange where a mailbox
+//! followed by its request payload (the `capture` module docs), so an exchange where a mailbox
 //! transaction was recorded shows up as a difference in that first byte.
 
 use crate::capture::{base_sub, Capture, CaptureLink, Event, EventKind, WORLD_HASH};

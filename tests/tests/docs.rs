@@ -19,13 +19,6 @@ const MOVED: [&str; 6] = [
     "platform-notes",
 ];
 
-/// TEMPORARY: paths (relative to the repository root, prefixes) that `scripts/doc-refs.py` has
-/// not been run on yet, because they were being edited in parallel. Bare citations there are
-/// tolerated until the lead runs `scripts/doc-refs.py host-sim firmware/src/plan/clearway
-/// BENCHMARKS.md` after merging; then empty this list. (BENCHMARKS.md is written by
-/// host-sim/src/bin/rota-bench.rs.)
-const NOT_YET_REWRITTEN: &[&str] = &["host-sim/", "firmware/src/plan/clearway/", "BENCHMARKS.md"];
-
 /// Files whose text is checked.
 const EXTENSIONS: [&str; 5] = ["rs", "md", "toml", "sh", "py"];
 
@@ -218,9 +211,7 @@ fn every_cited_docs_section_is_a_heading() {
 #[test]
 fn no_bare_citation_of_a_moved_document() {
     let mut problems = Vec::new();
-    let mut tolerated = 0;
     for (path, text) in sources() {
-        let allowed = NOT_YET_REWRITTEN.iter().any(|p| path.starts_with(p));
         for name in MOVED {
             let needle = format!("{name}.md");
             for at in find_all(&text, &needle) {
@@ -235,10 +226,6 @@ fn no_bare_citation_of_a_moved_document() {
                 if before.ends_with("](") && path.starts_with("docs/") {
                     continue;
                 }
-                if allowed {
-                    tolerated += 1;
-                    continue;
-                }
                 let line = line_of(&text, at);
                 problems.push(format!(
                     "{path}:{line}: bare `{needle}`: cite docs/{needle} (scripts/doc-refs.py)"
@@ -248,7 +235,6 @@ fn no_bare_citation_of_a_moved_document() {
     }
     assert!(problems.is_empty(), "{}", problems.join("\n"));
     // Once the lead has run the script on the listed paths this prints 0: then empty the list.
-    eprintln!("bare citations tolerated in NOT_YET_REWRITTEN paths: {tolerated}");
 }
 
 #[test]

@@ -1,8 +1,8 @@
 //! Four simulated TMCM-1632 wheel controllers behind the firmware's [`BaseLink`], consuming and
-//! producing the exact process-data and TMCL bytes of youbot.md §1.2–§1.7.
+//! producing the exact process-data and TMCL bytes of docs/youbot.md §1.2–§1.7.
 //!
 //! This models youbot_driver's documented behaviour, not the real bus; every modelling choice
-//! below is ours where youbot.md says "unverified":
+//! below is ours where docs/youbot.md says "unverified":
 //! - Velocity mode (2) follows the setpoint in motor rpm with a ramp limited to
 //!   [`SimBaseConfig::accel_rpm_per_s`] (10 000 rpm/s by default ≈ 1.9 m/s² at the tyre; the
 //!   TMCM's real acceleration parameter was not read). Setpoints are whole rpm (the wire's
@@ -25,7 +25,7 @@
 //!   overestimate motion.
 //!
 //! The true body velocity comes from this module's own mecanum forward kinematics in f64
-//! (youbot.md §2), written independently of the firmware's f32 code.
+//! (docs/youbot.md §2), written independently of the firmware's f32 code.
 
 use crate::rng::Rng;
 use core::convert::Infallible;

@@ -1,4 +1,4 @@
-//! An emulated Hokuyo URG-04LX-UG01 speaking SCIP 2.0, bytes only (scip.md §7).
+//! An emulated Hokuyo URG-04LX-UG01 speaking SCIP 2.0, bytes only (docs/scip.md §7).
 //!
 //! The emulator keeps the sensor's state (laser, streams, time-adjust mode, motor speed,
 //! sensitivity, bit rate, SCIP 1.1 or 2.0) and answers request lines with the replies a real
@@ -8,14 +8,16 @@
 //! does not know. The sensor scans every 100 ms of simulated time; its timestamps are a 24-bit
 //! millisecond counter. Same inputs, same bytes.
 //!
-//! Choices where scip.md leaves a gap: unknown commands get `0E`; too few parameters `0C`,
+//! Choices where docs/scip.md leaves a gap: unknown commands get `0E`; too few parameters `0C`,
 //! extra parameters `0F`; a SCIP 1.1 unit answers everything but `SCIP2.0` with the one-character
 //! status `E`; `SCIP2.0` sent in 2.0 mode gets the one-character status `0`; an MD/MS sent while
-//! a stream runs gets `0B` (scip.md §1 "Pipelining"); GD/GS are answered with the next whole scan:
+//! a stream runs gets `0B` (docs/scip.md §1 "Pipelining"); GD/GS are answered with the next whole scan:
 //! the one that begins at or after the request, when it completes a scan period (100 ms) later,
 //! so 100–200 ms after the request (docs/devices.md).
 
 use std::collections::VecDeque;
+
+use crate::truth::urg;
 
 use rota_protocol::scip::{
     countdown_echo, Body, Command, Encoding, InfoLine, ReplyRepr, Request, RequestError,
@@ -23,13 +25,14 @@ use rota_protocol::scip::{
 };
 
 /// Steps the sensor reports, 0..=768; angle(step) = (step − 384)·2π/1024 radians,
-/// counter-clockwise positive (scip.md §3).
-pub const DEVICE_STEPS: usize = 769;
+/// counter-clockwise positive (docs/scip.md §3). The geometry is the simulator's
+/// ([`crate::truth::urg`]).
+pub const DEVICE_STEPS: usize = urg::STEPS;
 
 /// Last step index, 768.
-const LAST_STEP: u16 = (DEVICE_STEPS - 1) as u16;
+const LAST_STEP: u16 = urg::LAST_STEP;
 
-/// One scan every 100 ms at 600 rpm (scip.md §3 "Timing"), microseconds.
+/// One scan every 100 ms at 600 rpm (docs/scip.md §3 "Timing"), microseconds.
 pub const SCAN_PERIOD_US: u64 = 100_000;
 
 /// The measurement callback: fills the raw readings of every step.
@@ -38,16 +41,16 @@ type Measure<'a> = &'a mut dyn FnMut(&mut [u16; DEVICE_STEPS]);
 /// Bit rate after power-up and RS, bits per second (R1 `SBPS`).
 const DEFAULT_BIT_RATE: u32 = 19_200;
 
-/// Bit rates SS accepts (scip.md §2 SS), bits per second.
+/// Bit rates SS accepts (docs/scip.md §2 SS), bits per second.
 const BIT_RATES: [u32; 7] = [19_200, 38_400, 57_600, 115_200, 250_000, 500_000, 750_000];
 
-/// Timestamps wrap at 2^24 ms (scip.md §3 "Timestamp").
+/// Timestamps wrap at 2^24 ms (docs/scip.md §3 "Timestamp").
 const TIMER_MASK: u64 = 0x00FF_FFFF;
 
 /// Emulator options.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct UrgEmulatorConfig {
-    /// Start in SCIP 1.1, as a "Classic-URG" whose default is 1.1 (scip.md §4).
+    /// Start in SCIP 1.1, as a "Classic-URG" whose default is 1.1 (docs/scip.md §4).
     pub scip1_at_power_up: bool,
     /// Sensor timer value at simulated time zero, milliseconds (to test the 24-bit wrap).
     pub clock_offset_ms: u32,
@@ -458,7 +461,7 @@ impl UrgEmulator {
 
     /// Values of `range` from the current readings: each group of `cluster` steps reports its
     /// smallest valid (≥ 20 mm) reading, or its smallest error code if none is valid
-    /// (scip.md §2 "Cluster count"); 2-character values are capped at 4095 (scip.md §2 GD/GS).
+    /// (docs/scip.md §2 "Cluster count"); 2-character values are capped at 4095 (docs/scip.md §2 GD/GS).
     fn cluster_values(&self, encoding: Encoding, range: ScanRange) -> Vec<u16> {
         let cluster = usize::from(range.cluster.max(1));
         let start = usize::from(range.start);
@@ -486,7 +489,7 @@ impl UrgEmulator {
         self.reply(echo, StatusLine::Scip2(Status::Ok), Body::Info(&info));
     }
 
-    /// VV of a real UG01 (scip.md §2 VV, R3).
+    /// VV of a real UG01 (docs/scip.md §2 VV, R3).
     fn version_lines(&self) -> Vec<(&'static str, String)> {
         vec![
             ("VEND", "Hokuyo Automatic Co.,Ltd.".into()),
@@ -497,7 +500,7 @@ impl UrgEmulator {
         ]
     }
 
-    /// II (scip.md §2 II: R1's shape, the UG01's MESM and STAT texts, TIME in 6 hex digits).
+    /// II (docs/scip.md §2 II: R1's shape, the UG01's MESM and STAT texts, TIME in 6 hex digits).
     fn status_lines(&self) -> Vec<(&'static str, String)> {
         let scsp = if self.motor_level == 0 {
             "Initial(600[rpm])<-Default setting by user".to_string()
@@ -526,19 +529,19 @@ impl UrgEmulator {
     }
 }
 
-/// MODL of the URG-04LX and the UG01 alike (scip.md §3).
+/// MODL of the URG-04LX and the UG01 alike (docs/scip.md §3).
 const MODEL: &str = "URG-04LX(Hokuyo Automatic Co.,Ltd.)";
 
-/// PP of a real URG-04LX (scip.md §2 PP, R1).
+/// PP of a real URG-04LX (docs/scip.md §2 PP, R1).
 fn parameter_lines() -> Vec<(&'static str, String)> {
     vec![
         ("MODL", MODEL.into()),
-        ("DMIN", "20".into()),
-        ("DMAX", "5600".into()),
-        ("ARES", "1024".into()),
-        ("AMIN", "44".into()),
-        ("AMAX", "725".into()),
-        ("AFRT", "384".into()),
+        ("DMIN", urg::MIN_RANGE_MM.to_string()),
+        ("DMAX", urg::MAX_RANGE_MM.to_string()),
+        ("ARES", urg::STEPS_PER_REVOLUTION.to_string()),
+        ("AMIN", urg::FIRST_MEASURED_STEP.to_string()),
+        ("AMAX", urg::LAST_MEASURED_STEP.to_string()),
+        ("AFRT", urg::FRONT_STEP.to_string()),
         ("SCAN", "600".into()),
     ]
 }
@@ -554,7 +557,7 @@ fn range_error(r: ScanRange) -> Option<u8> {
     }
 }
 
-/// Command-specific status for a non-decimal parameter field (scip.md §2): GD/GS fields start,
+/// Command-specific status for a non-decimal parameter field (docs/scip.md §2): GD/GS fields start,
 /// end, cluster give `01`–`03`; MD/MS add interval `06` and scans `07`; the one-field commands
 /// (SS, CR, TM, HS) give `01`.
 fn not_numeric_code(symbol: [u8; 2], field: u8) -> u8 {

@@ -14,7 +14,7 @@
 //!
 //! What is taken from public driver sources and what is our assumption is listed in
 //! `docs/ethercat-emulation.md`. In short: the bus order, names, process-data layouts, raw TMCL
-//! over SM0/SM1 and the bring-up sequence follow youbot_driver/SOEM (youbot.md §1); the SII
+//! over SM0/SM1 and the bring-up sequence follow youbot_driver/SOEM (docs/youbot.md §1); the SII
 //! contents (vendor/product codes, mailbox addresses and sizes, the 32-byte TxPDO, no CoE) are
 //! ours until a real wheel's SII is dumped.
 

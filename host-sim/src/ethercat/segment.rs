@@ -182,7 +182,7 @@ impl YoubotSegment {
     /// Fault: the cable after device `device` is cut (`Some`) or mended (`None`). Frames turn
     /// back at that device, whose port 1 closes (DL status shows no link), so devices after it
     /// are gone from the bus: a master counts fewer SubDevices ("not enough EtherCAT slaves",
-    /// youbot.md §5), and running cycles lose their working counters.
+    /// docs/youbot.md §5), and running cycles lose their working counters.
     pub fn cut_cable_after(&mut self, device: Option<usize>) {
         if let Some(old) = self.cut_after.take() {
             if let Some(n) = self.nodes.get_mut(old) {

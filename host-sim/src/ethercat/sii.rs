@@ -17,7 +17,7 @@
 //! numbers 1632 and 845 as integers), revisions and serials, the mailbox offsets and sizes
 //! (0x1000/0x1080, 128 bytes each), the process-data SM addresses (0x1100, 0x1180), the 32-byte
 //! TxPDO (youbot_driver's `SlaveMessageInput` cast), the PDO object indices, and that the
-//! TMCM declares no mailbox protocol (it speaks raw TMCL in SM0/SM1, youbot.md §1.7; declaring
+//! TMCM declares no mailbox protocol (it speaks raw TMCL in SM0/SM1, docs/youbot.md §1.7; declaring
 //! CoE would make a master read PDO assignments over SDOs, which a TMCM does not answer).
 
 use crc::{Algorithm, Crc};
@@ -255,7 +255,7 @@ impl DeviceSpec {
     }
 
     /// The KR-845 power board: identity and name only, no SyncManagers, no process data, no
-    /// mailbox (nothing in youbot.md says it has any).
+    /// mailbox (nothing in docs/youbot.md says it has any).
     pub fn kr_845() -> Self {
         Self {
             name: NAME_KR_845,

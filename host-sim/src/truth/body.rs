@@ -7,7 +7,7 @@
 
 use crate::world::Pose;
 
-/// Half the youBot's body length, metres: the body is 580 mm long (interfaces.md: "the true
+/// Half the youBot's body length, metres: the body is 580 mm long (docs/interfaces.md: "the true
 /// 580 x 380 mm footprint").
 pub const BODY_HALF_LENGTH_M: f64 = 0.29_f32 as f64;
 

@@ -1,9 +1,9 @@
-//! BARN cylinder worlds as CSV (`x_m,y_m,radius_m`, ../barn/README.md; interfaces.md).
+//! BARN cylinder worlds as CSV (`x_m,y_m,radius_m`, ../barn/README.md; docs/interfaces.md).
 
 use super::shapes::{Aabb, Disc, Shape};
 use super::WorldError;
 
-/// Margin around the cylinders' bounding box when no bounds are given, metres (interfaces.md).
+/// Margin around the cylinders' bounding box when no bounds are given, metres (docs/interfaces.md).
 pub(crate) const DEFAULT_MARGIN_M: f64 = 1.0;
 
 /// Parses the CSV; returns the discs and their bounding box (None when there are none).

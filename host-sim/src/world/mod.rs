@@ -1,6 +1,6 @@
 //! Simulated worlds: what the emulated URG sees and what the true youBot footprint can touch.
 //!
-//! Three file formats (interfaces.md "World files"), chosen by extension:
+//! Three file formats (docs/interfaces.md "World files"), chosen by extension:
 //! - `.toml` — Rota's scenes (boxes, cylinders, thick wall polylines, closed bounds; schema in
 //!   `worlds/README.md`), parsed in `scene.rs`;
 //! - `.map` — Moving AI grids, origin at the map centre, `cell_size_m` metres per cell;
@@ -32,7 +32,7 @@ pub use limits::LimitError;
 pub(crate) use movingai::GridMap;
 pub(crate) use vector::VectorScene;
 
-/// Default metres per cell of `.map` worlds (interfaces.md).
+/// Default metres per cell of `.map` worlds (docs/interfaces.md).
 pub const DEFAULT_CELL_SIZE_M: f64 = 0.05;
 
 /// A robot pose in the world frame.
@@ -287,7 +287,7 @@ impl World {
     }
 
     /// The GP9's home (latitude, longitude) in WGS-84 degrees, if the file sets one; else the
-    /// simulated GP9's home is the world origin (interfaces.md "Frames and units").
+    /// simulated GP9's home is the world origin (docs/interfaces.md "Frames and units").
     pub fn gp9_home(&self) -> Option<(f64, f64)> {
         self.gp9_home
     }

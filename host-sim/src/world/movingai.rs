@@ -1,4 +1,4 @@
-//! Moving AI `.map` grids (interfaces.md "World files"; ../movingai/README.md): parsing, a
+//! Moving AI `.map` grids (docs/interfaces.md "World files"; ../movingai/README.md): parsing, a
 //! two-level DDA ray cast, and footprint clearance against blocked cells.
 //!
 //! Cells are stored bottom row first (`g = H − 1 − row`), so grid coordinates grow with world y:

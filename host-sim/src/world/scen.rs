@@ -8,7 +8,7 @@
 //! carry a hog2 path such as `maps/rooms/32room_000.map`, so when that path does not exist the
 //! basename in the same directory is used.
 //!
-//! Cells become world metres by the `.map` rule of interfaces.md (origin at the map centre):
+//! Cells become world metres by the `.map` rule of docs/interfaces.md (origin at the map centre):
 //! x = (col + 0.5 − W/2)·M, y = (H/2 − row − 0.5)·M, M metres per cell (`--cell-size`).
 
 use std::fmt;
@@ -182,7 +182,7 @@ pub fn load_index(path: &Path, index: usize) -> Result<Scenario, ScenError> {
 }
 
 /// World coordinates (m) of the centre of cell (`col`, `row`) of a `width` x `height` map at
-/// `cell_m` metres per cell (the `.map` rule of interfaces.md; row 0 is the top).
+/// `cell_m` metres per cell (the `.map` rule of docs/interfaces.md; row 0 is the top).
 pub fn cell_centre_m(
     col: usize,
     row: usize,

@@ -1,9 +1,9 @@
-//! An emulated CH Robotics GP9, bytes in and bytes out through `rota-protocol` (gp9.md §1–§2).
+//! An emulated CH Robotics GP9, bytes in and bytes out through `rota-protocol` (docs/gp9.md §1–§2).
 //!
 //! - Register reads, single and batch, answered with a data packet carrying the same batch
 //!   bits; configuration registers 0x00..=0x4D are writable (COMMAND_COMPLETE ack), data
 //!   registers 0x55..=0x9A are computed from the current [`Gp9Reading`] and read-only.
-//! - Commands sent as PT 0x00 (ROS drivers) or as writes with data (rsl-comm-py, gp9.md §1):
+//! - Commands sent as PT 0x00 (ROS drivers) or as writes with data (rsl-comm-py, docs/gp9.md §1):
 //!   GET_FW_REVISION answers a data packet with [`Gp9EmulatorConfig::firmware`]; FLASH_COMMIT,
 //!   RESET_TO_FACTORY, ZERO_GYROS, SET_HOME_POSITION and RESET_EKF answer COMMAND_COMPLETE;
 //!   any other command address, a write to a data register, a range past the register arrays,
@@ -16,10 +16,10 @@
 //!   GPS's 25 Hz (inconsistency 1, read as 132/BL6). Raw/processed sensor rates (RATES1–4) and
 //!   RATES7 ASCII sentences are stored but not emitted.
 //! - From power-up it broadcasts Euler at 20 Hz, position at 10 Hz and health at 1 Hz, because
-//!   rsl-comm-py only cuts a reply once the next `snp` arrives (gp9.md §4).
+//!   rsl-comm-py only cuts a reply once the next `snp` arrives (docs/gp9.md §4).
 //! - Position is the reading's north/east/up relative to the current home; latitude and
 //!   longitude come from the configured home ([`Gp9EmulatorConfig::home`], the world origin).
-//!   Until the home is changed POSITION_N/E equal the reading exactly (interfaces.md).
+//!   Until the home is changed POSITION_N/E equal the reading exactly (docs/interfaces.md).
 //! - `*_TIME` registers: seconds since power-up, power-up being `now_us = 0`.
 //! - Health sets OVF when the enabled broadcasts need more than the baud rate carries
 //!   (10 bits per byte).

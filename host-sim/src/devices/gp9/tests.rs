@@ -1,5 +1,5 @@
 //! The emulator against the protocol crate's parsers, and the firmware driver against the
-//! emulator over a `ByteLink`. Request bytes are written out here from gp9.md §1.
+//! emulator over a `ByteLink`. Request bytes are written out here from docs/gp9.md §1.
 
 use super::*;
 use crate::link::ByteLink;
@@ -87,7 +87,7 @@ fn commands_as_pt0_and_as_writes_are_acknowledged() {
             pkt(0x00, cmd, &[])
         );
     }
-    // RESET_EKF: COMMAND_COMPLETE is 73 6E 70 00 B3 02 04 (gp9.md §1).
+    // RESET_EKF: COMMAND_COMPLETE is 73 6E 70 00 B3 02 04 (docs/gp9.md §1).
     assert_eq!(
         exchange(&mut emu, 0, &[0x73, 0x6E, 0x70, 0x00, 0xB3, 0x02, 0x04]),
         [0x73, 0x6E, 0x70, 0x00, 0xB3, 0x02, 0x04]
