@@ -33,7 +33,8 @@ use pathfinding::directed::astar::astar;
 use recording::Recording;
 use rota_firmware::geometry::{Point2, Pose2};
 use rota_firmware::map::{ClearanceGrid, OccupancyGrid};
-use rota_firmware::plan::clearway::{ClearwayConfig, ClearwayPlanner};
+use rota_firmware::plan::clearway::astar::NEIGHBOURS;
+use rota_firmware::plan::clearway::{ClearwayConfig, ClearwayPlanner, ESCAPE_RADIUS_M};
 use rota_firmware::plan::{Decision, MapView, Planner};
 use serde_json::json;
 use std::hint::black_box;
@@ -43,18 +44,6 @@ use std::time::Instant;
 
 /// Fixed-point scale of the baseline's integer costs (cells × 10⁴).
 const COST_SCALE: f32 = 1e4;
-/// The clearway search's escape radius around the start (`ClearwayPlanner::plan`), metres.
-const ESCAPE_RADIUS_M: f32 = 0.4;
-const NEIGHBOURS: [(i32, i32, f32); 8] = [
-    (1, 0, 1.0),
-    (-1, 0, 1.0),
-    (0, 1, 1.0),
-    (0, -1, 1.0),
-    (1, 1, core::f32::consts::SQRT_2),
-    (1, -1, core::f32::consts::SQRT_2),
-    (-1, 1, core::f32::consts::SQRT_2),
-    (-1, -1, core::f32::consts::SQRT_2),
-];
 
 /// What one measured call was.
 #[derive(Clone, Copy, PartialEq, Eq, Debug)]

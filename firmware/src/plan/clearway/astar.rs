@@ -51,7 +51,8 @@ pub struct SearchCost {
 
 const UNSEEN: f32 = f32::INFINITY;
 const NO_PARENT: u8 = 0xFF;
-const NEIGHBOURS: [(i32, i32, f32); 8] = [
+/// The search's moves: column and row steps to the 8 neighbours and their lengths in cells.
+pub const NEIGHBOURS: [(i32, i32, f32); 8] = [
     (1, 0, 1.0),
     (-1, 0, 1.0),
     (0, 1, 1.0),

@@ -23,6 +23,10 @@ use crate::plan::{Decision, MapView, Marker, MarkerKind, Planner};
 use astar::{AStar, SearchCost, SearchError};
 use route::Route;
 
+/// Around the robot, within this distance, cells need only the start's own clearance in a search
+/// (`SearchCost::escape_radius_m`), so a robot closer to an obstacle than the pass radius can
+/// still leave, metres.
+pub const ESCAPE_RADIUS_M: f32 = 0.4;
 /// Longest route, in planning cells, that one search returns.
 pub const MAX_PATH_CELLS: usize = 4096;
 
@@ -191,7 +195,7 @@ impl<const W: usize, const H: usize> ClearwayPlanner<W, H> {
             pass_radius_m: self.config.pass_radius_m(),
             preferred_radius_m: self.config.preferred_clearance_m,
             weight: self.config.clearance_weight,
-            escape_radius_m: 0.4,
+            escape_radius_m: ESCAPE_RADIUS_M,
         };
         let mut avoid: heapless::Vec<((usize, usize), f32), MAX_NO_GO> = heapless::Vec::new();
         let radius_cells = NO_GO_RADIUS_M / grid.cell_size_m();
