@@ -54,21 +54,7 @@ fn scenarios(map: &str, cell: f64, want: usize) -> Vec<Case> {
         }
         let s = to_world(sx, sy);
         let g = to_world(gx, gy);
-        let roomy = |p: (f64, f64)| {
-            (0..8).all(|k| {
-                let th = k as f64 * std::f64::consts::PI / 4.0;
-                world.footprint_clearance(
-                    Pose {
-                        x: p.0,
-                        y: p.1,
-                        theta: th,
-                    },
-                    0.29,
-                    0.19,
-                ) > 0.15
-            })
-        };
-        if !roomy(s) || !roomy(g) {
+        if !world.roomy_at(s, 0.15) || !world.roomy_at(g, 0.15) {
             continue;
         }
         let theta = (g.1 - s.1).atan2(g.0 - s.0);

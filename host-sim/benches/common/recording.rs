@@ -107,20 +107,6 @@ fn movingai(map: &str, cell: f64) -> Option<Case> {
     let scen = std::fs::read_to_string(root().join(format!("{file}.scen"))).ok()?;
     let [x0, _, _, y1] = world.bounds();
     let to_world = |col: f64, row: f64| (x0 + (col + 0.5) * cell, y1 - (row + 0.5) * cell);
-    let roomy = |p: (f64, f64)| {
-        (0..8).all(|k| {
-            let theta = k as f64 * PI / 4.0;
-            world.footprint_clearance(
-                Pose {
-                    x: p.0,
-                    y: p.1,
-                    theta,
-                },
-                0.29,
-                0.19,
-            ) > 0.15
-        })
-    };
     for line in scen.lines().skip(1) {
         let f: Vec<f64> = line
             .split('\t')
@@ -130,7 +116,7 @@ fn movingai(map: &str, cell: f64) -> Option<Case> {
             continue;
         }
         let (s, g) = (to_world(f[4], f[5]), to_world(f[6], f[7]));
-        if roomy(s) && roomy(g) {
+        if world.roomy_at(s, 0.15) && world.roomy_at(g, 0.15) {
             let theta = (g.1 - s.1).atan2(g.0 - s.0);
             return Some(Case {
                 name: format!("{map}@{cell}m"),

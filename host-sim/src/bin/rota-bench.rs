@@ -170,21 +170,6 @@ fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
-fn roomy(world: &World, p: (f64, f64)) -> bool {
-    (0..8).all(|k| {
-        let theta = k as f64 * std::f64::consts::PI / 4.0;
-        world.footprint_clearance(
-            Pose {
-                x: p.0,
-                y: p.1,
-                theta,
-            },
-            0.29,
-            0.19,
-        ) > ROOMY_M
-    })
-}
-
 fn shipped(quick: bool) -> Vec<Case> {
     let mut names: Vec<PathBuf> = std::fs::read_dir(root().join("worlds"))
         .map(|d| d.flatten().map(|e| e.path()).collect())
@@ -248,8 +233,8 @@ fn movingai(quick: bool) -> (Vec<Case>, Vec<String>) {
                 let l = s.optimal_length_m(cell);
                 l >= SCEN_LENGTH_M.0
                     && l <= SCEN_LENGTH_M.1
-                    && roomy(&full, s.start_m(cell))
-                    && roomy(&full, s.goal_m(cell))
+                    && full.roomy_at(s.start_m(cell), ROOMY_M)
+                    && full.roomy_at(s.goal_m(cell), ROOMY_M)
             })
             .map(|(k, _)| k)
             .collect();

@@ -321,6 +321,21 @@ impl World {
         )
     }
 
+    /// True if the youBot's true footprint (`truth::body`) centred on `p` keeps more than
+    /// `margin_m` metres from every obstacle and the bounds at each of eight headings 45° apart:
+    /// a place the robot can stand and turn (the benches pick starts and goals so).
+    pub fn roomy_at(&self, p: (f64, f64), margin_m: f64) -> bool {
+        use crate::truth::body::{BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M};
+        (0..8).all(|k| {
+            let pose = Pose {
+                x: p.0,
+                y: p.1,
+                theta: k as f64 * std::f64::consts::FRAC_PI_4,
+            };
+            self.footprint_clearance(pose, BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M) > margin_m
+        })
+    }
+
     /// True if the footprint touches an obstacle anywhere on the motion from `from` to `to`:
     /// the centre moves on a straight line while the heading turns the short way round, both
     /// uniformly. Continuous (conservative advancement: each sub-step is no longer than the
