@@ -215,6 +215,10 @@ pub fn run(a: RunArgs) -> Result<ExitCode, CliError> {
     let gps_goal_offset_m = r
         .gps_goal
         .map(|(x, y)| round3((x - goal.0).hypot(y - goal.1)));
+    // How far from where it was sent the robot stopped (a `near_goal`'s shortfall).
+    let gps_goal_error_m = r
+        .gps_goal
+        .map(|(x, y)| round3((x - r.final_pose.x).hypot(y - r.final_pose.y)));
     let path_ratio = match (r.outcome, shortest) {
         (Outcome::Reached, Some(d)) if d > 0.0 => Some(round3(r.path_length_m / d)),
         _ => None,
@@ -266,6 +270,7 @@ pub fn run(a: RunArgs) -> Result<ExitCode, CliError> {
         "gps_goal": r.gps_goal.map(|(x, y)| [round3(x), round3(y)]),
         "gps_goal_reachable": gps_goal_reachable,
         "gps_goal_offset_m": gps_goal_offset_m,
+        "gps_goal_error_m": gps_goal_error_m,
         "world": world_path.display().to_string(),
     });
     if a.json {
