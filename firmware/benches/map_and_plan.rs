@@ -39,8 +39,9 @@ fn bench(_c: &mut Criterion) {
         .collect();
     let scans: Vec<Vec<ScanRay>> = poses.iter().map(|p| scan(&boxes, p)).collect();
     common::big_stack(move || {
-        let mut grid = Box::new(OccupancyGrid::new(GridGeometry::default()));
-        let mut clearance = Box::new(ClearanceGrid::new());
+        // The deployed sizes, named: clearway runs at any size, so nothing else would fix them.
+        let mut grid: Box<OccupancyGrid> = Box::new(OccupancyGrid::new(GridGeometry::default()));
+        let mut clearance: Box<ClearanceGrid> = Box::new(ClearanceGrid::new());
         clearance.reset(&grid);
         let mut c = Criterion::default().configure_from_args();
         let mut k = 0usize;

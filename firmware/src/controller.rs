@@ -26,6 +26,13 @@
 //! Storage: the maps and the planner are large (megabytes at the default sizes), so the caller
 //! provides them ([`Maps`], and the planner), in a `static` on a microcontroller or in a `Box` on
 //! a host.
+//!
+//! Sizes: the maps' sizes are const parameters of [`Maps`], [`MapView`], [`Planner`] and
+//! [`Controller`] (fine grid `W` x `H`, planning grid `PW` x `PH`), defaulting to the deployed
+//! 1001 x 1001 and 251 x 251, so memory stays fixed at build time and tests can run the whole
+//! controller at small capacities ([`Controller::new_sized`]). Stable Rust cannot derive the
+//! planning grid's size from the fine grid's in a type (`W / 4`), so both are given and checked to
+//! agree when the code is built.
 
 use crate::drivers::base::{BaseLink, BaseState, YoubotBase, YoubotBaseConfig};
 use crate::drivers::gp9::{latlon_to_north_east, GeoPoint, Gp9Config, Gp9Driver};
@@ -33,6 +40,7 @@ use crate::drivers::urg::{UrgConfig, UrgDriver};
 use crate::estimate::{Estimator, EstimatorConfig, MatchConfig, ScanMatcher};
 use crate::geometry::BodyVelocity;
 use crate::geometry::{Point2, Pose2, URG_MOUNT};
+use crate::map::clearance::CELL_FACTOR;
 use crate::map::{ClearanceGrid, GridGeometry, OccupancyGrid};
 use crate::nav::scan_guard::{GuardPoint, ScanGuard, MAX_GUARD_POINTS};
 use crate::nav::{NavConfig, NavMode, Navigator};
@@ -141,16 +149,41 @@ impl Default for ControllerConfig {
 }
 
 /// The maps the controller keeps: caller-provided storage (about 1.4 MB at the default sizes).
-pub struct Maps {
+///
+/// A `W` x `H` fine grid (about `W·H` bytes) and its `PW` x `PH` planning grid (about `6·PW·PH`
+/// bytes), which must be the fine grid's size divided by [`CELL_FACTOR`], rounded up: code that
+/// resets maps whose sizes disagree, or builds a controller on them, does not compile.
+///
+/// ```compile_fail,E0080
+/// # use rota_firmware::controller::Maps;
+/// # use rota_firmware::map::GridGeometry;
+/// // 201 / 4 rounds up to 51, not 50.
+/// let reset: fn(&mut Maps<201, 201, 50, 51>, GridGeometry) = Maps::reset;
+/// std::hint::black_box(reset);
+/// ```
+pub struct Maps<
+    const W: usize = 1001,
+    const H: usize = 1001,
+    const PW: usize = 251,
+    const PH: usize = 251,
+> {
     /// Fine occupancy grid.
-    pub grid: OccupancyGrid,
+    pub grid: OccupancyGrid<W, H>,
     /// Clearance of planning cells, derived from `grid`.
-    pub clearance: ClearanceGrid,
+    pub clearance: ClearanceGrid<PW, PH>,
 }
 
-impl Maps {
+impl<const W: usize, const H: usize, const PW: usize, const PH: usize> Maps<W, H, PW, PH> {
+    /// Evaluated wherever these sizes are instantiated, so a mismatch fails the build rather than
+    /// leaving planning cells over no fine cells (or fine cells no planning cell covers).
+    const SIZES_AGREE: () = assert!(
+        PW == W.div_ceil(CELL_FACTOR) && PH == H.div_ceil(CELL_FACTOR),
+        "the planning grid must be the fine grid's size / CELL_FACTOR, rounded up"
+    );
+
     /// Empty maps with `geometry` (valid on zeroed memory too).
     pub fn reset(&mut self, geometry: GridGeometry) {
+        let () = Self::SIZES_AGREE;
         self.grid.reset(geometry);
         self.clearance.reset(&self.grid);
     }
@@ -173,9 +206,19 @@ pub struct Report {
     pub pose: Option<Pose2>,
 }
 
-/// The navigation controller (see the module docs).
-pub struct Controller<'a, P: Planner> {
-    maps: &'a mut Maps,
+/// The navigation controller (see the module docs) over [`Maps`] of `W` x `H` fine and `PW` x `PH`
+/// planning cells (default: the deployed sizes).
+pub struct Controller<
+    'a,
+    P,
+    const W: usize = 1001,
+    const H: usize = 1001,
+    const PW: usize = 251,
+    const PH: usize = 251,
+> where
+    P: Planner<W, H, PW, PH>,
+{
+    maps: &'a mut Maps<W, H, PW, PH>,
     planner: &'a mut P,
     urg: UrgDriver,
     gp9: Gp9Driver,
@@ -237,13 +280,32 @@ const RETREAT_TIMEOUT: Duration = Duration::from_millis(6000);
 
 impl<'a, P: Planner> Controller<'a, P> {
     /// A controller for a mission to `goal`, using `maps` (already reset to the mission's grid
-    /// geometry) and `planner`.
+    /// geometry) and `planner`, at the deployed map sizes. Being for those sizes only, it lets
+    /// callers build the maps with inferred sizes (`OccupancyGrid::new`, `ClearanceGrid::new`);
+    /// [`Self::new_sized`] takes maps of any size.
     pub fn new(
         config: ControllerConfig,
         maps: &'a mut Maps,
         planner: &'a mut P,
         goal: Goal,
     ) -> Self {
+        Self::new_sized(config, maps, planner, goal)
+    }
+}
+
+impl<'a, P, const W: usize, const H: usize, const PW: usize, const PH: usize>
+    Controller<'a, P, W, H, PW, PH>
+where
+    P: Planner<W, H, PW, PH>,
+{
+    /// [`Self::new`] for maps of any size (the sizes come from `maps`' type).
+    pub fn new_sized(
+        config: ControllerConfig,
+        maps: &'a mut Maps<W, H, PW, PH>,
+        planner: &'a mut P,
+        goal: Goal,
+    ) -> Self {
+        let () = Maps::<W, H, PW, PH>::SIZES_AGREE;
         Self {
             maps,
             planner,
@@ -563,7 +625,7 @@ impl<'a, P: Planner> Controller<'a, P> {
     }
 
     /// The maps.
-    pub fn maps(&self) -> &Maps {
+    pub fn maps(&self) -> &Maps<W, H, PW, PH> {
         self.maps
     }
 

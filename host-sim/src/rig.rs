@@ -110,18 +110,27 @@ impl BaseBus {
 /// around the world too (6.4 m under datasheet noise, 12.7 m under harsh noise), or a biased start
 /// would fall off the map.
 pub fn grid_geometry_for(world: &World, noise: NoiseModel) -> GridGeometry {
+    grid_geometry_in(world, noise, OccupancyGrid::<1001, 1001>::WIDTH)
+}
+
+/// [`grid_geometry_for`] for a square grid of `cells` x `cells` (a smaller firmware map: 1 cm
+/// cells where the world fits in `(cells - 1)` cm, centred on the origin where that covers it).
+pub fn grid_geometry_in(world: &World, noise: NoiseModel, cells: usize) -> GridGeometry {
     let margin = 3.0 * noise.gps_sigma_m();
     let [x0, y0, x1, y1] = world.bounds();
     let (x0, y0, x1, y1) = (x0 - margin, y0 - margin, x1 + margin, y1 + margin);
-    let cells = OccupancyGrid::<1001, 1001>::WIDTH as f64 - 1.0;
+    let cells = cells as f64 - 1.0;
     let span = (x1 - x0).max(y1 - y0);
     let res = (span / cells).max(0.01);
     // Round up to a tenth of a millimetre so the figure prints cleanly.
     let res = (res * 1e4).ceil() / 1e4;
-    // The thesis's 10 m map centred on the origin only where it covers the world: a small world
-    // off the origin (a cropped Moving AI map) gets a map centred on itself.
-    let origin_fits = x0 >= -5.0 && y0 >= -5.0 && x1 <= 5.0 && y1 <= 5.0;
-    let centre = if span <= 10.0 && origin_fits {
+    // The thesis's map (10 m at 1 cm over the deployed 1001 cells) centred on the origin only where
+    // it covers the world: a small world off the origin (a cropped Moving AI map) gets a map
+    // centred on itself.
+    let fine_span = cells * 0.01;
+    let half = fine_span / 2.0;
+    let origin_fits = x0 >= -half && y0 >= -half && x1 <= half && y1 <= half;
+    let centre = if span <= fine_span && origin_fits {
         Point2::new(0.0, 0.0)
     } else {
         Point2::new(((x0 + x1) / 2.0) as f32, ((y0 + y1) / 2.0) as f32)
@@ -166,18 +175,23 @@ pub fn with_planner_for<R: PlannerRun>(
 ) -> R::Output {
     match kind {
         PlannerKind::Clearway => {
-            let config = ClearwayConfig {
-                goal_uncertainty_m: goal_uncertainty_m(noise),
-                footprint: setup.footprint,
-                ..ClearwayConfig::default()
-            };
-            let mut planner = Box::new(ClearwayPlanner::new(config));
+            let mut planner = Box::new(ClearwayPlanner::new(clearway_config(noise, setup)));
             r.run(&mut *planner, NavMode::Omni)
         }
         PlannerKind::Thesis => {
             let mut planner = Box::new(ThesisPlanner::new(ThesisConfig::default()));
             r.run(&mut *planner, NavMode::Thesis)
         }
+    }
+}
+
+/// Clearway's configuration on a robot with the GPS that `noise` models and a firmware told
+/// `setup`.
+pub fn clearway_config(noise: NoiseModel, setup: &FirmwareSetup) -> ClearwayConfig {
+    ClearwayConfig {
+        goal_uncertainty_m: goal_uncertainty_m(noise),
+        footprint: setup.footprint,
+        ..ClearwayConfig::default()
     }
 }
 

@@ -27,8 +27,8 @@ use crate::metrics::{gps_goal, map_quality, PoseErrorTracker};
 use crate::noise::Noise;
 use crate::physics::{gp9_reading, measure_scan, ned_yaw, sensor_pose, Step, TrueRobot};
 use crate::rig::{
-    controller_config_for, firmware_goal, grid_geometry_for, with_planner_for, FirmwareSetup,
-    PlannerRun, CYCLE_US, DEFAULT_HOME,
+    clearway_config, controller_config_for, firmware_goal, grid_geometry_for, grid_geometry_in,
+    with_planner_for, FirmwareSetup, PlannerRun, CYCLE_US, DEFAULT_HOME,
 };
 /// The mission's description lives with the rest of the firmware's assembly in [`crate::rig`].
 pub use crate::rig::{BaseBus, MissionSpec};
@@ -38,9 +38,10 @@ use rota::ethercat::{EthercatError, LockstepBase};
 use rota_firmware::controller::{Controller, FaultReason, Maps, Phase, Report};
 use rota_firmware::drivers::base::{BaseLink, BaseState, LinkError, STATUS_LEN, WHEELS};
 use rota_firmware::drivers::gp9::GeoPoint;
-use rota_firmware::map::{ClearanceGrid, OccupancyGrid};
+use rota_firmware::map::{ClearanceGrid, GridGeometry, OccupancyGrid};
 use rota_firmware::nav::NavMode;
-use rota_firmware::plan::{MarkerKind, Planner};
+use rota_firmware::plan::clearway::ClearwayPlanner;
+use rota_firmware::plan::{MarkerKind, Planner, PlannerKind};
 use rota_firmware::time::Instant;
 use rota_protocol::youbot::WHEEL_COMMAND_LEN;
 use std::sync::atomic::Ordering;
@@ -329,8 +330,9 @@ pub fn run_mission(world: &World, spec: &MissionSpec, taps: Option<LinkTaps>) ->
     run_mission_observed(world, spec, taps, None)
 }
 
-/// What a [`MissionObserver`] is shown of a mission.
-pub struct Snapshot<'a> {
+/// What a [`MissionObserver`] is shown of a mission (a firmware map of `W` x `H` cells; default:
+/// the deployed size).
+pub struct Snapshot<'a, const W: usize = 1001, const H: usize = 1001> {
     /// Simulated time, seconds.
     pub t_s: f64,
     /// The robot's true pose.
@@ -338,7 +340,7 @@ pub struct Snapshot<'a> {
     /// The true path so far (as [`MissionResult::trajectory`]), metres.
     pub trajectory: &'a [(f64, f64)],
     /// The firmware's map.
-    pub grid: &'a OccupancyGrid,
+    pub grid: &'a OccupancyGrid<W, H>,
     /// The planner's markers now, metres.
     pub markers: &'a [((f64, f64), MarkerKind)],
     /// How the mission ended, on the last call; `None` while it runs.
@@ -346,12 +348,13 @@ pub struct Snapshot<'a> {
 }
 
 /// Watches a mission (pictures as it runs): shown it at the start of the first cycle at or after
-/// every multiple of [`MissionObserver::period_us`], from t = 0, and once more at the end.
-pub trait MissionObserver {
+/// every multiple of [`MissionObserver::period_us`], from t = 0, and once more at the end. `W` x
+/// `H`: the size of the firmware's map it is shown (default: the deployed size).
+pub trait MissionObserver<const W: usize = 1001, const H: usize = 1001> {
     /// Simulated microseconds between looks; `None`: only at the end.
     fn period_us(&self) -> Option<u64>;
     /// Looks at the mission.
-    fn observe(&mut self, snapshot: &Snapshot<'_>);
+    fn observe(&mut self, snapshot: &Snapshot<'_, W, H>);
     /// Called just before every `Controller::poll`, with the scans the firmware has processed so
     /// far; with [`Self::after_poll`] it lets a bench count the instructions of single polls.
     fn before_poll(&mut self, _scans: u32) {}
@@ -393,13 +396,67 @@ fn run_full(
     })
 }
 
-struct Mission<'w, 'o> {
+/// Runs one mission like [`run_mission`] (no taps, no observer) with the firmware's maps at
+/// `W` x `H` fine and `PW` x `PH` planning cells instead of the deployed sizes, and the clearway
+/// planner at the planning grid's size: a small world on small, cheap maps, as tests want. The
+/// map's cell is the world's span over `W.min(H) - 1` cells, 1 cm at the finest.
+///
+/// # Panics
+///
+/// If `spec.planner` is not clearway: the thesis planner runs at the deployed sizes only.
+pub fn run_mission_sized<const W: usize, const H: usize, const PW: usize, const PH: usize>(
+    world: &World,
+    spec: &MissionSpec,
+) -> MissionResult {
+    assert_eq!(
+        spec.planner,
+        PlannerKind::Clearway,
+        "only clearway runs at map sizes other than the deployed ones"
+    );
+    on_big_stack(FIRMWARE_STACK_BYTES, "simulation", || {
+        let setup = FirmwareSetup::default();
+        let geometry = grid_geometry_in(world, spec.noise, W.min(H));
+        let mission = Mission {
+            world,
+            spec,
+            setup: &setup,
+            taps: None,
+            maps: boxed_maps::<W, H, PW, PH>(geometry),
+            observer: None,
+        };
+        let mut planner = Box::new(ClearwayPlanner::<PW, PH>::new(clearway_config(
+            spec.noise, &setup,
+        )));
+        simulate(mission, &mut *planner, NavMode::Omni)
+    })
+}
+
+struct Mission<
+    'w,
+    'o,
+    const W: usize = 1001,
+    const H: usize = 1001,
+    const PW: usize = 251,
+    const PH: usize = 251,
+> {
     world: &'w World,
     spec: &'w MissionSpec,
     setup: &'w FirmwareSetup,
     taps: Option<LinkTaps>,
-    maps: Box<Maps>,
-    observer: Option<&'o mut (dyn MissionObserver + Send)>,
+    maps: Box<Maps<W, H, PW, PH>>,
+    observer: Option<&'o mut (dyn MissionObserver<W, H> + Send)>,
+}
+
+/// Empty maps with `geometry`, boxed (built on the caller's stack first: call it on a big one).
+fn boxed_maps<const W: usize, const H: usize, const PW: usize, const PH: usize>(
+    geometry: GridGeometry,
+) -> Box<Maps<W, H, PW, PH>> {
+    let mut maps = Box::new(Maps {
+        grid: OccupancyGrid::new(geometry),
+        clearance: ClearanceGrid::new(),
+    });
+    maps.reset(geometry);
+    maps
 }
 
 impl PlannerRun for Mission<'_, '_> {
@@ -417,17 +474,12 @@ fn run_on_this_thread(
     observer: Option<&mut (dyn MissionObserver + Send)>,
 ) -> MissionResult {
     let geometry = grid_geometry_for(world, spec.noise);
-    let mut maps = Box::new(Maps {
-        grid: OccupancyGrid::new(geometry),
-        clearance: ClearanceGrid::new(),
-    });
-    maps.reset(geometry);
     let mission = Mission {
         world,
         spec,
         setup,
         taps,
-        maps,
+        maps: boxed_maps(geometry),
         observer,
     };
     with_planner_for(spec.planner, spec.noise, setup, mission)
@@ -449,11 +501,14 @@ struct Devices {
     scratch: Vec<u8>,
 }
 
-fn simulate<P: Planner>(
-    mission: Mission<'_, '_>,
+fn simulate<P, const W: usize, const H: usize, const PW: usize, const PH: usize>(
+    mission: Mission<'_, '_, W, H, PW, PH>,
     planner: &mut P,
     nav_mode: NavMode,
-) -> MissionResult {
+) -> MissionResult
+where
+    P: Planner<W, H, PW, PH>,
+{
     let Mission {
         world,
         spec,
@@ -506,7 +561,7 @@ fn simulate<P: Planner>(
     };
     let goal = firmware_goal(spec.goal, spec.goal_as_latlon, home);
     let mut controller =
-        Controller::new(controller_config_for(nav_mode, setup), maps, planner, goal);
+        Controller::new_sized(controller_config_for(nav_mode, setup), maps, planner, goal);
 
     let mut robot = TrueRobot::new(spec.start);
     let mut pose = robot.pose;
@@ -848,7 +903,12 @@ fn simulate<P: Planner>(
     result
 }
 
-fn geometry_cell<P: Planner>(c: &Controller<'_, P>) -> f64 {
+fn geometry_cell<P, const W: usize, const H: usize, const PW: usize, const PH: usize>(
+    c: &Controller<'_, P, W, H, PW, PH>,
+) -> f64
+where
+    P: Planner<W, H, PW, PH>,
+{
     c.maps().grid.resolution_m() as f64
 }
 

@@ -40,12 +40,20 @@ pub enum Decision {
     BackAtStart,
 }
 
-/// The maps a planner reads, all kept by the controller.
-pub struct MapView<'a> {
+/// The maps a planner reads, all kept by the controller: a `W` x `H` fine grid and the
+/// `PW` x `PH` planning grid derived from it (defaults: the deployed 1001 x 1001 and 251 x 251;
+/// [`crate::controller::Maps`] checks the two agree).
+pub struct MapView<
+    'a,
+    const W: usize = 1001,
+    const H: usize = 1001,
+    const PW: usize = 251,
+    const PH: usize = 251,
+> {
     /// The fine occupancy grid; its change log holds this scan's changes while the planner runs.
-    pub grid: &'a OccupancyGrid,
+    pub grid: &'a OccupancyGrid<W, H>,
     /// Distances from planning cells to the nearest obstacle, already updated for this scan.
-    pub clearance: &'a ClearanceGrid,
+    pub clearance: &'a ClearanceGrid<PW, PH>,
 }
 
 /// A point a planner wants drawn in pictures.
@@ -68,8 +76,15 @@ pub enum MarkerKind {
     DeadNode,
 }
 
-/// A route planner (see the module docs for the division of work with the navigation loop).
-pub trait Planner {
+/// A route planner (see the module docs for the division of work with the navigation loop) over
+/// the maps of a [`MapView`] with the same sizes (`Planner` alone: the deployed sizes).
+pub trait Planner<
+    const W: usize = 1001,
+    const H: usize = 1001,
+    const PW: usize = 251,
+    const PH: usize = 251,
+>
+{
     /// Short name, as given to `--planner`.
     fn name(&self) -> &'static str;
 
@@ -78,7 +93,7 @@ pub trait Planner {
 
     /// Called once per scan, after the map update, with the robot's current pose estimate; and
     /// while [`Self::busy`], on every cycle in between too (the change log then empty).
-    fn step(&mut self, maps: &MapView<'_>, pose: &Pose2) -> Decision;
+    fn step(&mut self, maps: &MapView<'_, W, H, PW, PH>, pose: &Pose2) -> Decision;
 
     /// True while the planner is part-way through a computation it slices across steps (so that
     /// no cycle of the loop takes long) and its last step returned [`Decision::Hold`] for it: the

@@ -95,8 +95,8 @@ pub struct ClearwayStats {
     pub inconclusive: u32,
 }
 
-/// Clearway planner over a `W` x `H` clearance grid (see the module docs); the [`Planner`]
-/// implementation is for the default size, the one [`MapView`] carries.
+/// Clearway planner over a `W` x `H` clearance grid (see the module docs); it implements
+/// [`Planner`] for maps of any size whose planning grid is `W` x `H`.
 ///
 /// Holds the search state (about 2.5 MB by default): build it in place with [`Self::init`] where
 /// the stack is small; all-zero bytes are a valid value for `init`.
@@ -245,12 +245,18 @@ impl<const W: usize, const H: usize> ClearwayPlanner<W, H> {
     }
 }
 
-impl Planner for ClearwayPlanner {
-    fn name(&self) -> &'static str {
+// The mission-level calls are inherent as well as the `Planner` implementation's: that
+// implementation is generic over the fine grid's size (clearway reads only the planning grid), so
+// on a concrete `ClearwayPlanner` a trait call other than `step` could not tell which fine size
+// is meant; the inherent ones need no annotation. The trait's methods forward to them.
+impl<const W: usize, const H: usize> ClearwayPlanner<W, H> {
+    /// Short name, as given to `--planner`: `clearway` (see [`Planner::name`]).
+    pub fn name(&self) -> &'static str {
         "clearway"
     }
 
-    fn begin(&mut self, start: Point2, goal: Point2) {
+    /// Starts a mission from `start` to `goal`, world frame, metres (see [`Planner::begin`]).
+    pub fn begin(&mut self, start: Point2, goal: Point2) {
         self.start = start;
         self.goal = goal;
         self.has_mission = true;
@@ -262,7 +268,9 @@ impl Planner for ClearwayPlanner {
         self.substitute = None;
     }
 
-    fn report_blocked(&mut self, pose: &Pose2, target: Point2) {
+    /// Avoids the spot ahead of `pose` towards `target`, where the robot could not move, from now
+    /// on, and re-plans on the next scan (see [`Planner::report_blocked`]).
+    pub fn report_blocked(&mut self, pose: &Pose2, target: Point2) {
         // The spot just ahead of the robot, towards where it could not go.
         let here = pose.position;
         let d = here.distance(target);
@@ -279,7 +287,52 @@ impl Planner for ClearwayPlanner {
         self.route.clear();
     }
 
-    fn step(&mut self, maps: &MapView<'_>, pose: &Pose2) -> Decision {
+    /// Never: a search runs to its end within one step (see [`Planner::busy`]).
+    pub fn busy(&self) -> bool {
+        false
+    }
+
+    /// True once the goal has been declared impossible in this mission (see
+    /// [`Planner::impossible_declared`]).
+    pub fn impossible_declared(&self) -> bool {
+        self.impossible
+    }
+
+    /// How far the true goal may lie from the one given, metres
+    /// ([`ClearwayConfig::goal_uncertainty_m`]).
+    pub fn goal_uncertainty_m(&self) -> f32 {
+        self.config.goal_uncertainty_m
+    }
+
+    /// Reports the current route's waypoints to `f` (see [`Planner::markers`]).
+    pub fn markers(&self, f: &mut dyn FnMut(Marker)) {
+        for &position in self.route.vertices() {
+            f(Marker {
+                position,
+                kind: MarkerKind::Waypoint,
+            });
+        }
+    }
+}
+
+/// Clearway plans on the planning grid alone, so it runs over a fine grid of any size `FW` x `FH`
+/// whose planning grid is its own `W` x `H`.
+impl<const FW: usize, const FH: usize, const W: usize, const H: usize> Planner<FW, FH, W, H>
+    for ClearwayPlanner<W, H>
+{
+    fn name(&self) -> &'static str {
+        Self::name(self)
+    }
+
+    fn begin(&mut self, start: Point2, goal: Point2) {
+        Self::begin(self, start, goal)
+    }
+
+    fn report_blocked(&mut self, pose: &Pose2, target: Point2) {
+        Self::report_blocked(self, pose, target)
+    }
+
+    fn step(&mut self, maps: &MapView<'_, FW, FH, W, H>, pose: &Pose2) -> Decision {
         if !self.has_mission {
             return Decision::Hold;
         }
@@ -342,20 +395,19 @@ impl Planner for ClearwayPlanner {
         }
     }
 
+    fn busy(&self) -> bool {
+        Self::busy(self)
+    }
+
     fn impossible_declared(&self) -> bool {
-        self.impossible
+        Self::impossible_declared(self)
     }
 
     fn goal_uncertainty_m(&self) -> f32 {
-        self.config.goal_uncertainty_m
+        Self::goal_uncertainty_m(self)
     }
 
     fn markers(&self, f: &mut dyn FnMut(Marker)) {
-        for &position in self.route.vertices() {
-            f(Marker {
-                position,
-                kind: MarkerKind::Waypoint,
-            });
-        }
+        Self::markers(self, f)
     }
 }

@@ -48,6 +48,13 @@
 //! allocates zeroed memory and calls [`ThesisPlanner::init`]), a microcontroller puts it in a zeroed
 //! `static` and calls `init`. [`ThesisPlanner::new`] builds it on the stack, which a 2 MB test
 //! thread cannot hold.
+//!
+//! Sizes: the planner implements [`Planner`] for the deployed map sizes only (a 1001 x 1001 fine
+//! grid; it ignores the planning grid). Its arrays are sized from the grid ([`dilation::GRID_W`],
+//! [`dilation::GRID_H`]): the counters at `W·H`, the crop image at `(W + 2)·(H + 2)`, the tiles and
+//! the component bitmap at rounded-up quotients of those. Stable Rust cannot write such sizes from
+//! a const parameter, so a generic thesis planner would need each of them as a parameter of its
+//! own, checked against the grid's: out of proportion for a planner kept to reproduce the thesis.
 
 pub mod budget;
 pub mod dilation;
@@ -787,6 +794,7 @@ impl<const DEPTH: usize> ThesisPlanner<DEPTH> {
     }
 }
 
+/// For the deployed map sizes only (see the module docs).
 impl<const DEPTH: usize> Planner for ThesisPlanner<DEPTH> {
     fn name(&self) -> &'static str {
         "thesis"
