@@ -6,7 +6,7 @@ mod common;
 
 use common::{big_stack, Port};
 use rota_firmware::controller::{Controller, ControllerConfig, FaultReason, Goal, Maps, Phase};
-use rota_firmware::drivers::base::{BaseFault, BaseLink, BaseState, LinkError};
+use rota_firmware::drivers::base::{BaseFault, BaseLink, BaseState, LinkError, Wheel};
 use rota_firmware::geometry::Point2;
 use rota_firmware::map::GridGeometry;
 use rota_firmware::plan::clearway::{ClearwayConfig, ClearwayPlanner};
@@ -51,7 +51,7 @@ impl BaseLink for Wheels {
         Ok(())
     }
 
-    fn mailbox(&mut self, _: usize, request: &[u8; 8]) -> Result<[u8; 8], LinkError<()>> {
+    fn mailbox(&mut self, _: Wheel, request: &[u8; 8]) -> Result<[u8; 8], LinkError<()>> {
         if request[1] == OP_FW {
             return Ok(self.firmware);
         }

@@ -7,7 +7,7 @@ mod common;
 
 use common::{big_stack, Port};
 use rota_firmware::controller::{Controller, ControllerConfig, Goal, Maps};
-use rota_firmware::drivers::base::{BaseLink, LinkError};
+use rota_firmware::drivers::base::{BaseLink, LinkError, Wheel};
 use rota_firmware::geometry::Point2;
 use rota_firmware::map::GridGeometry;
 use rota_firmware::plan::clearway::{ClearwayConfig, ClearwayPlanner};
@@ -42,7 +42,7 @@ impl BaseLink for Wheels {
         Ok(())
     }
 
-    fn mailbox(&mut self, _: usize, request: &[u8; 8]) -> Result<[u8; 8], LinkError<()>> {
+    fn mailbox(&mut self, _: Wheel, request: &[u8; 8]) -> Result<[u8; 8], LinkError<()>> {
         if request[1] == 136 {
             return Ok(*b"1632V200");
         }

@@ -19,7 +19,7 @@ use embedded_hal_nb::nb;
 use embedded_hal_nb::serial::{ErrorKind, ErrorType, Read, Write};
 use libfuzzer_sys::fuzz_target;
 use rota_firmware::controller::{Controller, ControllerConfig, Goal, Maps};
-use rota_firmware::drivers::base::{BaseLink, LinkError};
+use rota_firmware::drivers::base::{BaseLink, LinkError, Wheel};
 use rota_firmware::geometry::Point2;
 use rota_firmware::map::{ClearanceGrid, GridGeometry, OccupancyGrid};
 use rota_firmware::plan::clearway::{ClearwayConfig, ClearwayPlanner};
@@ -131,7 +131,7 @@ impl BaseLink for Base {
         Ok(())
     }
 
-    fn mailbox(&mut self, _: usize, request: &[u8; 8]) -> Result<[u8; 8], LinkError<()>> {
+    fn mailbox(&mut self, _: Wheel, request: &[u8; 8]) -> Result<[u8; 8], LinkError<()>> {
         match self.mailbox.pop_front() {
             Some(Ok(reply)) => Ok(reply),
             Some(Err(kind)) => Err(link_error(kind)),

@@ -25,7 +25,7 @@ use crate::rig::{controller_config, firmware_goal, with_planner, PlannerRun, CYC
 use crate::stack::{on_big_stack, FIRMWARE_STACK_BYTES};
 use crate::world::limits::MAX_WORLD_FILE_LEN;
 use rota_firmware::controller::{Controller, Maps};
-use rota_firmware::drivers::base::{BaseLink, LinkError, LinkErrorKind, STATUS_LEN, WHEELS};
+use rota_firmware::drivers::base::{BaseLink, LinkError, LinkErrorKind, Wheel, STATUS_LEN, WHEELS};
 use rota_firmware::drivers::gp9::GeoPoint;
 use rota_firmware::geometry::Point2;
 use rota_firmware::map::{ClearanceGrid, GridGeometry, OccupancyGrid};
@@ -332,7 +332,7 @@ impl ReplayBase {
                     result,
                 } => {
                     let mut r = vec![base_sub::MAILBOX_REQUEST];
-                    r.extend_from_slice(&wheel.to_le_bytes());
+                    r.extend_from_slice(&u32::from(u8::from(*wheel)).to_le_bytes());
                     r.extend_from_slice(request);
                     let a = match result {
                         Ok(reply) => Answer::Reply(*reply),
@@ -468,11 +468,11 @@ impl BaseLink for ReplayBase {
 
     fn mailbox(
         &mut self,
-        wheel: usize,
+        wheel: Wheel,
         request: &[u8; 8],
     ) -> Result<[u8; 8], LinkError<Self::Error>> {
         let mut got = vec![base_sub::MAILBOX_REQUEST];
-        got.extend_from_slice(&u32::try_from(wheel).unwrap_or(u32::MAX).to_le_bytes());
+        got.extend_from_slice(&u32::from(u8::from(wheel)).to_le_bytes());
         got.extend_from_slice(request);
         let answer = match self.transact(&got) {
             Some(Answer::Reply(r)) => Ok(*r),
@@ -666,7 +666,7 @@ mod tests {
                 offset: 0,
                 time_us: 0,
                 kind: EventKind::Mailbox {
-                    wheel: 1,
+                    wheel: Wheel::FrontRight,
                     request: [1, 136, 0, 0, 0, 0, 0, 0],
                     result: Ok(*b"1632V200"),
                 },
@@ -694,7 +694,10 @@ mod tests {
             },
         ];
         let mut b = ReplayBase::new(&events);
-        assert_eq!(b.mailbox(1, &[1, 136, 0, 0, 0, 0, 0, 0]), Ok(*b"1632V200"));
+        assert_eq!(
+            b.mailbox(Wheel::FrontRight, &[1, 136, 0, 0, 0, 0, 0, 0]),
+            Ok(*b"1632V200")
+        );
         let mut got = [[0u8; STATUS_LEN]; WHEELS];
         assert_eq!(b.exchange(&[[0, 0, 0, 0, 2]; WHEELS], &mut got), Ok(()));
         assert_eq!(got, st);
@@ -717,7 +720,7 @@ mod tests {
 
         // A mailbox where an exchange was recorded: the subtype byte differs.
         let mut b = ReplayBase::new(&events[1..]);
-        assert!(b.mailbox(0, &[0; 8]).is_err());
+        assert!(b.mailbox(Wheel::FrontLeft, &[0; 8]).is_err());
         let d = b.check_cycle().unwrap_err();
         assert_eq!((d.offset, d.expected, d.got), (0, Some(1), Some(3)));
 

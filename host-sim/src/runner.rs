@@ -36,7 +36,7 @@ use crate::stack::{on_big_stack, FIRMWARE_STACK_BYTES};
 use crate::world::{Pose, World};
 use rota::ethercat::{EthercatError, LockstepBase};
 use rota_firmware::controller::{Controller, FaultReason, Maps, Phase, Report};
-use rota_firmware::drivers::base::{BaseLink, BaseState, LinkError, STATUS_LEN, WHEELS};
+use rota_firmware::drivers::base::{BaseLink, BaseState, LinkError, Wheel, STATUS_LEN, WHEELS};
 use rota_firmware::drivers::gp9::GeoPoint;
 use rota_firmware::map::{ClearanceGrid, OccupancyGrid};
 use rota_firmware::nav::NavMode;
@@ -105,18 +105,22 @@ impl RigBase {
             Edge::End(l) => (l, false),
         };
         match (link, on) {
-            (FaultLink::OverCurrent, true) => self.sim_mut().inject_fault(0, OVER_CURRENT),
-            (FaultLink::OverCurrent, false) => self.sim_mut().clear_fault(0, OVER_CURRENT),
+            (FaultLink::OverCurrent, true) => {
+                self.sim_mut().inject_fault(Wheel::FrontLeft, OVER_CURRENT)
+            }
+            (FaultLink::OverCurrent, false) => {
+                self.sim_mut().clear_fault(Wheel::FrontLeft, OVER_CURRENT)
+            }
             // Cleared by the firmware (SAP 29 after its cool-down; SAP 158).
-            (FaultLink::I2t, true) => self.sim_mut().inject_fault(0, I2T),
+            (FaultLink::I2t, true) => self.sim_mut().inject_fault(Wheel::FrontLeft, I2T),
             (FaultLink::TimeoutLatch, true) => {
-                for w in 0..WHEELS {
+                for w in Wheel::ALL {
                     self.sim_mut().inject_fault(w, TIMEOUT_LATCH);
                 }
             }
             (FaultLink::WheelSilent, on) => match self {
                 Self::Direct(_, f) => f.wheel_silent = on,
-                Self::EtherCat(b) => b.wire_mut().set_silent(wheel_device(2), on),
+                Self::EtherCat(b) => b.wire_mut().set_silent(wheel_device(Wheel::BackLeft), on),
             },
             // On the bus the segment is pushed back to SAFE-OP every cycle of the window (see
             // `hold_faults`): the master's request for OP only succeeds once it is over.
@@ -133,7 +137,8 @@ impl RigBase {
     /// SAFE-OP (Rota's master asks it back to OP at once, so one drop would last one cycle).
     fn hold_faults(&mut self, safe_op: bool) {
         if let (Self::EtherCat(b), true) = (self, safe_op) {
-            b.wire_mut().force_safe_op(wheel_device(1), 0x001B);
+            b.wire_mut()
+                .force_safe_op(wheel_device(Wheel::FrontRight), 0x001B);
         }
     }
 
@@ -182,7 +187,7 @@ impl BaseLink for RigBase {
 
     fn mailbox(
         &mut self,
-        wheel: usize,
+        wheel: Wheel,
         request: &[u8; 8],
     ) -> Result<[u8; 8], LinkError<EthercatError>> {
         match self {
@@ -599,7 +604,7 @@ fn simulate<P: Planner>(
             let r = wrong_ticks.next_u64();
             dev.base
                 .sim_mut()
-                .corrupt_next_status((r % 4) as usize, (r >> 32) as i32);
+                .corrupt_next_status(Wheel::ALL[(r % WHEELS as u64) as usize], (r >> 32) as i32);
         }
         for edge in dev.faults.edges(now_us) {
             match edge {

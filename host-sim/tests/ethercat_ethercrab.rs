@@ -22,6 +22,7 @@ use ethercrab::{
     SubDeviceState, Timeouts,
 };
 use futures_lite::future;
+use rota_firmware::drivers::base::Wheel;
 use rota_host_sim::devices::base::SimBaseConfig;
 use rota_host_sim::ethercat::sii::{
     DeviceSpec, PRODUCT_KR_845, PRODUCT_TMCM_1632, VENDOR_TRINAMIC,
@@ -112,13 +113,13 @@ async fn bring_up(md: &MainDevice<'static>) -> (OpGroup, usize) {
     panic!("not all SubDevices reached OP in 10 cycles");
 }
 
-fn wheel_outputs(group: &OpGroup, md: &MainDevice<'static>, wheel: usize, cmd: WheelCommandRepr) {
+fn wheel_outputs(group: &OpGroup, md: &MainDevice<'static>, wheel: Wheel, cmd: WheelCommandRepr) {
     let sd = group.subdevice(md, wheel_device(wheel)).expect("wheel");
     let mut io = sd.io_raw_mut();
     io.outputs().copy_from_slice(&cmd.to_bytes());
 }
 
-fn wheel_inputs(group: &OpGroup, md: &MainDevice<'static>, wheel: usize) -> Vec<u8> {
+fn wheel_inputs(group: &OpGroup, md: &MainDevice<'static>, wheel: Wheel) -> Vec<u8> {
     let sd = group.subdevice(md, wheel_device(wheel)).expect("wheel");
     let io = sd.io_raw();
     io.inputs().to_vec()
@@ -130,7 +131,7 @@ fn wheel_inputs(group: &OpGroup, md: &MainDevice<'static>, wheel: usize) -> Vec<
 async fn tmcl_via_registers(
     group: &OpGroup,
     md: &MainDevice<'static>,
-    wheel: usize,
+    wheel: Wheel,
     request: TmclRequestRepr,
 ) -> [u8; 8] {
     let sd = group.subdevice(md, wheel_device(wheel)).expect("wheel");
@@ -203,7 +204,10 @@ fn ethercrab_brings_the_segment_to_op_and_drives_the_wheels() {
                 .await
                 .expect("SII read");
             assert_eq!(n, 128);
-            assert_eq!(&head[..], &DeviceSpec::tmcm_1632(0).image()[..128]);
+            assert_eq!(
+                &head[..],
+                &DeviceSpec::tmcm_1632(Wheel::FrontLeft).image()[..128]
+            );
         }
         let group = group.into_safe_op(&md).await.expect("PRE-OP -> SAFE-OP");
         for (i, sd) in group.iter(&md).enumerate() {
@@ -231,32 +235,29 @@ fn ethercrab_brings_the_segment_to_op_and_drives_the_wheels() {
             setpoint: 100,
             mode: ControllerMode::Velocity,
         };
-        for w in 0..4 {
+        for w in Wheel::ALL {
             wheel_outputs(&group, &md, w, cmd);
         }
         group.tx_rx(&md).await.expect("cycle");
-        for w in 0..4 {
+        for w in Wheel::ALL {
             assert_eq!(
                 segment.borrow().base().wheel_command(w),
-                Some((ControllerMode::Velocity, 100))
+                (ControllerMode::Velocity, 100)
             );
         }
         let ticks_before = segment
             .borrow()
             .base()
-            .wheel_status(0)
-            .unwrap()
+            .wheel_status(Wheel::FrontLeft)
             .position_ticks;
-        let mut expected = Vec::new();
+        let mut expected = [WheelStatusRepr::default(); 4];
         for _ in 0..50 {
             segment.borrow_mut().base_mut().advance(0.01);
-            expected = (0..4)
-                .map(|w| segment.borrow().base().wheel_status(w).unwrap())
-                .collect();
+            expected = Wheel::ALL.map(|w| segment.borrow().base().wheel_status(w));
             let r = group.tx_rx(&md).await.expect("cycle");
             assert_eq!(r.working_counter, 12);
         }
-        for (w, want) in expected.iter().enumerate() {
+        for (w, want) in Wheel::ALL.into_iter().zip(&expected) {
             let inputs = wheel_inputs(&group, &md, w);
             assert_eq!(inputs.len(), 32);
             let got = WheelStatusRepr::from_bytes(&inputs).unwrap();
@@ -271,8 +272,7 @@ fn ethercrab_brings_the_segment_to_op_and_drives_the_wheels() {
         let ticks_after = segment
             .borrow()
             .base()
-            .wheel_status(0)
-            .unwrap()
+            .wheel_status(Wheel::FrontLeft)
             .position_ticks;
         // 0.5 s at up to 100 rpm, 4000 ticks/rev: a few thousand ticks.
         assert!(
@@ -282,7 +282,7 @@ fn ethercrab_brings_the_segment_to_op_and_drives_the_wheels() {
         assert!(segment.borrow().counters().pd_cycles >= 51);
 
         // Raw TMCL: firmware version (opcode 136) on every wheel.
-        for w in 0..4 {
+        for w in Wheel::ALL {
             let reply = tmcl_via_registers(
                 &group,
                 &md,
@@ -300,7 +300,9 @@ fn ethercrab_brings_the_segment_to_op_and_drives_the_wheels() {
             );
         }
         // GGP 90 (EtherCAT timeout) through ethercrab's Command API with runtime lengths.
-        let sd = group.subdevice(&md, wheel_device(3)).unwrap();
+        let sd = group
+            .subdevice(&md, wheel_device(Wheel::BackRight))
+            .unwrap();
         let addr = sd.configured_address();
         let mut req = [0u8; MBX];
         let mut ggp = TmclRequestRepr::drive(Opcode::Ggp, 90, 0);
@@ -376,14 +378,22 @@ fn a_silent_wheel_shows_as_a_working_counter_mismatch() {
     let md = MainDevice::new(pdu_loop, timeouts(), config());
     run_with(&segment, InProcessLink::new(tx, rx), async {
         let (group, _) = bring_up(&md).await;
-        segment.borrow_mut().set_silent(wheel_device(2), true);
+        segment
+            .borrow_mut()
+            .set_silent(wheel_device(Wheel::BackLeft), true);
         // ethercrab's tx_rx returns the working counter and leaves checking it to the caller.
         let r = group.tx_rx(&md).await.expect("cycle");
         assert_eq!(r.working_counter, 9, "one TMCM short of 12");
-        assert_eq!(r.subdevice_states[wheel_device(2)], SubDeviceState::None);
-        assert_eq!(r.subdevice_states[wheel_device(1)], SubDeviceState::Op);
+        assert_eq!(
+            r.subdevice_states[wheel_device(Wheel::BackLeft)],
+            SubDeviceState::None
+        );
+        assert_eq!(
+            r.subdevice_states[wheel_device(Wheel::FrontRight)],
+            SubDeviceState::Op
+        );
         // A register access to it is an ethercrab working-counter error.
-        let sd = group.subdevice(&md, wheel_device(2)).unwrap();
+        let sd = group.subdevice(&md, wheel_device(Wheel::BackLeft)).unwrap();
         match sd.register_read::<u16>(0x0130u16).await {
             Err(Error::WorkingCounter {
                 expected: 1,
@@ -391,7 +401,9 @@ fn a_silent_wheel_shows_as_a_working_counter_mismatch() {
             }) => {}
             other => panic!("expected a working-counter error, got {other:?}"),
         }
-        segment.borrow_mut().set_silent(wheel_device(2), false);
+        segment
+            .borrow_mut()
+            .set_silent(wheel_device(Wheel::BackLeft), false);
         let r = group.tx_rx(&md).await.expect("cycle");
         assert_eq!(r.working_counter, 12);
         assert!(r.all_op());
@@ -409,17 +421,24 @@ fn a_safe_op_drop_is_visible_and_stops_the_outputs() {
             setpoint: 100,
             mode: ControllerMode::Velocity,
         };
-        wheel_outputs(&group, &md, 1, go);
+        wheel_outputs(&group, &md, Wheel::FrontRight, go);
         group.tx_rx(&md).await.expect("cycle");
         assert_eq!(
-            segment.borrow().base().wheel_command(1),
-            Some((ControllerMode::Velocity, 100))
+            segment.borrow().base().wheel_command(Wheel::FrontRight),
+            (ControllerMode::Velocity, 100)
         );
-        segment.borrow_mut().force_safe_op_watchdog(wheel_device(1));
+        segment
+            .borrow_mut()
+            .force_safe_op_watchdog(wheel_device(Wheel::FrontRight));
         let r = group.tx_rx(&md).await.expect("cycle");
-        assert_eq!(r.subdevice_states[wheel_device(1)], SubDeviceState::SafeOp);
+        assert_eq!(
+            r.subdevice_states[wheel_device(Wheel::FrontRight)],
+            SubDeviceState::SafeOp
+        );
         assert!(!r.all_op());
-        let sd = group.subdevice(&md, wheel_device(1)).unwrap();
+        let sd = group
+            .subdevice(&md, wheel_device(Wheel::FrontRight))
+            .unwrap();
         match sd.status().await {
             Err(Error::SubDevice(AlStatusCode::SyncManagerWatchdog)) => {}
             other => panic!("expected the SM watchdog code, got {other:?}"),
@@ -428,7 +447,7 @@ fn a_safe_op_drop_is_visible_and_stops_the_outputs() {
         wheel_outputs(
             &group,
             &md,
-            1,
+            Wheel::FrontRight,
             WheelCommandRepr {
                 setpoint: -300,
                 mode: ControllerMode::Velocity,
@@ -436,8 +455,8 @@ fn a_safe_op_drop_is_visible_and_stops_the_outputs() {
         );
         group.tx_rx(&md).await.expect("cycle");
         assert_eq!(
-            segment.borrow().base().wheel_command(1),
-            Some((ControllerMode::Velocity, 100))
+            segment.borrow().base().wheel_command(Wheel::FrontRight),
+            (ControllerMode::Velocity, 100)
         );
     });
 }
@@ -472,11 +491,12 @@ fn the_wheels_latch_the_ethercat_timeout_when_cycles_stop() {
             group.tx_rx(&md).await.expect("cycle");
         }
         let flags = |inputs: &[u8]| WheelStatusRepr::from_bytes(inputs).unwrap().flags;
-        assert!(!flags(&wheel_inputs(&group, &md, 0)).contains(StatusFlags::ETHERCAT_TIMEOUT));
+        assert!(!flags(&wheel_inputs(&group, &md, Wheel::FrontLeft))
+            .contains(StatusFlags::ETHERCAT_TIMEOUT));
         // No cycles for 200 ms of simulated time (parameter 90 is 100 ms).
         segment.borrow_mut().base_mut().advance(0.2);
         group.tx_rx(&md).await.expect("cycle");
-        for w in 0..4 {
+        for w in Wheel::ALL {
             assert!(
                 flags(&wheel_inputs(&group, &md, w)).contains(StatusFlags::ETHERCAT_TIMEOUT),
                 "wheel {w}"
@@ -522,7 +542,9 @@ fn init_works_with_a_4_byte_sii_window_and_a_slow_eeprom() {
         let names: Vec<String> = group.iter(&md).map(|sd| sd.name().to_string()).collect();
         assert_eq!(names[0], "KR-845");
         assert_eq!(names[4], "TMCM-1632");
-        let sd = group.subdevice(&md, wheel_device(0)).unwrap();
+        let sd = group
+            .subdevice(&md, wheel_device(Wheel::FrontLeft))
+            .unwrap();
         assert_eq!(sd.io_raw().inputs().len(), 32);
     });
 }
@@ -532,7 +554,7 @@ fn a_corrupt_sii_checksum_is_flagged_but_ethercrab_carries_on() {
     let segment = RefCell::new(YoubotSegment::new(SimBaseConfig::default()));
     {
         let mut seg = segment.borrow_mut();
-        let esc = seg.esc_mut(wheel_device(1)).unwrap();
+        let esc = seg.esc_mut(wheel_device(Wheel::FrontRight)).unwrap();
         let mut image = esc.sii().to_vec();
         image[14] ^= 0x5A;
         esc.set_sii(image);
@@ -550,7 +572,7 @@ fn a_corrupt_sii_checksum_is_flagged_but_ethercrab_carries_on() {
             let ctl: u16 = sd.register_read(0x0502u16).await.expect("SII control");
             assert_eq!(
                 ctl & 0x0800 != 0,
-                i == wheel_device(1),
+                i == wheel_device(Wheel::FrontRight),
                 "checksum-error bit on device {i}"
             );
         }
@@ -608,8 +630,8 @@ fn the_power_board_and_the_wheels_can_be_separate_groups() {
         );
         wheels.tx_rx(&md).await.expect("cycle");
         assert_eq!(
-            segment.borrow().base().wheel_command(0),
-            Some((ControllerMode::Velocity, -50))
+            segment.borrow().base().wheel_command(Wheel::FrontLeft),
+            (ControllerMode::Velocity, -50)
         );
     });
 }
@@ -635,7 +657,7 @@ fn a_stall_trips_the_sm_watchdog_and_the_youbot_recovery_brings_the_wheels_back(
             setpoint: 200,
             mode: ControllerMode::Velocity,
         };
-        for w in 0..4 {
+        for w in Wheel::ALL {
             wheel_outputs(&group, &md, w, go);
         }
         for _ in 0..5 {
@@ -652,7 +674,7 @@ fn a_stall_trips_the_sm_watchdog_and_the_youbot_recovery_brings_the_wheels_back(
             SubDeviceState::Op,
             "the KR-845 has no watchdog"
         );
-        for w in 0..4 {
+        for w in Wheel::ALL {
             assert_eq!(r.subdevice_states[wheel_device(w)], SubDeviceState::SafeOp);
             let sd = group.subdevice(&md, wheel_device(w)).unwrap();
             match sd.status().await {
@@ -666,7 +688,7 @@ fn a_stall_trips_the_sm_watchdog_and_the_youbot_recovery_brings_the_wheels_back(
         // Recovery with public ethercrab calls only: acknowledge (SAFE-OP + error ack), request
         // OP, cycle until OP, and only then clear the TMCM's EtherCAT-timeout flag with SAP 158
         // over the mailbox: cleared earlier, it latches again while no outputs are applied.
-        for w in 0..4 {
+        for w in Wheel::ALL {
             let sd = group.subdevice(&md, wheel_device(w)).unwrap();
             sd.register_write(0x0120u16, 0x0014u16).await.expect("ack");
             sd.register_write(0x0120u16, 0x0008u16)
@@ -682,9 +704,10 @@ fn a_stall_trips_the_sm_watchdog_and_the_youbot_recovery_brings_the_wheels_back(
             }
         }
         assert!(back, "all wheels back in OP");
-        let latched = WheelStatusRepr::from_bytes(&wheel_inputs(&group, &md, 0)).unwrap();
+        let latched =
+            WheelStatusRepr::from_bytes(&wheel_inputs(&group, &md, Wheel::FrontLeft)).unwrap();
         assert!(latched.flags.contains(StatusFlags::ETHERCAT_TIMEOUT));
-        for w in 0..4 {
+        for w in Wheel::ALL {
             let reply =
                 tmcl_via_registers(&group, &md, w, TmclRequestRepr::drive(Opcode::Sap, 158, 0))
                     .await;
@@ -697,7 +720,7 @@ fn a_stall_trips_the_sm_watchdog_and_the_youbot_recovery_brings_the_wheels_back(
             segment.borrow_mut().base_mut().advance(0.01);
             group.tx_rx(&md).await.expect("cycle");
         }
-        for w in 0..4 {
+        for w in Wheel::ALL {
             let st = WheelStatusRepr::from_bytes(&wheel_inputs(&group, &md, w)).unwrap();
             assert!(
                 !st.flags.contains(StatusFlags::ETHERCAT_TIMEOUT),
@@ -715,7 +738,9 @@ fn a_stall_trips_the_sm_watchdog_and_the_youbot_recovery_brings_the_wheels_back(
 #[test]
 fn a_cut_cable_leaves_ethercrab_with_fewer_subdevices() {
     let segment = RefCell::new(YoubotSegment::new(SimBaseConfig::default()));
-    segment.borrow_mut().cut_cable_after(Some(wheel_device(1)));
+    segment
+        .borrow_mut()
+        .cut_cable_after(Some(wheel_device(Wheel::FrontRight)));
     let (tx, rx, pdu_loop) = storage().try_split().expect("split");
     let md = MainDevice::new(pdu_loop, timeouts(), config());
     run_with(&segment, InProcessLink::new(tx, rx), async {
@@ -736,11 +761,19 @@ fn a_cable_cut_while_cycling_shortens_the_working_counter() {
     let md = MainDevice::new(pdu_loop, timeouts(), config());
     run_with(&segment, InProcessLink::new(tx, rx), async {
         let (group, _) = bring_up(&md).await;
-        segment.borrow_mut().cut_cable_after(Some(wheel_device(1)));
+        segment
+            .borrow_mut()
+            .cut_cable_after(Some(wheel_device(Wheel::FrontRight)));
         let r = group.tx_rx(&md).await.expect("cycle");
         assert_eq!(r.working_counter, 6, "two TMCMs left");
-        assert_eq!(r.subdevice_states[wheel_device(2)], SubDeviceState::None);
-        assert_eq!(r.subdevice_states[wheel_device(3)], SubDeviceState::None);
+        assert_eq!(
+            r.subdevice_states[wheel_device(Wheel::BackLeft)],
+            SubDeviceState::None
+        );
+        assert_eq!(
+            r.subdevice_states[wheel_device(Wheel::BackRight)],
+            SubDeviceState::None
+        );
         segment.borrow_mut().cut_cable_after(None);
         let r = group.tx_rx(&md).await.expect("cycle");
         assert_eq!(r.working_counter, 12);

@@ -3,7 +3,7 @@
 //! constants are re-declared from docs/youbot.md.
 
 use rota_firmware::drivers::base::{
-    BaseFault, BaseLink, BaseState, LinkError, YoubotBase, YoubotBaseConfig, STATUS_LEN,
+    BaseFault, BaseLink, BaseState, Wheel, YoubotBase, YoubotBaseConfig, STATUS_LEN,
 };
 use rota_firmware::geometry::BodyVelocity;
 use rota_firmware::time::Instant;
@@ -66,16 +66,16 @@ fn bring_up_commutates_then_drives_the_commanded_velocity() {
     // The sim starts uncommutated; the timeout latches before the firmware's first exchange
     // only if time passes, so let it.
     rig.sim.advance(0.5);
-    assert!(rig.sim.wheel_status(0).unwrap().flags.bits() & BIT_TIMEOUT != 0);
+    assert!(rig.sim.wheel_status(Wheel::FrontLeft).flags.bits() & BIT_TIMEOUT != 0);
     rig.bring_up();
-    for i in 0..4 {
-        let f = rig.sim.wheel_status(i).unwrap().flags.bits();
+    for i in Wheel::ALL {
+        let f = rig.sim.wheel_status(i).flags.bits();
         assert!(f & BIT_INIT != 0, "wheel {i} initialised");
         assert_eq!(f & BIT_TIMEOUT, 0, "wheel {i} timeout cleared");
     }
     // Commutation turned the wheels: every encoder moved forward.
-    for i in 0..4 {
-        assert!(rig.sim.wheel_status(i).unwrap().position_ticks > 1000);
+    for i in Wheel::ALL {
+        assert!(rig.sim.wheel_status(i).position_ticks > 1000);
     }
     assert!(rig.base.faults().ethercat_timeouts == 0);
     let v = BodyVelocity::new(0.3, -0.1, 0.4);
@@ -89,12 +89,9 @@ fn bring_up_commutates_then_drives_the_commanded_velocity() {
     assert!((vy + 0.1).abs() < 5e-4, "vy {vy}");
     assert!((w - 0.4).abs() < 2e-3, "w {w}");
     // The wheels got mode 2 (velocity) and the sim reports bit 9.
-    for i in 0..4 {
-        assert_eq!(
-            rig.sim.wheel_command(i).unwrap().0,
-            ControllerMode::Velocity
-        );
-        assert!(rig.sim.wheel_status(i).unwrap().flags.bits() & (1 << 9) != 0);
+    for i in Wheel::ALL {
+        assert_eq!(rig.sim.wheel_command(i).0, ControllerMode::Velocity);
+        assert!(rig.sim.wheel_status(i).flags.bits() & (1 << 9) != 0);
     }
     // The firmware's sensed velocity agrees.
     let o = rig.base.odometry().velocity;
@@ -118,19 +115,16 @@ fn the_timeout_latch_trips_without_exchanges_and_the_firmware_clears_it() {
     assert!(rig.sim.body_velocity().0 > 0.49);
     // 150 ms without exchange > 100 ms timeout.
     rig.sim.advance(0.15);
-    for i in 0..4 {
-        assert!(rig.sim.wheel_status(i).unwrap().flags.bits() & BIT_TIMEOUT != 0);
+    for i in Wheel::ALL {
+        assert!(rig.sim.wheel_status(i).flags.bits() & BIT_TIMEOUT != 0);
     }
     let before = rig.base.faults().ethercat_timeouts;
     rig.t_ms += 150;
     // The latched wheels ignore the setpoint and slow down...
     rig.cycle(Some(v));
     assert_eq!(rig.base.faults().ethercat_timeouts, before + 4);
-    for i in 0..4 {
-        assert_eq!(
-            rig.sim.wheel_status(i).unwrap().flags.bits() & BIT_TIMEOUT,
-            0
-        );
+    for i in Wheel::ALL {
+        assert_eq!(rig.sim.wheel_status(i).flags.bits() & BIT_TIMEOUT, 0);
     }
     // ...and follow it again once cleared.
     for _ in 0..50 {
@@ -201,11 +195,13 @@ fn i2t_injection_is_handled_end_to_end() {
     for _ in 0..30 {
         rig.cycle(Some(v));
     }
-    rig.sim.inject_fault(2, BIT_I2T);
+    rig.sim.inject_fault(Wheel::BackLeft, BIT_I2T);
     rig.cycle(Some(v));
     assert_eq!(
         rig.base.state(),
-        BaseState::Fault(BaseFault::I2tExceeded { wheel: 2 })
+        BaseState::Fault(BaseFault::I2tExceeded {
+            wheel: Wheel::BackLeft
+        })
     );
     // Cool-down 1 s, then SAP 29 clears it and the base drives again.
     for _ in 0..120 {
@@ -213,7 +209,10 @@ fn i2t_injection_is_handled_end_to_end() {
     }
     assert_eq!(rig.base.state(), BaseState::Ready);
     assert_eq!(rig.base.faults().i2t_clears, 1);
-    assert_eq!(rig.sim.wheel_status(2).unwrap().flags.bits() & BIT_I2T, 0);
+    assert_eq!(
+        rig.sim.wheel_status(Wheel::BackLeft).flags.bits() & BIT_I2T,
+        0
+    );
     assert!((rig.sim.body_velocity().0 - 0.2).abs() < 5e-4);
 }
 
@@ -229,14 +228,11 @@ fn firmware_148_commutates_with_mode_7_and_a_mismatch_faults() {
     rig.cycle(None);
     rig.cycle(None);
     // Mode 7 (initialise) on every wheel, not the 100 rpm drive.
-    for i in 0..4 {
-        assert_eq!(
-            rig.sim.wheel_command(i).unwrap().0,
-            ControllerMode::Initialize
-        );
+    for i in Wheel::ALL {
+        assert_eq!(rig.sim.wheel_command(i).0, ControllerMode::Initialize);
     }
     rig.bring_up();
-    assert_eq!(rig.sim.wheel_status(0).unwrap().position_ticks, 0);
+    assert_eq!(rig.sim.wheel_status(Wheel::FrontLeft).position_ticks, 0);
 
     let mut odd = Rig::new(SimBaseConfig {
         firmware: FirmwareVersion {
@@ -255,7 +251,7 @@ fn firmware_148_commutates_with_mode_7_and_a_mismatch_faults() {
         })
     ));
     assert_eq!(
-        odd.sim.wheel_command(0).unwrap(),
+        odd.sim.wheel_command(Wheel::FrontLeft),
         (ControllerMode::MotorStop, 0)
     );
 }
@@ -263,37 +259,67 @@ fn firmware_148_commutates_with_mode_7_and_a_mismatch_faults() {
 #[test]
 fn tmcl_answers() {
     let mut sim = SimBase::new(SimBaseConfig::default());
-    let fw = sim.mailbox(0, &[0, 136, 0, 0, 0, 0, 0, 0]).unwrap();
+    let fw = sim
+        .mailbox(Wheel::FrontLeft, &[0, 136, 0, 0, 0, 0, 0, 0])
+        .unwrap();
     assert_eq!(&fw, b"1632V200");
     // GGP 90 → 100 ms; SGP 90 = 300; GGP 90 → 300 (big-endian values).
-    let r = sim.mailbox(1, &[0, 10, 90, 0, 0, 0, 0, 0]).unwrap();
+    let r = sim
+        .mailbox(Wheel::FrontRight, &[0, 10, 90, 0, 0, 0, 0, 0])
+        .unwrap();
     assert_eq!(r, [2, 1, 100, 10, 0, 0, 0, 100]);
-    let r = sim.mailbox(1, &[0, 9, 90, 0, 0, 0, 0x01, 0x2C]).unwrap();
+    let r = sim
+        .mailbox(Wheel::FrontRight, &[0, 9, 90, 0, 0, 0, 0x01, 0x2C])
+        .unwrap();
     assert_eq!(r[2], 100);
-    let r = sim.mailbox(3, &[0, 10, 90, 0, 0, 0, 0, 0]).unwrap();
+    let r = sim
+        .mailbox(Wheel::BackRight, &[0, 10, 90, 0, 0, 0, 0, 0])
+        .unwrap();
     assert_eq!(&r[4..], &[0, 0, 0x01, 0x2C]);
     // 0.25 s without exchange no longer trips with a 300 ms timeout.
     sim.advance(0.25);
-    assert_eq!(sim.wheel_status(0).unwrap().flags.bits() & BIT_TIMEOUT, 0);
+    assert_eq!(
+        sim.wheel_status(Wheel::FrontLeft).flags.bits() & BIT_TIMEOUT,
+        0
+    );
     sim.advance(0.1);
-    assert!(sim.wheel_status(0).unwrap().flags.bits() & BIT_TIMEOUT != 0);
+    assert!(sim.wheel_status(Wheel::FrontLeft).flags.bits() & BIT_TIMEOUT != 0);
     // GAP 156 = the flags; SAP 158 clears bit 16.
-    let r = sim.mailbox(0, &[0, 6, 156, 0, 0, 0, 0, 0]).unwrap();
+    let r = sim
+        .mailbox(Wheel::FrontLeft, &[0, 6, 156, 0, 0, 0, 0, 0])
+        .unwrap();
     assert_eq!(
         u32::from_be_bytes([r[4], r[5], r[6], r[7]]) & BIT_TIMEOUT,
         BIT_TIMEOUT
     );
-    let r = sim.mailbox(0, &[0, 5, 158, 0, 0, 0, 0, 1]).unwrap();
+    let r = sim
+        .mailbox(Wheel::FrontLeft, &[0, 5, 158, 0, 0, 0, 0, 1])
+        .unwrap();
     assert_eq!(r[2..4], [100, 5]);
-    assert_eq!(sim.wheel_status(0).unwrap().flags.bits() & BIT_TIMEOUT, 0);
-    // Unknown opcode → 2, unknown parameter → 3, read-only → 8, unmodelled MVP → 6.
-    assert_eq!(sim.mailbox(0, &[0, 99, 0, 0, 0, 0, 0, 0]).unwrap()[2], 2);
-    assert_eq!(sim.mailbox(0, &[0, 6, 200, 0, 0, 0, 0, 0]).unwrap()[2], 3);
-    assert_eq!(sim.mailbox(0, &[0, 5, 156, 0, 0, 0, 0, 0]).unwrap()[2], 8);
-    assert_eq!(sim.mailbox(0, &[0, 4, 0, 0, 0, 0, 0, 0]).unwrap()[2], 6);
     assert_eq!(
-        sim.mailbox(4, &[0, 136, 0, 0, 0, 0, 0, 0]),
-        Err(LinkError::InvalidWheel { wheel: 4 })
+        sim.wheel_status(Wheel::FrontLeft).flags.bits() & BIT_TIMEOUT,
+        0
+    );
+    // Unknown opcode → 2, unknown parameter → 3, read-only → 8, unmodelled MVP → 6.
+    assert_eq!(
+        sim.mailbox(Wheel::FrontLeft, &[0, 99, 0, 0, 0, 0, 0, 0])
+            .unwrap()[2],
+        2
+    );
+    assert_eq!(
+        sim.mailbox(Wheel::FrontLeft, &[0, 6, 200, 0, 0, 0, 0, 0])
+            .unwrap()[2],
+        3
+    );
+    assert_eq!(
+        sim.mailbox(Wheel::FrontLeft, &[0, 5, 156, 0, 0, 0, 0, 0])
+            .unwrap()[2],
+        8
+    );
+    assert_eq!(
+        sim.mailbox(Wheel::FrontLeft, &[0, 4, 0, 0, 0, 0, 0, 0])
+            .unwrap()[2],
+        6
     );
 }
 

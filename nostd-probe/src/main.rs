@@ -10,7 +10,7 @@ use core::panic::PanicInfo;
 use embedded_hal_nb::nb;
 use embedded_hal_nb::serial::{ErrorKind, ErrorType, Read, Write};
 use rota_firmware::controller::{Controller, ControllerConfig, Goal, Maps};
-use rota_firmware::drivers::base::{BaseLink, LinkError, STATUS_LEN, WHEELS};
+use rota_firmware::drivers::base::{BaseLink, LinkError, Wheel, STATUS_LEN, WHEELS};
 use rota_protocol::youbot::WHEEL_COMMAND_LEN;
 use rota_firmware::geometry::{Point2, Pose2};
 use rota_firmware::map::{ClearanceGrid, GridGeometry, OccupancyGrid};
@@ -60,7 +60,7 @@ impl BaseLink for Unplugged {
         Err(LinkError::NotOperational)
     }
 
-    fn mailbox(&mut self, _wheel: usize, _request: &[u8; 8]) -> Result<[u8; 8], LinkError<()>> {
+    fn mailbox(&mut self, _wheel: Wheel, _request: &[u8; 8]) -> Result<[u8; 8], LinkError<()>> {
         Err(LinkError::MailboxTimeout)
     }
 }

@@ -10,7 +10,7 @@
 //! A request that times out leaves the stream out of step (the late reply would answer the next
 //! request), so the connection is dropped and made again on the next call.
 
-use rota_firmware::drivers::base::{BaseLink, LinkError, STATUS_LEN, WHEELS};
+use rota_firmware::drivers::base::{BaseLink, LinkError, Wheel, STATUS_LEN, WHEELS};
 use rota_protocol::youbot::WHEEL_COMMAND_LEN;
 use std::io::{self, Read, Write};
 use std::os::unix::net::UnixStream;
@@ -22,7 +22,6 @@ const MAILBOX: u8 = 0x02;
 const EXCHANGE_REPLY: u8 = 0x81;
 const MAILBOX_REPLY: u8 = 0x82;
 const ERROR: u8 = 0xFF;
-const ERR_INVALID_WHEEL: u8 = 3;
 const ERR_MAILBOX_TIMEOUT: u8 = 4;
 const ERR_NOT_OPERATIONAL: u8 = 5;
 const ERR_NOT_OWNER: u8 = 6;
@@ -36,7 +35,9 @@ const REPLY_TIMEOUT: Duration = Duration::from_millis(100);
 pub enum SimLinkError {
     /// The socket failed (or is not connected and could not be reconnected).
     Io(io::ErrorKind),
-    /// The server replied with an error code this client does not map.
+    /// The server replied with an error code this client does not map (among them 3, "invalid
+    /// wheel": the client only sends the numbers of [`Wheel`], so that code means the server
+    /// disagrees with docs/base-socket.md).
     Server(u8),
     /// Another client owns the wheels (error 6): this one may not command them.
     NotOwner,
@@ -147,7 +148,6 @@ impl SimBaseLink {
             return Err(match body.first().copied() {
                 Some(ERR_MAILBOX_TIMEOUT) => LinkError::MailboxTimeout,
                 Some(ERR_NOT_OPERATIONAL) => LinkError::NotOperational,
-                Some(ERR_INVALID_WHEEL) => LinkError::InvalidWheel { wheel: usize::MAX },
                 Some(ERR_NOT_OWNER) => LinkError::Transport(SimLinkError::NotOwner),
                 Some(ERR_TOO_MANY_CLIENTS) => LinkError::Transport(SimLinkError::TooManyClients),
                 Some(code) => LinkError::Transport(SimLinkError::Server(code)),
@@ -188,22 +188,14 @@ impl BaseLink for SimBaseLink {
 
     fn mailbox(
         &mut self,
-        wheel: usize,
+        wheel: Wheel,
         request: &[u8; 8],
     ) -> Result<[u8; 8], LinkError<SimLinkError>> {
-        let Ok(index) = u8::try_from(wheel) else {
-            return Err(LinkError::InvalidWheel { wheel });
-        };
-        if wheel >= WHEELS {
-            return Err(LinkError::InvalidWheel { wheel });
-        }
         let mut out = [0u8; 9];
-        out[0] = index;
+        out[0] = u8::from(wheel);
         out[1..].copy_from_slice(request);
         let mut back = [0u8; 8];
-        match self.transact(MAILBOX, &out, MAILBOX_REPLY, &mut back) {
-            Err(LinkError::InvalidWheel { .. }) => Err(LinkError::InvalidWheel { wheel }),
-            other => other.map(|()| back),
-        }
+        self.transact(MAILBOX, &out, MAILBOX_REPLY, &mut back)
+            .map(|()| back)
     }
 }

@@ -7,7 +7,9 @@
 use rota::config::EthercatSettings;
 use rota::ethercat::link::Transport;
 use rota::ethercat::{EthercatBase, LockstepBase};
-use rota_firmware::drivers::base::{BaseFault, BaseLink, BaseState, YoubotBase, YoubotBaseConfig};
+use rota_firmware::drivers::base::{
+    BaseFault, BaseLink, BaseState, Wheel, YoubotBase, YoubotBaseConfig,
+};
 use rota_firmware::geometry::BodyVelocity;
 use rota_firmware::time::Instant;
 use rota_host_sim::devices::base::SimBaseConfig;
@@ -118,7 +120,8 @@ fn ready() -> (YoubotBase, LockstepBase<YoubotSegment>, u64) {
 #[test]
 fn a_wheel_that_stops_answering_stops_the_base_within_one_cycle() {
     let (mut base, mut link, mut t) = ready();
-    link.wire_mut().set_silent(wheel_device(2), true);
+    link.wire_mut()
+        .set_silent(wheel_device(Wheel::BackLeft), true);
     let states = drive(
         &mut base,
         &mut link,
@@ -133,7 +136,8 @@ fn a_wheel_that_stops_answering_stops_the_base_within_one_cycle() {
         })]
     );
     // Back on the bus: the base drives again by itself.
-    link.wire_mut().set_silent(wheel_device(2), false);
+    link.wire_mut()
+        .set_silent(wheel_device(Wheel::BackLeft), false);
     let states = drive(
         &mut base,
         &mut link,
@@ -148,7 +152,8 @@ fn a_wheel_that_stops_answering_stops_the_base_within_one_cycle() {
 fn a_drop_to_safe_op_stops_the_base_within_one_cycle_and_the_master_brings_it_back() {
     let (mut base, mut link, mut t) = ready();
     // AL status code 0x001B: sync manager watchdog.
-    link.wire_mut().force_safe_op(wheel_device(1), 0x001B);
+    link.wire_mut()
+        .force_safe_op(wheel_device(Wheel::FrontRight), 0x001B);
     let states = drive(
         &mut base,
         &mut link,
@@ -221,7 +226,10 @@ fn the_bus_thread_cycles_on_its_own_and_exchange_never_waits() {
     }
     assert_eq!(base.state(), BaseState::Ready);
     // A wheel off the bus shows through the thread's working-counter check.
-    segment.lock().unwrap().set_silent(wheel_device(0), true);
+    segment
+        .lock()
+        .unwrap()
+        .set_silent(wheel_device(Wheel::FrontLeft), true);
     std::thread::sleep(Duration::from_millis(20));
     let mut statuses = [[0u8; 16]; 4];
     let r = link.exchange(&[[0; 5]; 4], &mut statuses);

@@ -12,7 +12,6 @@ pub fn encode_link_error(e: LinkErrorKind) -> [u8; LINK_ERROR_LEN] {
         }
         LinkErrorKind::NotOperational => (3, 0, 0),
         LinkErrorKind::MailboxTimeout => (4, 0, 0),
-        LinkErrorKind::InvalidWheel { wheel } => (5, u32::try_from(wheel).unwrap_or(u32::MAX), 0),
     };
     let mut out = [0u8; LINK_ERROR_LEN];
     out[0] = code;
@@ -21,8 +20,8 @@ pub fn encode_link_error(e: LinkErrorKind) -> [u8; LINK_ERROR_LEN] {
     out
 }
 
-/// Decodes a link-error payload; `None` for an unknown code, out-of-range numbers, or a wrong
-/// length.
+/// Decodes a link-error payload; `None` for an unknown code (5 included: see the module docs of
+/// [`crate::capture`]), out-of-range numbers, or a wrong length.
 pub fn decode_link_error(p: &[u8]) -> Option<LinkErrorKind> {
     let p: &[u8; LINK_ERROR_LEN] = p.try_into().ok()?;
     let a = u32::from_le_bytes([p[1], p[2], p[3], p[4]]);
@@ -35,9 +34,6 @@ pub fn decode_link_error(p: &[u8]) -> Option<LinkErrorKind> {
         }),
         (3, 0, 0) => Some(LinkErrorKind::NotOperational),
         (4, 0, 0) => Some(LinkErrorKind::MailboxTimeout),
-        (5, a, 0) => Some(LinkErrorKind::InvalidWheel {
-            wheel: usize::try_from(a).ok()?,
-        }),
         _ => None,
     }
 }
@@ -56,11 +52,12 @@ mod tests {
             },
             LinkErrorKind::NotOperational,
             LinkErrorKind::MailboxTimeout,
-            LinkErrorKind::InvalidWheel { wheel: 9 },
         ] {
             assert_eq!(decode_link_error(&encode_link_error(e)), Some(e));
         }
         assert_eq!(decode_link_error(&[9, 0, 0, 0, 0, 0, 0, 0, 0]), None);
+        // The retired "invalid wheel" code.
+        assert_eq!(decode_link_error(&[5, 9, 0, 0, 0, 0, 0, 0, 0]), None);
         assert_eq!(decode_link_error(&[1, 0, 0]), None);
     }
 }

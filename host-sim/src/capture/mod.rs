@@ -40,16 +40,18 @@
 //! | 1, 2 | 0 | 0 or 1 | serial bytes, in the order they crossed (consecutive chunks of one link, direction and cycle are merged) |
 //! | 3 | 1 | 0 | process-data exchange: 4 × 5 command bytes, wheels FL, FR, BL, BR (docs/youbot.md §1.2) |
 //! | 3 | 2 | 1 | its answer: 4 × 16 status bytes, same wheel order |
-//! | 3 | 3 | 0 | mailbox request: wheel (u32), 8 TMCL request bytes (docs/youbot.md §1.7) |
+//! | 3 | 3 | 0 | mailbox request: wheel (u32, 0..4 = FL, FR, BL, BR), 8 TMCL request bytes (docs/youbot.md §1.7) |
 //! | 3 | 4 | 1 | its answer: 8 TMCL reply bytes |
 //! | 3 | 5 | 1 | the answer was a link error: code (u8), a (u32), b (u32), see [`LinkErrorKind`](rota_firmware::drivers::base::LinkErrorKind) |
 //!
 //! Every base request record (sub 1 or 3) is followed directly by its answer (sub 2 or 5, and 4
 //! or 5 respectively) with the same time. Error codes: 1 transport, 2 working counter (a =
-//! expected, b = received), 3 not operational, 4 mailbox timeout, 5 invalid wheel (a = wheel).
+//! expected, b = received), 3 not operational, 4 mailbox timeout; 5 is reserved (it was "invalid
+//! wheel", which no link can report since the firmware names wheels by
+//! [`Wheel`](rota_firmware::drivers::base::Wheel); no capture ever held one).
 //!
 //! A missing end record (a truncated file), a CRC mismatch, an unknown code, a payload of the
-//! wrong length, time running backwards or bytes after the end record make the whole file
+//! wrong length, a wheel number of 4 or more, time running backwards or bytes after the end record make the whole file
 //! damaged ([`CaptureError`], with the record index and byte offset); a damaged file is never
 //! replayed.
 //!

@@ -10,7 +10,7 @@ use super::params::CaptureParams;
 use super::record::{bad_payload, bad_record, RawRecord, Records};
 use crate::files::{read_regular_file, FileError};
 use crate::link::Direction;
-use rota_firmware::drivers::base::{LinkErrorKind, STATUS_LEN, WHEELS};
+use rota_firmware::drivers::base::{LinkErrorKind, Wheel, STATUS_LEN, WHEELS};
 use rota_protocol::youbot::WHEEL_COMMAND_LEN;
 use std::path::Path;
 
@@ -35,8 +35,8 @@ pub enum EventKind {
     },
     /// A mailbox transaction (two records: request, then reply or error).
     Mailbox {
-        /// Wheel index the firmware addressed.
-        wheel: u32,
+        /// The wheel the firmware addressed.
+        wheel: Wheel,
         /// The request bytes.
         request: [u8; 8],
         /// The reply, or the link error.
@@ -254,7 +254,11 @@ fn exchange_event(r: &RawRecord<'_>, answer: &RawRecord<'_>) -> Result<EventKind
 /// A mailbox request record `r` and its `answer` (reply or a link error).
 fn mailbox_event(r: &RawRecord<'_>, answer: &RawRecord<'_>) -> Result<EventKind, CaptureError> {
     let p: &[u8; MAILBOX_REQUEST_LEN] = r.payload.try_into().map_err(|_| bad_payload(r))?;
-    let wheel = u32::from_le_bytes([p[0], p[1], p[2], p[3]]);
+    let index = u32::from_le_bytes([p[0], p[1], p[2], p[3]]);
+    let wheel = usize::try_from(index)
+        .ok()
+        .and_then(Wheel::from_index)
+        .ok_or_else(|| bad_payload(r))?;
     let mut request = [0u8; 8];
     request.copy_from_slice(&p[4..]);
     let result = match answer.codes {

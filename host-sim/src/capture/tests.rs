@@ -3,7 +3,7 @@
 use super::params::tests::params;
 use super::*;
 use crate::link::Direction;
-use rota_firmware::drivers::base::{LinkErrorKind, STATUS_LEN, WHEELS};
+use rota_firmware::drivers::base::{LinkErrorKind, Wheel, STATUS_LEN, WHEELS};
 use std::sync::atomic::Ordering;
 
 fn sample() -> Vec<u8> {
@@ -17,7 +17,7 @@ fn sample() -> Vec<u8> {
     let st = [[7u8; STATUS_LEN]; WHEELS];
     taps.base.exchange(&[[1, 2, 3, 4, 5]; WHEELS], Ok(&st));
     taps.base.mailbox(
-        2,
+        Wheel::BackLeft,
         b"\x01\x88\0\0\0\0\0\0",
         Err(LinkErrorKind::MailboxTimeout),
     );
@@ -51,7 +51,7 @@ fn written_capture_reads_back() {
     assert_eq!(
         c.events[4].kind,
         EventKind::Mailbox {
-            wheel: 2,
+            wheel: Wheel::BackLeft,
             request: *b"\x01\x88\0\0\0\0\0\0",
             result: Err(LinkErrorKind::MailboxTimeout)
         }
@@ -85,6 +85,31 @@ fn crc_error_names_record_and_offset() {
     }
     assert!(fix_record_crc(&mut bytes, off, len));
     assert!(read_capture(&bytes).is_ok());
+}
+
+#[test]
+fn a_mailbox_request_for_a_fifth_wheel_is_damage() {
+    let bytes = sample();
+    let spans = record_spans(&bytes);
+    // Records: params, 3 serial, exchange + statuses, then the mailbox request (index 6).
+    let (off, len) = spans[6];
+    assert_eq!(
+        u32::from_le_bytes(bytes[off + RECORD_HEADER_LEN..][..4].try_into().unwrap()),
+        2,
+        "the back-left wheel is number 2 on disk"
+    );
+    for number in [4u32, 0x0100_0002, u32::MAX] {
+        let mut b = bytes.clone();
+        b[off + RECORD_HEADER_LEN..][..4].copy_from_slice(&number.to_le_bytes());
+        assert!(fix_record_crc(&mut b, off, len));
+        assert!(
+            matches!(
+                read_capture(&b),
+                Err(CaptureError::BadPayload { record: 6, .. })
+            ),
+            "wheel {number}"
+        );
+    }
 }
 
 #[test]

@@ -8,7 +8,7 @@ use super::link_error::encode_link_error;
 use super::params::CaptureParams;
 use super::record::encode_record;
 use crate::link::{BaseTap, Direction, LinkTaps, Tap};
-use rota_firmware::drivers::base::{LinkErrorKind, STATUS_LEN, WHEELS};
+use rota_firmware::drivers::base::{LinkErrorKind, Wheel, STATUS_LEN, WHEELS};
 use rota_protocol::youbot::WHEEL_COMMAND_LEN;
 use std::io::{self, Write};
 use std::path::Path;
@@ -235,13 +235,13 @@ impl<W: Write> BaseTap for BaseRecorder<W> {
 
     fn mailbox(
         &mut self,
-        wheel: usize,
+        wheel: Wheel,
         request: &[u8; 8],
         result: Result<&[u8; 8], LinkErrorKind>,
     ) {
         let t = self.clock.load(Ordering::Relaxed);
         let mut req = [0u8; MAILBOX_REQUEST_LEN];
-        req[..4].copy_from_slice(&u32::try_from(wheel).unwrap_or(u32::MAX).to_le_bytes());
+        req[..4].copy_from_slice(&u32::from(u8::from(wheel)).to_le_bytes());
         req[4..].copy_from_slice(request);
         let mut s = lock(&self.shared);
         s.base(0, base_sub::MAILBOX_REQUEST, t, &req);

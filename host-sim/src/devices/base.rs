@@ -30,7 +30,7 @@
 use crate::rng::Rng;
 use core::convert::Infallible;
 
-use rota_firmware::drivers::base::{BaseLink, LinkError, STATUS_LEN};
+use rota_firmware::drivers::base::{BaseLink, LinkError, Wheel, STATUS_LEN, WHEELS};
 use rota_protocol::youbot::tmcl::param;
 use rota_protocol::youbot::{
     ControllerMode, FirmwareVersion, Opcode, StatusFlags, TmclReplyRepr, TmclRequestRepr,
@@ -97,7 +97,7 @@ impl Default for SimBaseConfig {
 
 /// One TMCM-1632.
 #[derive(Debug, Clone)]
-struct Wheel {
+struct Tmcm {
     mode: ControllerMode,
     setpoint: i32,
     target_rpm: f64,
@@ -117,7 +117,7 @@ struct Wheel {
     grip: f64,
 }
 
-impl Wheel {
+impl Tmcm {
     fn new(initialised: bool) -> Self {
         Self {
             mode: ControllerMode::MotorStop,
@@ -220,7 +220,7 @@ impl Wheel {
 #[derive(Debug, Clone)]
 pub struct SimBase {
     config: SimBaseConfig,
-    wheels: [Wheel; 4],
+    wheels: [Tmcm; WHEELS],
     rng: Rng,
     time_s: f64,
     last_exchange_s: f64,
@@ -229,7 +229,7 @@ pub struct SimBase {
     mean_ground_rad_s: [f64; 4],
     last_dt: f64,
     /// A wrong encoder count to report once for one wheel (fault injection).
-    corrupt: Option<(usize, i32)>,
+    corrupt: Option<(Wheel, i32)>,
 }
 
 /// Mecanum forward kinematics, f64: wheel rad/s (FL, FR, BL, BR) → (vx, vy, ω).
@@ -250,7 +250,7 @@ fn rpm_to_wheel_rad_s(rpm: f64) -> f64 {
 impl SimBase {
     /// Four controllers at rest, encoders at 0, time 0.
     pub fn new(config: SimBaseConfig) -> Self {
-        let w = Wheel::new(config.start_initialised);
+        let w = Tmcm::new(config.start_initialised);
         Self {
             config,
             wheels: [w.clone(), w.clone(), w.clone(), w],
@@ -271,7 +271,7 @@ impl SimBase {
 
     /// Makes the next wheel status report `ticks` as `wheel`'s encoder count (a well-formed but
     /// wrong reading, for fault injection).
-    pub fn corrupt_next_status(&mut self, wheel: usize, ticks: i32) {
+    pub fn corrupt_next_status(&mut self, wheel: Wheel, ticks: i32) {
         self.corrupt = Some((wheel, ticks));
     }
 
@@ -310,14 +310,16 @@ impl SimBase {
 
     /// Wheel (rim) speeds now, rad/s, FL, FR, BL, BR.
     pub fn wheel_speeds_rad_s(&self) -> [f64; 4] {
-        [0, 1, 2, 3].map(|i| rpm_to_wheel_rad_s(self.wheels[i].rpm))
+        self.wheels.each_ref().map(|w| rpm_to_wheel_rad_s(w.rpm))
     }
 
     /// True body velocity now (with the last step's slip): vx, vy m/s in the robot frame, ω
     /// rad/s CCW.
     pub fn body_velocity(&self) -> (f64, f64, f64) {
         body_from_wheels(
-            [0, 1, 2, 3].map(|i| rpm_to_wheel_rad_s(self.wheels[i].rpm) * self.wheels[i].grip),
+            self.wheels
+                .each_ref()
+                .map(|w| rpm_to_wheel_rad_s(w.rpm) * w.grip),
         )
     }
 
@@ -329,32 +331,32 @@ impl SimBase {
         (vx * self.last_dt, vy * self.last_dt, w * self.last_dt)
     }
 
-    /// Sets `flags` on wheel `wheel` (0..4) until cleared: bit 17 by SAP 29, bit 16 by SAP 158,
-    /// anything else by [`clear_fault`](Self::clear_fault). Out-of-range wheels are ignored.
-    pub fn inject_fault(&mut self, wheel: usize, flags: u32) {
-        if let Some(w) = self.wheels.get_mut(wheel) {
-            w.latched = w.latched.union(StatusFlags(flags));
-        }
+    /// Sets `flags` (status bits, docs/youbot.md §1.4) on `wheel` until cleared: bit 17 by
+    /// SAP 29, bit 16 by SAP 158, anything else by [`clear_fault`](Self::clear_fault).
+    pub fn inject_fault(&mut self, wheel: Wheel, flags: u32) {
+        let w = &mut self.wheels[wheel.index()];
+        w.latched = w.latched.union(StatusFlags(flags));
     }
 
-    /// Clears injected `flags` on wheel `wheel`.
-    pub fn clear_fault(&mut self, wheel: usize, flags: u32) {
-        if let Some(w) = self.wheels.get_mut(wheel) {
-            w.latched = w.latched.difference(StatusFlags(flags));
-        }
+    /// Clears injected `flags` (status bits) on `wheel`.
+    pub fn clear_fault(&mut self, wheel: Wheel, flags: u32) {
+        let w = &mut self.wheels[wheel.index()];
+        w.latched = w.latched.difference(StatusFlags(flags));
     }
 
-    /// What wheel `wheel` would report now (its certain 16 status bytes, parsed).
-    pub fn wheel_status(&self, wheel: usize) -> Option<WheelStatusRepr> {
-        self.wheels.get(wheel).map(Wheel::status)
+    /// What `wheel` would report now (its certain 16 status bytes, parsed).
+    pub fn wheel_status(&self, wheel: Wheel) -> WheelStatusRepr {
+        self.wheels[wheel.index()].status()
     }
 
-    /// The last command wheel `wheel` accepted: (mode, setpoint).
-    pub fn wheel_command(&self, wheel: usize) -> Option<(ControllerMode, i32)> {
-        self.wheels.get(wheel).map(|w| (w.mode, w.setpoint))
+    /// The last command `wheel` accepted: (mode, setpoint in the mode's unit: motor rpm,
+    /// ticks or mA).
+    pub fn wheel_command(&self, wheel: Wheel) -> (ControllerMode, i32) {
+        let w = &self.wheels[wheel.index()];
+        (w.mode, w.setpoint)
     }
 
-    fn answer(&mut self, wheel: usize, req: TmclRequestRepr) -> [u8; 8] {
+    fn answer(&mut self, wheel: Wheel, req: TmclRequestRepr) -> [u8; 8] {
         let mut reply = TmclReplyRepr {
             reply_address: REPLY_ADDRESS,
             module: REPLY_MODULE,
@@ -363,10 +365,7 @@ impl SimBase {
             value: 0,
         };
         let timeout_ms = &mut self.timeout_ms;
-        let Some(w) = self.wheels.get_mut(wheel) else {
-            reply.status = TmclStatus::InvalidValue;
-            return reply.to_bytes();
-        };
+        let w = &mut self.wheels[wheel.index()];
         if req.module != 0 {
             // Module 1 is the arm's gripper: nothing on a base wheel.
             reply.status = TmclStatus::InvalidCommand;
@@ -459,21 +458,16 @@ impl BaseLink for SimBase {
             *s = w.status().to_bytes();
         }
         if let Some((wheel, ticks)) = self.corrupt.take() {
-            if let Some(s) = statuses.get_mut(wheel) {
-                s[..4].copy_from_slice(&ticks.to_le_bytes());
-            }
+            statuses[wheel.index()][..4].copy_from_slice(&ticks.to_le_bytes());
         }
         Ok(())
     }
 
     fn mailbox(
         &mut self,
-        wheel: usize,
+        wheel: Wheel,
         request: &[u8; 8],
     ) -> Result<[u8; 8], LinkError<Infallible>> {
-        if wheel >= self.wheels.len() {
-            return Err(LinkError::InvalidWheel { wheel });
-        }
         match TmclRequestRepr::from_bytes(request) {
             Ok(req) => Ok(self.answer(wheel, req)),
             Err(_) => Err(LinkError::MailboxTimeout),

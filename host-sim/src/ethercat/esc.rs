@@ -970,6 +970,7 @@ impl Esc {
 mod tests {
     use super::super::frame::{emit_datagram, emit_frame, EthercatFrame};
     use super::*;
+    use rota_firmware::drivers::base::Wheel;
 
     fn tmcm() -> Esc {
         Esc::new(
@@ -977,7 +978,7 @@ mod tests {
                 sii_busy_polls: 1,
                 ..EscConfig::default()
             },
-            DeviceSpec::tmcm_1632(0),
+            DeviceSpec::tmcm_1632(Wheel::FrontLeft),
         )
     }
 
@@ -1097,7 +1098,7 @@ mod tests {
                 sii_busy_polls: 0,
                 ..EscConfig::default()
             },
-            DeviceSpec::tmcm_1632(0),
+            DeviceSpec::tmcm_1632(Wheel::FrontLeft),
         );
         assert_eq!(esc.peek(reg::SII_CONTROL, 2), vec![0x00, 0x00]);
         run(

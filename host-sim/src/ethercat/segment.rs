@@ -26,7 +26,7 @@
 //! current mode, else 0), target velocity (setpoint in velocity mode, else 0) and the
 //! ramp-generator velocity (the actual velocity: SimBase's ramp is the motor's).
 
-use rota_firmware::drivers::base::BaseLink;
+use rota_firmware::drivers::base::{BaseLink, Wheel};
 use rota_protocol::youbot::{
     ControllerMode, WheelCommandRepr, WheelStatus, WheelStatusRepr, YoubotDriverTail,
     WHEEL_COMMAND_LEN, WHEEL_STATUS_YOUBOT_DRIVER_LEN,
@@ -41,12 +41,13 @@ use crate::devices::base::{SimBase, SimBaseConfig};
 pub const DEVICES: usize = 5;
 /// Bus position of the KR-845 power board.
 pub const POWER_BOARD: usize = 0;
-/// Number of wheels.
-pub const WHEELS: usize = 4;
+/// Number of wheels (the firmware's count: one controller per [`Wheel`]).
+pub use rota_firmware::drivers::base::WHEELS;
 
-/// Bus position (0-based) of wheel `wheel` (0..4, FL FR BL BR).
-pub const fn wheel_device(wheel: usize) -> usize {
-    wheel + 1
+/// Bus position (0-based) of `wheel`'s controller: right after the power board, in
+/// [`Wheel::ALL`]'s order.
+pub const fn wheel_device(wheel: Wheel) -> usize {
+    POWER_BOARD + 1 + wheel.index()
 }
 
 /// What became of a well-formed frame.
@@ -106,10 +107,10 @@ impl YoubotSegment {
     pub fn with_esc_config(config: SimBaseConfig, esc: EscConfig) -> Self {
         let nodes = (0..DEVICES)
             .map(|i| {
-                let spec = if i == POWER_BOARD {
-                    DeviceSpec::kr_845()
-                } else {
-                    DeviceSpec::tmcm_1632((i - 1) as u8)
+                let wheel = Wheel::ALL.into_iter().find(|&w| wheel_device(w) == i);
+                let spec = match wheel {
+                    Some(w) => DeviceSpec::tmcm_1632(w),
+                    None => DeviceSpec::kr_845(),
                 };
                 let cfg = EscConfig {
                     ports_open: [true, i + 1 < DEVICES, false, false],
@@ -248,15 +249,12 @@ impl YoubotSegment {
 
     fn inputs_bytes(
         &self,
-        wheel: usize,
+        wheel: Wheel,
         status: &[u8; 16],
     ) -> [u8; WHEEL_STATUS_YOUBOT_DRIVER_LEN] {
         let mut b = [0u8; WHEEL_STATUS_YOUBOT_DRIVER_LEN];
         b[..16].copy_from_slice(status);
-        let (mode, setpoint) = self
-            .base
-            .wheel_command(wheel)
-            .unwrap_or((ControllerMode::MotorStop, 0));
+        let (mode, setpoint) = self.base.wheel_command(wheel);
         let pick = |m: ControllerMode| if mode == m { setpoint } else { 0 };
         let ramp = WheelStatusRepr::from_bytes(status)
             .map(|s| s.velocity_rpm)
@@ -275,10 +273,8 @@ impl YoubotSegment {
         if self.inputs_time_s == Some(now) {
             return;
         }
-        for w in 0..WHEELS {
-            let Some(st) = self.base.wheel_status(w) else {
-                continue;
-            };
+        for w in Wheel::ALL {
+            let st = self.base.wheel_status(w);
             let bytes = self.inputs_bytes(w, &st.to_bytes::<16>());
             self.nodes[wheel_device(w)].esc.pdi_write_inputs(&bytes);
         }
@@ -289,12 +285,13 @@ impl YoubotSegment {
     /// simulated time) expires, when its ESC enforces the watchdog.
     fn check_sm_watchdogs(&mut self) {
         let now = self.base.time_s();
-        for w in 0..WHEELS {
+        for w in Wheel::ALL {
             let esc = &mut self.nodes[wheel_device(w)].esc;
             if !esc.enforces_sm_watchdog() || esc.al_status().state != al::OP {
                 continue;
             }
-            let (Some(wd), Some(last)) = (esc.sm_watchdog_s(), self.outputs_time_s[w]) else {
+            let (Some(wd), Some(last)) = (esc.sm_watchdog_s(), self.outputs_time_s[w.index()])
+            else {
                 continue;
             };
             if now - last > wd {
@@ -308,7 +305,7 @@ impl YoubotSegment {
             n.esc.pdi_poll();
         }
         // Mailboxes: raw TMCL.
-        for w in 0..WHEELS {
+        for w in Wheel::ALL {
             let node = &mut self.nodes[wheel_device(w)];
             let state = node.esc.al_status().state;
             if node.silent || !matches!(state, al::PRE_OP | al::SAFE_OP | al::OP) {
@@ -330,10 +327,9 @@ impl YoubotSegment {
         // Process data.
         let mut commands = [[0u8; WHEEL_COMMAND_LEN]; WHEELS];
         let mut fresh = false;
-        for (w, cmd) in commands.iter_mut().enumerate() {
-            if let Some((mode, setpoint)) = self.base.wheel_command(w) {
-                *cmd = WheelCommandRepr { setpoint, mode }.to_bytes();
-            }
+        for (w, cmd) in Wheel::ALL.into_iter().zip(commands.iter_mut()) {
+            let (mode, setpoint) = self.base.wheel_command(w);
+            *cmd = WheelCommandRepr { setpoint, mode }.to_bytes();
             let node = &mut self.nodes[wheel_device(w)];
             if node.silent {
                 continue;
@@ -341,7 +337,7 @@ impl YoubotSegment {
             let Some(out) = node.esc.pdi_take_outputs() else {
                 continue;
             };
-            self.outputs_time_s[w] = Some(self.base.time_s());
+            self.outputs_time_s[w.index()] = Some(self.base.time_s());
             let s = node.esc.al_status();
             if s.state == al::OP && !s.error && out.len() >= WHEEL_COMMAND_LEN {
                 cmd.copy_from_slice(&out[..WHEEL_COMMAND_LEN]);
@@ -355,7 +351,7 @@ impl YoubotSegment {
         // SimBase's link cannot fail.
         let _ = self.base.exchange(&commands, &mut statuses);
         self.counters.pd_cycles += 1;
-        for (w, st) in statuses.iter().enumerate() {
+        for (w, st) in Wheel::ALL.into_iter().zip(statuses.iter()) {
             let bytes = self.inputs_bytes(w, st);
             self.nodes[wheel_device(w)].esc.pdi_write_inputs(&bytes);
         }
@@ -416,7 +412,7 @@ mod tests {
     fn broadcast_al_status_reads_or_together() {
         let mut seg = YoubotSegment::new(SimBaseConfig::default());
         let mut reply = Vec::new();
-        seg.force_safe_op(wheel_device(3), 0x001B);
+        seg.force_safe_op(wheel_device(Wheel::BackRight), 0x001B);
         let f = frame(&[(Command::Brd, 0x0130_0000, vec![0, 0])]);
         seg.process_frame(&f, &mut reply).unwrap();
         let d = datagrams(&reply);
@@ -429,10 +425,10 @@ mod tests {
         let mut seg = YoubotSegment::new(SimBaseConfig::default());
         let mut reply = Vec::new();
         let f = frame(&[(Command::Brd, 0, vec![0])]);
-        seg.set_silent(wheel_device(0), true);
+        seg.set_silent(wheel_device(Wheel::FrontLeft), true);
         seg.process_frame(&f, &mut reply).unwrap();
         assert_eq!(datagrams(&reply)[0].2, 4);
-        seg.set_silent(wheel_device(0), false);
+        seg.set_silent(wheel_device(Wheel::FrontLeft), false);
         seg.lose_frames(2);
         assert_eq!(seg.process_frame(&f, &mut reply), Ok(Delivery::Lost));
         assert!(reply.is_empty());
@@ -452,7 +448,7 @@ mod tests {
             (Command::Brd, 0, vec![0]),
             (Command::Aprd, 0x0110_FFFE, vec![0, 0]),
         ]);
-        seg.cut_cable_after(Some(wheel_device(1)));
+        seg.cut_cable_after(Some(wheel_device(Wheel::FrontRight)));
         seg.process_frame(&f, &mut reply).unwrap();
         let d = datagrams(&reply);
         assert_eq!(d[0].2, 3, "KR-845 and two wheels");
@@ -481,16 +477,16 @@ mod tests {
         let before = read(&mut seg, &mut reply);
         assert_eq!(
             WheelStatusRepr::from_bytes(&before).unwrap(),
-            seg.base().wheel_status(0).unwrap()
+            seg.base().wheel_status(Wheel::FrontLeft)
         );
-        seg.base_mut().inject_fault(0, 1 << 3);
+        seg.base_mut().inject_fault(Wheel::FrontLeft, 1 << 3);
         // Time has not moved: SM3 still shows the old status.
         assert_eq!(read(&mut seg, &mut reply), before);
         seg.base_mut().advance(0.001);
         let after = read(&mut seg, &mut reply);
         assert_eq!(
             WheelStatusRepr::from_bytes(&after).unwrap(),
-            seg.base().wheel_status(0).unwrap()
+            seg.base().wheel_status(Wheel::FrontLeft)
         );
         assert_ne!(after, before);
     }

@@ -21,6 +21,7 @@
 //! CoE would make a master read PDO assignments over SDOs, which a TMCM does not answer).
 
 use crc::{Algorithm, Crc};
+use rota_firmware::drivers::base::Wheel;
 
 /// Trinamic's vendor ID as its CoE manuals state it (unverified for the TMCM-1632 SII).
 pub const VENDOR_TRINAMIC: u32 = 0x0000_0286;
@@ -186,10 +187,10 @@ pub struct DeviceSpec {
 }
 
 impl DeviceSpec {
-    /// The TMCM-1632 wheel controller `wheel` (0..4, FL FR BL BR): mailbox SM0/SM1 of 128 bytes
-    /// at 0x1000/0x1080, SM2 5 output bytes at 0x1100, SM3 32 input bytes at 0x1180, no mailbox
-    /// protocol declared.
-    pub fn tmcm_1632(wheel: u8) -> Self {
+    /// The TMCM-1632 controller of `wheel` (its serial number counts up in [`Wheel::ALL`]'s
+    /// order): mailbox SM0/SM1 of 128 bytes at 0x1000/0x1080, SM2 5 output bytes at 0x1100, SM3
+    /// 32 input bytes at 0x1180, no mailbox protocol declared.
+    pub fn tmcm_1632(wheel: Wheel) -> Self {
         const I32: u8 = 0x04;
         const U8: u8 = 0x05;
         const U32: u8 = 0x07;
@@ -204,7 +205,7 @@ impl DeviceSpec {
             vendor_id: VENDOR_TRINAMIC,
             product_code: PRODUCT_TMCM_1632,
             revision: 0x0000_0200,
-            serial: 0x1632_0001 + u32::from(wheel),
+            serial: 0x1632_0001 + u32::from(u8::from(wheel)),
             sync_managers: vec![
                 SmSpec {
                     start: 0x1000,
@@ -463,7 +464,7 @@ mod tests {
 
     #[test]
     fn tmcm_image_fixed_words_and_checksum() {
-        let img = DeviceSpec::tmcm_1632(2).image();
+        let img = DeviceSpec::tmcm_1632(Wheel::BackLeft).image();
         assert_eq!(img.len() % 2, 0);
         assert_eq!(word(&img, 7), u16::from(SII_CRC.checksum(&img[..14])));
         assert_ne!(word(&img, 7), 0);
@@ -487,8 +488,8 @@ mod tests {
 
     #[test]
     fn a_changed_identity_changes_nothing_in_the_checksum_but_a_changed_pdi_word_does() {
-        let a = DeviceSpec::tmcm_1632(0).image();
-        let b = DeviceSpec::tmcm_1632(1).image();
+        let a = DeviceSpec::tmcm_1632(Wheel::FrontLeft).image();
+        let b = DeviceSpec::tmcm_1632(Wheel::FrontRight).image();
         assert_eq!(a[14], b[14], "serial is outside words 0–6");
         let mut c = a.clone();
         c[0] ^= 1;
@@ -497,7 +498,7 @@ mod tests {
 
     #[test]
     fn tmcm_category_layout() {
-        let img = DeviceSpec::tmcm_1632(0).image();
+        let img = DeviceSpec::tmcm_1632(Wheel::FrontLeft).image();
         let cats = categories(&img);
         let codes: Vec<u16> = cats.iter().map(|c| c.code).collect();
         assert_eq!(

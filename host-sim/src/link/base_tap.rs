@@ -2,7 +2,7 @@
 //! exchange and mailbox transaction, with its result, to a [`BaseTap`] (how capture files record
 //! the base).
 
-use rota_firmware::drivers::base::{BaseLink, LinkError, LinkErrorKind, STATUS_LEN, WHEELS};
+use rota_firmware::drivers::base::{BaseLink, LinkError, LinkErrorKind, Wheel, STATUS_LEN, WHEELS};
 use rota_protocol::youbot::WHEEL_COMMAND_LEN;
 
 /// Observer of base transactions (implemented by the capture writer; see [`TappedBase`]).
@@ -15,7 +15,7 @@ pub trait BaseTap {
     );
 
     /// One mailbox transaction with `wheel` and its result.
-    fn mailbox(&mut self, wheel: usize, request: &[u8; 8], result: Result<&[u8; 8], LinkErrorKind>);
+    fn mailbox(&mut self, wheel: Wheel, request: &[u8; 8], result: Result<&[u8; 8], LinkErrorKind>);
 }
 
 /// A [`BaseLink`] that reports every transaction to a [`BaseTap`] (when it has one) and
@@ -71,7 +71,7 @@ impl<L: BaseLink> BaseLink for TappedBase<L> {
 
     fn mailbox(
         &mut self,
-        wheel: usize,
+        wheel: Wheel,
         request: &[u8; 8],
     ) -> Result<[u8; 8], LinkError<Self::Error>> {
         let r = self.inner.mailbox(wheel, request);

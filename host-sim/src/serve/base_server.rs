@@ -214,11 +214,10 @@ fn write_or_give_up<W: Write>(w: &mut W, bytes: &[u8], stop: &AtomicBool) -> boo
 /// Computes the reply to one base-socket request.
 fn answer_request(kind: u8, body: &[u8], base: &mut SimBase, reply: &mut Vec<u8>) {
     use base_socket::*;
-    use rota_firmware::drivers::base::LinkError;
+    use rota_firmware::drivers::base::{LinkError, Wheel};
     let error = |code: ErrorCode, reply: &mut Vec<u8>| frame(ERROR, &[code.to_byte()], reply);
     let link_error = |e: LinkError<_>, reply: &mut Vec<u8>| {
         let code = match e {
-            LinkError::InvalidWheel { .. } => ErrorCode::InvalidWheel,
             LinkError::MailboxTimeout => ErrorCode::MailboxTimeout,
             _ => ErrorCode::NotOperational,
         };
@@ -240,13 +239,16 @@ fn answer_request(kind: u8, body: &[u8], base: &mut SimBase, reply: &mut Vec<u8>
             }
         }
         MAILBOX => {
-            let Some((&wheel, rest)) = body.split_first() else {
+            let Some((&number, rest)) = body.split_first() else {
                 return error(ErrorCode::BadLength, reply);
             };
             let Ok(request) = <&[u8; 8]>::try_from(rest) else {
                 return error(ErrorCode::BadLength, reply);
             };
-            match base.mailbox(usize::from(wheel), request) {
+            let Some(wheel) = Wheel::from_index(usize::from(number)) else {
+                return error(ErrorCode::InvalidWheel, reply);
+            };
+            match base.mailbox(wheel, request) {
                 Ok(answer) => frame(MAILBOX_REPLY, &answer, reply),
                 Err(e) => link_error(e, reply),
             }

@@ -15,7 +15,7 @@
 use super::EthercatError;
 use ethercrab::subdevice_group::{Op, PreOp};
 use ethercrab::{Command, MainDevice, SubDeviceGroup, SubDeviceState};
-use rota_firmware::drivers::base::{STATUS_LEN, WHEELS};
+use rota_firmware::drivers::base::{Wheel, STATUS_LEN, WHEELS};
 use rota_protocol::youbot::WHEEL_COMMAND_LEN;
 use std::time::{Duration, Instant};
 
@@ -59,7 +59,7 @@ pub struct WheelSlot {
 pub struct SegmentInfo {
     /// Every SubDevice's SII name, bus order.
     pub names: Vec<String>,
-    /// The wheels, FL, FR, BL, BR.
+    /// The wheels, indexed by [`Wheel::index`].
     pub wheels: [WheelSlot; WHEELS],
     /// Whether a KR-845 is on the bus.
     pub power_board: bool,
@@ -113,8 +113,14 @@ impl YoubotBus {
             );
         }
         // Mailbox areas, as the master configured them from the SII (PRE-OP).
-        let mut slots = Vec::with_capacity(WHEELS);
-        for &i in &wheel_indices {
+        let unset = WheelSlot {
+            index: 0,
+            address: 0,
+            mailbox_out: (0, 0),
+            mailbox_in: (0, 0),
+        };
+        let mut wheels = [unset; WHEELS];
+        for (wheel, &i) in Wheel::ALL.iter().zip(&wheel_indices) {
             let sd = group.subdevice(maindevice, i).map_err(EthercatError::Bus)?;
             let address = sd.configured_address();
             let sm0: [u8; 8] = sd.register_read(SM0).await.map_err(EthercatError::Bus)?;
@@ -129,22 +135,18 @@ impl YoubotBus {
             for (start, len) in [out, inp] {
                 if !(8..=MAX_MAILBOX as u16).contains(&len) || start < 0x1000 {
                     return Err(EthercatError::Mailbox {
-                        wheel: slots.len(),
+                        wheel: *wheel,
                         what: "mailbox SyncManager not configured as expected",
                     });
                 }
             }
-            slots.push(WheelSlot {
+            wheels[wheel.index()] = WheelSlot {
                 index: i,
                 address,
                 mailbox_out: out,
                 mailbox_in: inp,
-            });
+            };
         }
-        let wheels: [WheelSlot; WHEELS] = slots.try_into().map_err(|_| EthercatError::Mailbox {
-            wheel: 0,
-            what: "wheel count changed",
-        })?;
         let group = group
             .into_safe_op(maindevice)
             .await
@@ -154,10 +156,13 @@ impl YoubotBus {
         for (i, sd) in group.iter(maindevice).enumerate() {
             let io = sd.io_raw();
             let (inputs, outputs) = (io.inputs().len(), io.outputs().len());
-            if let Some(w) = wheel_indices.iter().position(|&x| x == i) {
+            let wheel = Wheel::ALL
+                .into_iter()
+                .find(|w| wheel_indices[w.index()] == i);
+            if let Some(wheel) = wheel {
                 if outputs != WHEEL_COMMAND_LEN || inputs < STATUS_LEN {
                     return Err(EthercatError::ProcessData {
-                        wheel: w,
+                        wheel,
                         inputs,
                         outputs,
                     });
@@ -270,21 +275,17 @@ impl YoubotBus {
         }
     }
 
-    /// One raw TMCL transaction with wheel `wheel` (0..4): the 8 request bytes written over the
+    /// One raw TMCL transaction with `wheel`: the 8 request bytes written over the
     /// whole SM0 area, the reply read from SM1 once it is full, at most `timeout` after the
     /// write. A reply left over from an earlier, timed-out transaction is read and dropped
     /// first, so replies never answer the wrong request.
     pub async fn tmcl(
         &self,
-        wheel: usize,
+        wheel: Wheel,
         request: &[u8; 8],
         timeout: Duration,
     ) -> Result<[u8; 8], EthercatError> {
-        let slot = *self
-            .info
-            .wheels
-            .get(wheel)
-            .ok_or(EthercatError::InvalidWheel { wheel })?;
+        let slot = self.info.wheels[wheel.index()];
         let md = self.maindevice;
         let mailbox = |what| EthercatError::Mailbox { wheel, what };
         let (in_start, in_len) = slot.mailbox_in;

@@ -17,7 +17,7 @@ use super::EthercatError;
 use crate::config::EthercatSettings;
 use ethercrab::{MainDevice, MainDeviceConfig, PduRx, PduStorage, PduTx, RetryBehaviour, Timeouts};
 use futures_lite::future;
-use rota_firmware::drivers::base::{BaseLink, LinkError, STATUS_LEN, WHEELS};
+use rota_firmware::drivers::base::{BaseLink, LinkError, Wheel, STATUS_LEN, WHEELS};
 use rota_protocol::youbot::WHEEL_COMMAND_LEN;
 use std::sync::{Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
@@ -80,7 +80,6 @@ fn link_error(e: EthercatError) -> LinkError<EthercatError> {
         }
         EthercatError::NotOperational { .. } => LinkError::NotOperational,
         EthercatError::MailboxTimeout { .. } => LinkError::MailboxTimeout,
-        EthercatError::InvalidWheel { wheel } => LinkError::InvalidWheel { wheel },
         other => LinkError::Transport(other),
     }
 }
@@ -146,7 +145,7 @@ impl<W: FrameWire> BaseLink for LockstepBase<W> {
 
     fn mailbox(
         &mut self,
-        wheel: usize,
+        wheel: Wheel,
         request: &[u8; 8],
     ) -> Result<[u8; 8], LinkError<EthercatError>> {
         future::block_on(future::or(
@@ -183,7 +182,7 @@ struct State {
     /// The latest cycle's error, if it failed.
     error: Option<EthercatError>,
     /// A TMCL request waiting for the cycle thread: sequence number, wheel, bytes.
-    request: Option<(u64, usize, [u8; 8])>,
+    request: Option<(u64, Wheel, [u8; 8])>,
     /// The answer to request `seq`.
     reply: Option<(u64, Result<[u8; 8], EthercatError>)>,
     seq: u64,
@@ -310,12 +309,9 @@ impl BaseLink for EthercatBase {
 
     fn mailbox(
         &mut self,
-        wheel: usize,
+        wheel: Wheel,
         request: &[u8; 8],
     ) -> Result<[u8; 8], LinkError<EthercatError>> {
-        if wheel >= WHEELS {
-            return Err(LinkError::InvalidWheel { wheel });
-        }
         let deadline = Instant::now() + self.settings.mailbox_timeout() + self.settings.cycle();
         let poisoned = |_| LinkError::Transport(EthercatError::Stopped);
         let mut st = self.shared.state.lock().map_err(poisoned)?;

@@ -21,6 +21,7 @@ pub use bus::{SegmentInfo, YoubotBus};
 pub use link::{EthercatBase, LockstepBase};
 pub use wire::FrameWire;
 
+use rota_firmware::drivers::base::Wheel;
 use std::fmt;
 
 /// Why the EtherCAT base failed or was refused.
@@ -44,8 +45,8 @@ pub enum EthercatError {
     },
     /// A wheel's process data is not 5 output bytes and at least 16 input bytes.
     ProcessData {
-        /// Wheel index, 0..4.
-        wheel: usize,
+        /// The wheel.
+        wheel: Wheel,
         /// Input bytes found.
         inputs: usize,
         /// Output bytes found.
@@ -53,20 +54,15 @@ pub enum EthercatError {
     },
     /// A wheel's mailbox is not usable for raw TMCL.
     Mailbox {
-        /// Wheel index, 0..4.
-        wheel: usize,
+        /// The wheel.
+        wheel: Wheel,
         /// What is wrong.
         what: &'static str,
     },
     /// No TMCL reply in time.
     MailboxTimeout {
-        /// Wheel index, 0..4.
-        wheel: usize,
-    },
-    /// A wheel index outside 0..4.
-    InvalidWheel {
-        /// The index asked for.
-        wheel: usize,
+        /// The wheel.
+        wheel: Wheel,
     },
     /// A SubDevice is not in OP (it dropped to SAFE-OP, or never got there).
     NotOperational {
@@ -119,11 +115,10 @@ impl fmt::Display for EthercatError {
                 outputs,
             } => write!(
                 f,
-                "wheel {wheel}: {outputs} output and {inputs} input bytes (expected 5 and at least 16)"
+                "{wheel} wheel: {outputs} output and {inputs} input bytes (expected 5 and at least 16)"
             ),
-            Self::Mailbox { wheel, what } => write!(f, "wheel {wheel}: {what}"),
-            Self::MailboxTimeout { wheel } => write!(f, "wheel {wheel}: no TMCL reply in time"),
-            Self::InvalidWheel { wheel } => write!(f, "no wheel {wheel}"),
+            Self::Mailbox { wheel, what } => write!(f, "{wheel} wheel: {what}"),
+            Self::MailboxTimeout { wheel } => write!(f, "{wheel} wheel: no TMCL reply in time"),
             Self::NotOperational { subdevice, state } => {
                 write!(f, "SubDevice {subdevice} is in {state}, not OP")
             }

@@ -3,6 +3,7 @@
 //!
 //! - [`kinematics`]: mecanum inverse/forward kinematics and motor-rpm conversions.
 //! - [`odometry`]: dead reckoning from wrapping encoder ticks.
+//! - [`Wheel`]: the four wheels by name, in the wire order FL, FR, BL, BR.
 //! - [`YoubotBase`]: the sans-IO driver, one [`YoubotBase::poll`] per cycle: start-up sequence,
 //!   velocity setpoints, odometry, fault flags and the command watchdog.
 //!
@@ -24,6 +25,7 @@
 
 pub mod kinematics;
 pub mod odometry;
+mod wheel;
 
 #[cfg(test)]
 mod tests;
@@ -32,6 +34,7 @@ pub use kinematics::{
     forward_kinematics, inverse_kinematics, motor_rpm_to_wheel_rad_s, wheel_rad_s_to_motor_rpm,
 };
 pub use odometry::{Odometry, OdometryTracker};
+pub use wheel::Wheel;
 
 use crate::geometry::BodyVelocity;
 use crate::time::{Duration, Instant};
@@ -46,8 +49,9 @@ use rota_protocol::youbot::{
 /// casts 32 bytes, microblx 20); a backend copies the first 16 bytes of each wheel's inputs.
 pub const STATUS_LEN: usize = 16;
 
-/// Number of wheels, in the order FL, FR, BL, BR.
-pub const WHEELS: usize = 4;
+/// Number of wheels: the length of every per-wheel array, indexed by [`Wheel::index`] (FL, FR,
+/// BL, BR).
+pub const WHEELS: usize = Wheel::ALL.len();
 
 /// A failure of one [`BaseLink`] call.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -65,14 +69,10 @@ pub enum LinkError<E> {
     NotOperational,
     /// No mailbox reply in time.
     MailboxTimeout,
-    /// A wheel index outside 0..4.
-    InvalidWheel {
-        /// The index asked for.
-        wheel: usize,
-    },
 }
 
-/// The base at the process-data level. Wheel order FL, FR, BL, BR.
+/// The base at the process-data level. Per-wheel arrays are in [`Wheel::ALL`]'s order (FL, FR,
+/// BL, BR).
 pub trait BaseLink {
     /// The transport's own error.
     type Error: core::fmt::Debug;
@@ -85,11 +85,11 @@ pub trait BaseLink {
         statuses: &mut [[u8; STATUS_LEN]; WHEELS],
     ) -> Result<(), LinkError<Self::Error>>;
 
-    /// One TMCL mailbox transaction with wheel `wheel` (0..4): 8 request bytes out, 8 reply
-    /// bytes back (docs/youbot.md §1.7).
+    /// One TMCL mailbox transaction with `wheel`: 8 request bytes out, 8 reply bytes back
+    /// (docs/youbot.md §1.7).
     fn mailbox(
         &mut self,
-        wheel: usize,
+        wheel: Wheel,
         request: &[u8; 8],
     ) -> Result<[u8; 8], LinkError<Self::Error>>;
 }
@@ -108,7 +108,6 @@ impl<E> LinkError<E> {
             }
             LinkError::NotOperational => LinkError::NotOperational,
             LinkError::MailboxTimeout => LinkError::MailboxTimeout,
-            LinkError::InvalidWheel { wheel } => LinkError::InvalidWheel { wheel },
         }
     }
 
@@ -121,7 +120,6 @@ impl<E> LinkError<E> {
             }
             LinkError::NotOperational => LinkError::NotOperational,
             LinkError::MailboxTimeout => LinkError::MailboxTimeout,
-            LinkError::InvalidWheel { wheel } => LinkError::InvalidWheel { wheel },
         }
     }
 }
@@ -136,7 +134,6 @@ impl<E: core::fmt::Debug> core::fmt::Display for LinkError<E> {
             ),
             LinkError::NotOperational => f.write_str("the wheel controllers are not in OP"),
             LinkError::MailboxTimeout => f.write_str("no mailbox reply in time"),
-            LinkError::InvalidWheel { wheel } => write!(f, "no wheel {wheel} (0..4)"),
         }
     }
 }
@@ -151,8 +148,8 @@ pub enum BaseError {
     Link(LinkErrorKind),
     /// A mailbox reply carried a status other than 100.
     MailboxStatus {
-        /// Wheel index, 0..4.
-        wheel: u8,
+        /// The wheel.
+        wheel: Wheel,
         /// Opcode of the request.
         opcode: u8,
         /// Status byte received.
@@ -160,8 +157,8 @@ pub enum BaseError {
     },
     /// A mailbox reply answered another opcode than the request's.
     MailboxMismatch {
-        /// Wheel index, 0..4.
-        wheel: u8,
+        /// The wheel.
+        wheel: Wheel,
         /// Opcode sent.
         sent: u8,
         /// Opcode in the reply.
@@ -169,8 +166,8 @@ pub enum BaseError {
     },
     /// A firmware-version reply was not `<type>V<version>`.
     BadFirmwareReply {
-        /// Wheel index, 0..4.
-        wheel: u8,
+        /// The wheel.
+        wheel: Wheel,
     },
 }
 
@@ -184,7 +181,7 @@ impl core::fmt::Display for BaseError {
                 status,
             } => write!(
                 f,
-                "wheel {wheel}: TMCL opcode {opcode} answered with status {status}"
+                "{wheel} wheel: TMCL opcode {opcode} answered with status {status}"
             ),
             BaseError::MailboxMismatch {
                 wheel,
@@ -192,12 +189,12 @@ impl core::fmt::Display for BaseError {
                 received,
             } => write!(
                 f,
-                "wheel {wheel}: TMCL reply to opcode {received}, {sent} was sent"
+                "{wheel} wheel: TMCL reply to opcode {received}, {sent} was sent"
             ),
             BaseError::BadFirmwareReply { wheel } => {
                 write!(
                     f,
-                    "wheel {wheel}: firmware-version reply is not <type>V<version>"
+                    "{wheel} wheel: firmware-version reply is not <type>V<version>"
                 )
             }
         }
@@ -216,10 +213,11 @@ impl core::error::Error for BaseError {
 /// Why the base is not driving.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum BaseFault {
-    /// A wheel's firmware is not an accepted type/version, or differs from wheel 0's.
+    /// A wheel's firmware is not an accepted type/version, or differs from the front-left
+    /// wheel's.
     FirmwareMismatch {
-        /// Wheel index, 0..4.
-        wheel: u8,
+        /// The wheel.
+        wheel: Wheel,
         /// Controller type reported (0 if unreadable).
         controller_type: u16,
         /// Firmware version reported (0 if unreadable).
@@ -227,14 +225,14 @@ pub enum BaseFault {
     },
     /// Start-up mailbox transactions kept failing.
     StartupMailbox {
-        /// Wheel index, 0..4.
-        wheel: u8,
+        /// The wheel.
+        wheel: Wheel,
         /// Opcode that failed.
         opcode: u8,
     },
     /// Not all wheels reported "initialised" (bit 15) within the commutation timeout.
     CommutationTimeout {
-        /// Bit i set: wheel i not initialised.
+        /// Bit [`Wheel::bit`] set: that wheel not initialised.
         uninitialised: u8,
     },
     /// Too many consecutive failed exchanges: transient, the next good exchange ends it
@@ -245,25 +243,25 @@ pub enum BaseFault {
     },
     /// Over-current flag (bit 0): transient.
     OverCurrent {
-        /// Wheel index, 0..4.
-        wheel: u8,
+        /// The wheel.
+        wheel: Wheel,
     },
     /// I²t exceeded (bit 17): transient, cleared with SAP 29 after a cool-down.
     I2tExceeded {
-        /// Wheel index, 0..4.
-        wheel: u8,
+        /// The wheel.
+        wheel: Wheel,
     },
     /// Under-/over-voltage or over-temperature (bits 1–3): transient.
     Power {
-        /// Wheel index, 0..4.
-        wheel: u8,
+        /// The wheel.
+        wheel: Wheel,
         /// The wheel's raw flags.
         flags: u32,
     },
     /// Hall, encoder or commutation-init error (bits 5–7): transient as long as it clears.
     Sensor {
-        /// Wheel index, 0..4.
-        wheel: u8,
+        /// The wheel.
+        wheel: Wheel,
         /// The wheel's raw flags.
         flags: u32,
     },
@@ -286,15 +284,15 @@ impl core::fmt::Display for BaseFault {
                 version,
             } => write!(
                 f,
-                "wheel {wheel}: firmware {controller_type}V{version} is not accepted"
+                "{wheel} wheel: firmware {controller_type}V{version} is not accepted"
             ),
             BaseFault::StartupMailbox { wheel, opcode } => write!(
                 f,
-                "wheel {wheel}: start-up TMCL opcode {opcode} kept failing"
+                "{wheel} wheel: start-up TMCL opcode {opcode} kept failing"
             ),
             BaseFault::CommutationTimeout { uninitialised } => write!(
                 f,
-                "wheels {uninitialised:#06b} (bit per wheel) never finished commutation"
+                "wheels {uninitialised:#06b} (bit per wheel, front-left lowest) never finished commutation"
             ),
             BaseFault::LinkLost { consecutive_errors } => {
                 write!(
@@ -302,15 +300,15 @@ impl core::fmt::Display for BaseFault {
                     "base link lost: {consecutive_errors} exchanges in a row failed"
                 )
             }
-            BaseFault::OverCurrent { wheel } => write!(f, "wheel {wheel}: over-current"),
-            BaseFault::I2tExceeded { wheel } => write!(f, "wheel {wheel}: I2t limit exceeded"),
+            BaseFault::OverCurrent { wheel } => write!(f, "{wheel} wheel: over-current"),
+            BaseFault::I2tExceeded { wheel } => write!(f, "{wheel} wheel: I2t limit exceeded"),
             BaseFault::Power { wheel, flags } => write!(
                 f,
-                "wheel {wheel}: supply voltage or temperature out of range (flags {flags:#010x})"
+                "{wheel} wheel: supply voltage or temperature out of range (flags {flags:#010x})"
             ),
             BaseFault::Sensor { wheel, flags } => write!(
                 f,
-                "wheel {wheel}: hall, encoder or commutation error (flags {flags:#010x})"
+                "{wheel} wheel: hall, encoder or commutation error (flags {flags:#010x})"
             ),
             BaseFault::Segment {
                 not_operational: true,
@@ -634,7 +632,7 @@ impl YoubotBase {
     fn transact<L: BaseLink>(
         &mut self,
         link: &mut L,
-        wheel: usize,
+        wheel: Wheel,
         req: TmclRequestRepr,
     ) -> Result<[u8; 8], BaseError> {
         let sent: u8 = req.opcode.into();
@@ -646,17 +644,17 @@ impl YoubotBase {
             return Ok(reply);
         }
         // 8-byte arrays always parse.
-        let r = TmclReplyRepr::from_bytes(&reply)
-            .map_err(|_| BaseError::BadFirmwareReply { wheel: wheel as u8 })?;
+        let r =
+            TmclReplyRepr::from_bytes(&reply).map_err(|_| BaseError::BadFirmwareReply { wheel })?;
         let err = if r.status != TmclStatus::Ok {
             Some(BaseError::MailboxStatus {
-                wheel: wheel as u8,
+                wheel,
                 opcode: sent,
                 status: r.status.into(),
             })
         } else if r.opcode != req.opcode {
             Some(BaseError::MailboxMismatch {
-                wheel: wheel as u8,
+                wheel,
                 sent,
                 received: r.opcode.into(),
             })
@@ -673,11 +671,11 @@ impl YoubotBase {
     }
 
     /// Counts a failed start-up attempt; faults after the configured number.
-    fn startup_failure(&mut self, wheel: usize, opcode: Opcode, e: BaseError) -> BaseError {
+    fn startup_failure(&mut self, wheel: Wheel, opcode: Opcode, e: BaseError) -> BaseError {
         self.startup_attempts = self.startup_attempts.saturating_add(1);
         if self.startup_attempts >= self.config.startup_mailbox_attempts {
             self.state = BaseState::Fault(BaseFault::StartupMailbox {
-                wheel: wheel as u8,
+                wheel,
                 opcode: opcode.into(),
             });
         }
@@ -687,25 +685,25 @@ impl YoubotBase {
     fn check_firmware<L: BaseLink>(&mut self, link: &mut L) -> Result<(), BaseError> {
         let req = TmclRequestRepr::drive(Opcode::FirmwareVersion, 0, 0);
         let mut first: Option<FirmwareVersion> = None;
-        for wheel in 0..WHEELS {
+        for wheel in Wheel::ALL {
             let reply = match self.transact(link, wheel, req) {
                 Ok(r) => r,
                 Err(e) => return Err(self.startup_failure(wheel, Opcode::FirmwareVersion, e)),
             };
             let Ok(fw) = FirmwareVersion::parse(&reply) else {
                 self.state = BaseState::Fault(BaseFault::FirmwareMismatch {
-                    wheel: wheel as u8,
+                    wheel,
                     controller_type: 0,
                     version: 0,
                 });
-                return Err(BaseError::BadFirmwareReply { wheel: wheel as u8 });
+                return Err(BaseError::BadFirmwareReply { wheel });
             };
             let accepted = self.config.accepted_types.contains(&fw.controller_type)
                 && self.config.accepted_versions.contains(&fw.version)
                 && first.is_none_or(|f| f == fw);
             if !accepted {
                 self.state = BaseState::Fault(BaseFault::FirmwareMismatch {
-                    wheel: wheel as u8,
+                    wheel,
                     controller_type: fw.controller_type,
                     version: fw.version,
                 });
@@ -721,7 +719,7 @@ impl YoubotBase {
 
     fn clear_all_timeouts<L: BaseLink>(&mut self, link: &mut L) -> Result<(), BaseError> {
         let req = TmclRequestRepr::drive(Opcode::Sap, param::CLEAR_ETHERCAT_TIMEOUT, 1);
-        for wheel in 0..WHEELS {
+        for wheel in Wheel::ALL {
             if let Err(e) = self.transact(link, wheel, req) {
                 return Err(self.startup_failure(wheel, Opcode::Sap, e));
             }
@@ -733,13 +731,11 @@ impl YoubotBase {
 
     fn uninitialised_mask(&self) -> u8 {
         let mut mask = 0u8;
-        for (i, f) in self.flags.iter().enumerate() {
-            if !f.contains(StatusFlags::INITIALIZED) {
-                mask |= 1 << i;
+        for w in Wheel::ALL {
+            // Before the first status every wheel counts as not initialised.
+            if !self.have_status || !self.flags[w.index()].contains(StatusFlags::INITIALIZED) {
+                mask |= w.bit();
             }
-        }
-        if !self.have_status {
-            mask = 0x0F;
         }
         mask
     }
@@ -857,8 +853,8 @@ impl YoubotBase {
     /// SAP 158 on every wheel reporting bit 16 (docs/youbot.md §5 issue #10).
     fn clear_timeout_flags<L: BaseLink>(&mut self, link: &mut L) -> Result<(), BaseError> {
         let mut result = Ok(());
-        for wheel in 0..WHEELS {
-            if self.flags[wheel].contains(StatusFlags::ETHERCAT_TIMEOUT) {
+        for wheel in Wheel::ALL {
+            if self.flags[wheel.index()].contains(StatusFlags::ETHERCAT_TIMEOUT) {
                 self.faults.ethercat_timeouts = self.faults.ethercat_timeouts.saturating_add(1);
                 let req = TmclRequestRepr::drive(Opcode::Sap, param::CLEAR_ETHERCAT_TIMEOUT, 1);
                 if let Err(e) = self.transact(link, wheel, req) {
@@ -872,21 +868,22 @@ impl YoubotBase {
     /// I²t: note the event, wait the cool-down, then SAP 29.
     fn handle_i2t<L: BaseLink>(&mut self, now: Instant, link: &mut L) -> Result<(), BaseError> {
         let mut result = Ok(());
-        for wheel in 0..WHEELS {
-            if !self.flags[wheel].contains(StatusFlags::I2T_EXCEEDED) {
-                self.i2t_since[wheel] = None;
+        for wheel in Wheel::ALL {
+            let i = wheel.index();
+            if !self.flags[i].contains(StatusFlags::I2T_EXCEEDED) {
+                self.i2t_since[i] = None;
                 continue;
             }
-            match self.i2t_since[wheel] {
+            match self.i2t_since[i] {
                 None => {
                     self.faults.i2t_events = self.faults.i2t_events.saturating_add(1);
-                    self.i2t_since[wheel] = Some(now);
+                    self.i2t_since[i] = Some(now);
                 }
                 Some(t) if now.saturating_since(t) >= self.config.i2t_cooldown => {
                     let req = TmclRequestRepr::drive(Opcode::Sap, param::CLEAR_I2T, 1);
                     self.faults.i2t_clears = self.faults.i2t_clears.saturating_add(1);
                     // Restart the cool-down: if the flag persists, clear again only later.
-                    self.i2t_since[wheel] = Some(now);
+                    self.i2t_since[i] = Some(now);
                     if let Err(e) = self.transact(link, wheel, req) {
                         result = Err(e);
                     }
@@ -899,8 +896,7 @@ impl YoubotBase {
 
     /// The first transient fault any wheel reports, if any.
     fn hold_fault(&self) -> Option<BaseFault> {
-        for (i, f) in self.flags.iter().enumerate() {
-            let wheel = i as u8;
+        for (wheel, f) in Wheel::ALL.into_iter().zip(self.flags.iter()) {
             if f.intersects(StatusFlags::I2T_EXCEEDED) {
                 return Some(BaseFault::I2tExceeded { wheel });
             }

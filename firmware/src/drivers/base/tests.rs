@@ -46,7 +46,7 @@ enum Step {
     },
     ExchangeFails,
     Mailbox {
-        wheel: usize,
+        wheel: Wheel,
         expect: [u8; 8],
         reply: [u8; 8],
     },
@@ -72,7 +72,7 @@ impl ScriptLink {
     fn same(&mut self, c: [u8; 5], s: [u8; 16]) -> &mut Self {
         self.exchange([c; 4], [s; 4])
     }
-    fn mailbox(&mut self, wheel: usize, expect: [u8; 8], reply: [u8; 8]) -> &mut Self {
+    fn mailbox(&mut self, wheel: Wheel, expect: [u8; 8], reply: [u8; 8]) -> &mut Self {
         self.steps.push_back(Step::Mailbox {
             wheel,
             expect,
@@ -118,7 +118,7 @@ impl BaseLink for ScriptLink {
             None => panic!("call {}: unscripted exchange {commands:?}", self.calls),
         }
     }
-    fn mailbox(&mut self, wheel: usize, request: &[u8; 8]) -> Result<[u8; 8], LinkError<()>> {
+    fn mailbox(&mut self, wheel: Wheel, request: &[u8; 8]) -> Result<[u8; 8], LinkError<()>> {
         self.calls += 1;
         match self.steps.pop_front() {
             Some(Step::Mailbox {
@@ -150,11 +150,11 @@ fn ms(t: u64) -> Instant {
 /// t = 20 ms with ticks 0.
 fn bring_up(base: &mut YoubotBase) {
     let mut link = ScriptLink::new();
-    for w in 0..4 {
+    for w in Wheel::ALL {
         link.mailbox(w, req(OP_FW, 0, 0), *b"1632V200");
     }
     link.same(cmd(0, MODE_STOP), status(0, 0, BIT_TIMEOUT));
-    for w in 0..4 {
+    for w in Wheel::ALL {
         link.mailbox(w, req(OP_SAP, P_CLEAR_TIMEOUT, 1), ok_reply(OP_SAP));
     }
     // Not initialised yet: the wheels turn at 100 rpm until bit 15 shows.
@@ -301,9 +301,9 @@ fn clamps_linear_norm_angular_and_wheels() {
 fn firmware_mismatch_faults_and_stops() {
     let mut base = YoubotBase::new(YoubotBaseConfig::default());
     let mut link = ScriptLink::new();
-    link.mailbox(0, req(OP_FW, 0, 0), *b"1632V200");
-    link.mailbox(1, req(OP_FW, 0, 0), *b"1632V200");
-    link.mailbox(2, req(OP_FW, 0, 0), *b"1632V148");
+    link.mailbox(Wheel::FrontLeft, req(OP_FW, 0, 0), *b"1632V200");
+    link.mailbox(Wheel::FrontRight, req(OP_FW, 0, 0), *b"1632V200");
+    link.mailbox(Wheel::BackLeft, req(OP_FW, 0, 0), *b"1632V148");
     link.same(cmd(0, MODE_STOP), status(0, 0, 0));
     // Later cycles: no mailbox, motor stop, even with a command.
     link.same(cmd(0, MODE_STOP), status(0, 0, 0));
@@ -311,7 +311,7 @@ fn firmware_mismatch_faults_and_stops() {
     assert_eq!(
         base.state(),
         BaseState::Fault(BaseFault::FirmwareMismatch {
-            wheel: 2,
+            wheel: Wheel::BackLeft,
             controller_type: 1632,
             version: 148
         })
@@ -322,24 +322,30 @@ fn firmware_mismatch_faults_and_stops() {
 
     let mut other = YoubotBase::new(YoubotBaseConfig::default());
     let mut link = ScriptLink::new();
-    link.mailbox(0, req(OP_FW, 0, 0), *b"610V200\0");
+    link.mailbox(Wheel::FrontLeft, req(OP_FW, 0, 0), *b"610V200\0");
     link.same(cmd(0, MODE_STOP), status(0, 0, 0));
     other.poll(ms(0), &mut link).unwrap();
     assert!(matches!(
         other.state(),
         BaseState::Fault(BaseFault::FirmwareMismatch {
-            wheel: 0,
+            wheel: Wheel::FrontLeft,
             controller_type: 610,
             ..
         })
     ));
     let mut garbage = YoubotBase::new(YoubotBaseConfig::default());
     let mut link = ScriptLink::new();
-    link.mailbox(0, req(OP_FW, 0, 0), [2, 1, 100, 136, 0, 0, 0, 0]);
+    link.mailbox(
+        Wheel::FrontLeft,
+        req(OP_FW, 0, 0),
+        [2, 1, 100, 136, 0, 0, 0, 0],
+    );
     link.same(cmd(0, MODE_STOP), status(0, 0, 0));
     assert_eq!(
         garbage.poll(ms(0), &mut link),
-        Err(BaseError::BadFirmwareReply { wheel: 0 })
+        Err(BaseError::BadFirmwareReply {
+            wheel: Wheel::FrontLeft
+        })
     );
     assert!(matches!(garbage.state(), BaseState::Fault(_)));
     link.done();
@@ -349,11 +355,11 @@ fn firmware_mismatch_faults_and_stops() {
 fn commutation_times_out() {
     let mut base = YoubotBase::new(YoubotBaseConfig::default());
     let mut link = ScriptLink::new();
-    for w in 0..4 {
+    for w in Wheel::ALL {
         link.mailbox(w, req(OP_FW, 0, 0), *b"1632V200");
     }
     link.same(cmd(0, MODE_STOP), status(0, 0, 0));
-    for w in 0..4 {
+    for w in Wheel::ALL {
         link.mailbox(w, req(OP_SAP, P_CLEAR_TIMEOUT, 1), ok_reply(OP_SAP));
     }
     // Wheel 1 (FR) never initialises.
@@ -393,7 +399,11 @@ fn ethercat_timeout_flag_is_cleared_with_sap_158() {
         [cmd(0, MODE_VELOCITY); 4],
         [ok, status(0, 0, ready_flags() | BIT_TIMEOUT), ok, ok],
     );
-    link.mailbox(1, req(OP_SAP, P_CLEAR_TIMEOUT, 1), ok_reply(OP_SAP));
+    link.mailbox(
+        Wheel::FrontRight,
+        req(OP_SAP, P_CLEAR_TIMEOUT, 1),
+        ok_reply(OP_SAP),
+    );
     link.same(cmd(0, MODE_VELOCITY), ok);
     base.poll(ms(30), &mut link).unwrap();
     base.poll(ms(40), &mut link).unwrap();
@@ -419,7 +429,11 @@ fn i2t_stops_then_clears_with_sap_29_after_cooldown() {
     link.exchange([cmd(0, MODE_VELOCITY); 4], hot);
     // After the 1 s cool-down: SAP 29 to wheel 3.
     link.exchange([cmd(0, MODE_VELOCITY); 4], hot);
-    link.mailbox(3, req(OP_SAP, P_CLEAR_I2T, 1), ok_reply(OP_SAP));
+    link.mailbox(
+        Wheel::BackRight,
+        req(OP_SAP, P_CLEAR_I2T, 1),
+        ok_reply(OP_SAP),
+    );
     link.exchange([cmd(0, MODE_VELOCITY); 4], [ok; 4]);
     link.exchange(fwd, [ok; 4]);
 
@@ -428,7 +442,9 @@ fn i2t_stops_then_clears_with_sap_29_after_cooldown() {
     base.poll(ms(30), &mut link).unwrap();
     assert_eq!(
         base.state(),
-        BaseState::Fault(BaseFault::I2tExceeded { wheel: 3 })
+        BaseState::Fault(BaseFault::I2tExceeded {
+            wheel: Wheel::BackRight
+        })
     );
     base.command(ms(500), v);
     base.poll(ms(500), &mut link).unwrap();
@@ -468,7 +484,9 @@ fn over_current_holds_the_wheels_while_set() {
         if t == 30 {
             assert_eq!(
                 base.state(),
-                BaseState::Fault(BaseFault::OverCurrent { wheel: 0 })
+                BaseState::Fault(BaseFault::OverCurrent {
+                    wheel: Wheel::FrontLeft
+                })
             );
         }
     }
@@ -569,19 +587,19 @@ fn startup_mailbox_errors_are_retried_then_fault() {
     };
     let mut base = YoubotBase::new(cfg);
     let mut link = ScriptLink::new();
-    for w in 0..4 {
+    for w in Wheel::ALL {
         link.mailbox(w, req(OP_FW, 0, 0), *b"1632V200");
     }
     link.same(cmd(0, MODE_STOP), status(0, 0, 0));
     // Status 4 (invalid value) twice on wheel 0's SAP 158.
     let refused = [2, 1, 4, OP_SAP, 0, 0, 0, 0];
-    link.mailbox(0, req(OP_SAP, P_CLEAR_TIMEOUT, 1), refused);
+    link.mailbox(Wheel::FrontLeft, req(OP_SAP, P_CLEAR_TIMEOUT, 1), refused);
     link.same(cmd(0, MODE_STOP), status(0, 0, 0));
-    link.mailbox(0, req(OP_SAP, P_CLEAR_TIMEOUT, 1), refused);
+    link.mailbox(Wheel::FrontLeft, req(OP_SAP, P_CLEAR_TIMEOUT, 1), refused);
     link.same(cmd(0, MODE_STOP), status(0, 0, 0));
     base.poll(ms(0), &mut link).unwrap();
     let err = Err(BaseError::MailboxStatus {
-        wheel: 0,
+        wheel: Wheel::FrontLeft,
         opcode: OP_SAP,
         status: 4,
     });
@@ -591,7 +609,7 @@ fn startup_mailbox_errors_are_retried_then_fault() {
     assert_eq!(
         base.state(),
         BaseState::Fault(BaseFault::StartupMailbox {
-            wheel: 0,
+            wheel: Wheel::FrontLeft,
             opcode: OP_SAP
         })
     );
