@@ -11,12 +11,12 @@ use embedded_hal_nb::nb;
 use embedded_hal_nb::serial::{ErrorKind, ErrorType, Read, Write};
 use rota_firmware::controller::{Controller, ControllerConfig, Goal, Maps};
 use rota_firmware::drivers::base::{BaseLink, LinkError, Wheel, STATUS_LEN, WHEELS};
-use rota_protocol::youbot::WHEEL_COMMAND_LEN;
+use rota_firmware::geometry::ScanRay;
 use rota_firmware::geometry::{Point2, Pose2};
 use rota_firmware::map::{ClearanceGrid, GridGeometry, OccupancyGrid};
-use rota_firmware::geometry::ScanRay;
 use rota_firmware::plan::clearway::{ClearwayConfig, ClearwayPlanner};
 use rota_firmware::time::Instant;
+use rota_protocol::youbot::WHEEL_COMMAND_LEN;
 
 #[panic_handler]
 fn panic(_info: &PanicInfo) -> ! {
