@@ -313,7 +313,10 @@ fn the_json_names_scans_and_control_cycles_and_a_pipe_gets_no_carriage_returns()
     // distance from the goal.
     let short = json["gps_goal_error_m"].as_f64().unwrap();
     let final_error = json["final_error_m"].as_f64().unwrap();
-    assert!(final_error > 0.1, "the robot cannot be at the goal after 3 s: {json}");
+    assert!(
+        final_error > 0.1,
+        "the robot cannot be at the goal after 3 s: {json}"
+    );
     assert!((short - final_error).abs() <= 0.002, "{json}");
 
     let out = sim()
