@@ -52,6 +52,18 @@ impl FrameOffset {
         )
     }
 
+    /// A true-frame point (m) in the firmware frame (m): the inverse of [`Self::to_true`].
+    pub fn to_firmware(&self, x: f64, y: f64) -> (f64, f64) {
+        let (s, c) = self.rotation_rad().sin_cos();
+        let (dx, dy) = (x - self.true0.x, y - self.true0.y);
+        (self.est0.x + c * dx + s * dy, self.est0.y - s * dx + c * dy)
+    }
+
+    /// How far the firmware frame's origin of motion, `est0`, lies from `true0`, metres.
+    pub fn shift_m(&self) -> f64 {
+        (self.est0.x - self.true0.x).hypot(self.est0.y - self.true0.y)
+    }
+
     /// A firmware-frame pose in the true frame (heading turned by [`Self::rotation_rad`]).
     pub fn pose_to_true(&self, p: Pose) -> Pose {
         let (x, y) = self.to_true(p.x, p.y);
@@ -204,6 +216,13 @@ mod tests {
         );
         let p = f.pose_to_true(pose(2.0, 2.0, 0.25));
         assert!((p.theta - (PI / 2.0 + 0.25)).abs() < 1e-12);
+        // to_firmware undoes to_true.
+        for (x, y) in [(1.0, 2.0), (2.0, 2.0), (-7.5, 3.25)] {
+            let (tx, ty) = f.to_true(x, y);
+            let (bx, by) = f.to_firmware(tx, ty);
+            assert!((bx - x).abs() < 1e-12 && (by - y).abs() < 1e-12, "{x} {y}");
+        }
+        assert!((f.shift_m() - 4.0f64.hypot(1.5)).abs() < 1e-12);
     }
 
     #[test]

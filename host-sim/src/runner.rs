@@ -23,7 +23,7 @@ use crate::ethercat::{wheel_device, YoubotSegment};
 use crate::faults::{Edge, Injector, Serial};
 pub use crate::faults::{FaultLink, Outage};
 use crate::link::{BaseTap, ByteLink, DevicePort, HostPort, LinkTaps, TappedBase};
-use crate::metrics::{gps_goal, map_quality, PoseErrorTracker};
+use crate::metrics::{gps_goal, map_quality, FrameOffset, PoseErrorTracker};
 use crate::noise::Noise;
 use crate::physics::{gp9_reading, measure_scan, ned_yaw, sensor_pose, Step, TrueRobot};
 use crate::rig::{
@@ -343,6 +343,9 @@ pub struct Snapshot<'a> {
     pub markers: &'a [((f64, f64), MarkerKind)],
     /// How the mission ended, on the last call; `None` while it runs.
     pub outcome: Option<Outcome>,
+    /// The transform from the firmware's frame (its map and markers) to the true one, fixed at
+    /// the first cycle with an estimate ([`crate::metrics`]); `None` before that.
+    pub frame_offset: Option<FrameOffset>,
 }
 
 /// Watches a mission (pictures as it runs): shown it at the start of the first cycle at or after
@@ -591,6 +594,7 @@ fn simulate<P: Planner>(
                     grid: &controller.maps().grid,
                     markers: &markers,
                     outcome: None,
+                    frame_offset: pose_errors.offset(),
                 });
             }
         }
@@ -843,6 +847,7 @@ fn simulate<P: Planner>(
             grid: &controller.maps().grid,
             markers: &result.markers,
             outcome: Some(result.outcome),
+            frame_offset: pose_errors.offset(),
         });
     }
     result

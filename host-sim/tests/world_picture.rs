@@ -5,6 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
+use rota_host_sim::metrics::{gps_goal, FrameOffset};
 use rota_host_sim::noise::NoiseModel;
 use rota_host_sim::picture::palette::*;
 use rota_host_sim::picture::{
@@ -109,6 +110,8 @@ fn png_of_the_simple_test_has_layout_layers_and_is_deterministic() {
         dead_nodes: &[(1.0, 0.8)],
         start: (3.5, 2.0),
         goal: (-2.0, 3.0),
+        gps_goal: None,
+        firmware_frame: None,
         footprint_at_end: Some(Pose {
             x: -2.0,
             y: 3.0,
@@ -178,6 +181,8 @@ fn layout_has_the_title_a_legend_entry_per_layer_and_a_scale_bar() {
         dead_nodes: &[],
         start: (3.5, 2.0),
         goal: (-2.0, 3.0),
+        gps_goal: None,
+        firmware_frame: None,
         footprint_at_end: None,
         title: &title,
     };
@@ -287,6 +292,8 @@ fn big_and_small_worlds_are_scaled_into_limits() {
         dead_nodes: &[],
         start: (0.0, 0.0),
         goal: (f64::NAN, 0.0),
+        gps_goal: None,
+        firmware_frame: None,
         footprint_at_end: None,
         title: &title,
     };
@@ -321,6 +328,8 @@ fn svg_has_title_legend_and_shapes() {
         dead_nodes: &[],
         start: (0.5, -4.0),
         goal: (-1.0, 3.5),
+        gps_goal: None,
+        firmware_frame: None,
         footprint_at_end: None,
         title: &title,
     };
@@ -384,6 +393,8 @@ fn hostile_input_is_drawn_around_or_refused_without_a_panic() {
             dead_nodes: &bad,
             start: (f64::NAN, f64::NAN),
             goal: (1e300, 0.0),
+            gps_goal: None,
+            firmware_frame: None,
             footprint_at_end: Some(Pose {
                 x: 1e300,
                 y: 0.0,
@@ -405,6 +416,8 @@ fn hostile_input_is_drawn_around_or_refused_without_a_panic() {
         dead_nodes: &[],
         start: (0.0, 0.0),
         goal: (0.0, 0.0),
+        gps_goal: None,
+        firmware_frame: None,
         footprint_at_end: None,
         title: &title,
     };
@@ -588,4 +601,305 @@ fn frames_are_numbered_pngs_every_period_plus_the_end_and_the_picture() {
         std::fs::read(&picture).unwrap(),
         std::fs::read(&again).unwrap()
     );
+}
+
+/// The firmware's frame is 1.5 m east and 1 m south of the truth (not turned): its layers are
+/// drawn 1.5 m west and 1 m north of their numbers, the true ones where they are.
+#[test]
+fn firmware_layers_are_carried_into_the_true_frame() {
+    let world = simple();
+    let title = title("thesis-simple.toml");
+    let shift = (-1.5, 1.0);
+    let offset = FrameOffset {
+        est0: Pose {
+            x: 3.5 - shift.0,
+            y: 2.0 - shift.1,
+            theta: 0.0,
+        },
+        true0: Pose {
+            x: 3.5,
+            y: 2.0,
+            theta: 0.0,
+        },
+    };
+    // Firmware frame: seen free over x in [-1, 1], y in [-1, 0], in 10 cm cells, one occupied.
+    let raster = MapRaster {
+        cols: 20,
+        rows: 10,
+        cell_m: 0.1,
+        west_m: -1.0,
+        north_m: 0.0,
+        cells: vec![CellState::Free; 200],
+    };
+    let wall = (0.55, -0.45);
+    let moved = |p: (f64, f64)| (p.0 + shift.0, p.1 + shift.1);
+    let goal = (-2.0, 3.0);
+    let mut input = PictureInput {
+        world: &world,
+        map: Some(&raster),
+        map_occupied: &[wall],
+        map_cell_m: 0.1,
+        trajectory: &[],
+        waypoints: &[(0.0, -3.0), (2.0, -3.0)],
+        tree_nodes: &[(2.0, -4.0)],
+        dead_nodes: &[],
+        start: (3.5, 2.0),
+        goal,
+        gps_goal: None,
+        firmware_frame: None,
+        footprint_at_end: None,
+        title: &title,
+    };
+    // As given without a frame offset.
+    let plain = out("frame-plain.png");
+    write_picture(&plain, &input).unwrap();
+    let l = layout(&input);
+    let img = decode(&plain);
+    let px = |x, y| at(&img, l.map_origin, &l.view, x, y);
+    assert_eq!(px(wall.0, wall.1), rgb(OCCUPIED));
+    assert_eq!(px(moved(wall).0, moved(wall).1), rgb(UNKNOWN));
+    assert_eq!(px(0.3, -0.5), rgb(FREE));
+    assert_eq!(px(0.0, -3.0), rgb(ROUTE));
+    let labels: Vec<String> = l.legend.iter().map(|e| e.label.join(" ")).collect();
+    assert!(labels.iter().any(|t| t == "goal"), "{labels:?}");
+    assert!(!l.texts().iter().any(|t| t.contains("moved")));
+
+    input.firmware_frame = Some(offset);
+    input.gps_goal = Some(gps_goal(offset, goal));
+    let shifted = out("frame-shifted.png");
+    write_picture(&shifted, &input).unwrap();
+    let l = layout(&input);
+    let img = decode(&shifted);
+    let px = |x, y| at(&img, l.map_origin, &l.view, x, y);
+    // The occupied cell, the seen-free floor, the route's corners and the tree node all moved by
+    // the shift.
+    let (wx, wy) = moved(wall);
+    assert_eq!(px(wx, wy), rgb(OCCUPIED), "occupied cell moved");
+    assert_eq!(px(wall.0, wall.1), rgb(UNKNOWN), "nothing left behind");
+    // The cell is 10 cm: 4 cm off its centre is still it, 6 cm is the free floor around it.
+    assert_eq!(px(wx + 0.04, wy - 0.04), rgb(OCCUPIED));
+    assert_eq!(px(wx + 0.06, wy), rgb(FREE));
+    assert_eq!(px(-2.4, 0.1), rgb(FREE), "free floor moved");
+    assert_eq!(px(-0.6, 0.9), rgb(FREE));
+    assert_eq!(px(0.3, -0.5), rgb(UNKNOWN));
+    assert_eq!(
+        px(-0.4, 0.5),
+        rgb(UNKNOWN),
+        "the floor's east edge moved too"
+    );
+    let corner = moved((0.0, -3.0));
+    assert_eq!(px(corner.0, corner.1), rgb(ROUTE), "route corner moved");
+    assert_eq!(px(0.3, -3.3), rgb(UNKNOWN));
+    let node = moved((2.0, -4.0));
+    assert!(
+        close(px(node.0 + 0.065, node.1), rgb(NODE)),
+        "tree node moved"
+    );
+    // The true goal where it was, the GPS goal (the goal's numbers in the firmware's frame)
+    // moved by the shift, as a different marker.
+    assert_eq!(px(goal.0, goal.1), rgb(GOAL));
+    let g = moved(goal);
+    assert_eq!(px(g.0, g.1), rgb(GPS_GOAL), "GPS goal");
+    assert_eq!(
+        px(g.0, g.1 + 0.1),
+        rgb(GPS_GOAL),
+        "the diamond's top corner"
+    );
+    for (i, a) in [
+        UNKNOWN, FREE, OBSTACLE, OCCUPIED, PATH, ROUTE, NODE, DEAD, START, GOAL, FOOTPRINT,
+    ]
+    .iter()
+    .enumerate()
+    {
+        assert_ne!(rgb(*a), rgb(GPS_GOAL), "{i}");
+    }
+    let labels: Vec<String> = l.legend.iter().map(|e| e.label.join(" ")).collect();
+    for want in [
+        "true goal (world)",
+        "GPS goal (where the firmware was sent)",
+    ] {
+        assert!(labels.iter().any(|t| t == want), "{want}: {labels:?}");
+    }
+    let swatches: Vec<Swatch> = l.legend.iter().map(|e| e.swatch).collect();
+    assert!(swatches.contains(&Swatch::Target(GOAL)));
+    assert!(swatches.contains(&Swatch::Diamond(GPS_GOAL)));
+    let notes = l.texts().join(" ");
+    assert!(notes.contains("moved 1.80 m, turned 0.0 deg"), "{notes}");
+
+    // The SVG draws the same: the occupied cell's square centred on the moved centre.
+    let svg = out("frame-shifted.svg");
+    write_picture(&svg, &input).unwrap();
+    let text = std::fs::read_to_string(&svg).unwrap();
+    let (cx, cy) = l.view.to_px(wx, wy);
+    let (cx, cy) = (
+        cx + f64::from(l.map_origin.0),
+        cy + f64::from(l.map_origin.1),
+    );
+    let side = 0.1 * l.view.scale;
+    let want = format!(
+        "<rect x=\"{:.2}\" y=\"{:.2}\" width=\"{side:.2}\"",
+        cx - side / 2.0,
+        cy - side / 2.0
+    );
+    assert!(text.contains(&want), "{want}");
+    for t in l.texts() {
+        assert!(text.contains(&format!(">{t}</text>")), "{t}");
+    }
+}
+
+/// A turned frame: the PNG looks each pixel up in the firmware's frame, and the SVG's embedded
+/// raster carries a matrix that takes its corners where the transform puts them.
+#[test]
+fn a_turned_firmware_frame_turns_the_map_in_png_and_svg() {
+    let world = simple();
+    let title = title("thesis-simple.toml");
+    // Firmware east is true north; the firmware's (0, 0) is the true (-1, -1).
+    let offset = FrameOffset {
+        est0: Pose {
+            x: 0.0,
+            y: 0.0,
+            theta: 0.0,
+        },
+        true0: Pose {
+            x: -1.0,
+            y: -1.0,
+            theta: std::f64::consts::FRAC_PI_2,
+        },
+    };
+    // A free strip 2 m east by 0.4 m south of the firmware's origin, its far corner occupied.
+    let raster = MapRaster {
+        cols: 20,
+        rows: 4,
+        cell_m: 0.1,
+        west_m: 0.0,
+        north_m: 0.0,
+        cells: vec![CellState::Free; 80],
+    };
+    let input = PictureInput {
+        world: &world,
+        map: Some(&raster),
+        map_occupied: &[(1.95, -0.05)],
+        map_cell_m: 0.1,
+        trajectory: &[],
+        waypoints: &[],
+        tree_nodes: &[],
+        dead_nodes: &[],
+        start: (3.5, 2.0),
+        goal: (-2.0, 3.0),
+        gps_goal: None,
+        firmware_frame: Some(offset),
+        footprint_at_end: None,
+        title: &title,
+    };
+    let png = out("frame-turned.png");
+    write_picture(&png, &input).unwrap();
+    let l = layout(&input);
+    let img = decode(&png);
+    let px = |x, y| at(&img, l.map_origin, &l.view, x, y);
+    // Firmware east is true north and firmware south true east: the strip runs north from
+    // (-1, -1) over x in [-1, -0.6].
+    assert_eq!(px(-0.8, 0.5), rgb(FREE));
+    assert_eq!(px(-0.8, -0.9), rgb(FREE));
+    assert_eq!(px(-1.1, 0.5), rgb(UNKNOWN));
+    assert_eq!(px(-0.5, 0.5), rgb(UNKNOWN));
+    assert_eq!(
+        px(1.2, -0.2),
+        rgb(UNKNOWN),
+        "not where the firmware's numbers are"
+    );
+    // (1.95, -0.05) in the firmware's frame: (-0.95, 0.95) true.
+    assert_eq!(px(-0.95, 0.95), rgb(OCCUPIED));
+
+    let svg = out("frame-turned.svg");
+    write_picture(&svg, &input).unwrap();
+    let text = std::fs::read_to_string(&svg).unwrap();
+    let m = text
+        .split("transform=\"matrix(")
+        .nth(1)
+        .and_then(|r| r.split(')').next())
+        .expect("the raster's matrix");
+    let m: Vec<f64> = m.split(' ').map(|v| v.parse().unwrap()).collect();
+    let apply = |u: f64, v: f64| (m[0] * u + m[2] * v + m[4], m[1] * u + m[3] * v + m[5]);
+    let page = |x: f64, y: f64| {
+        let (a, b) = l.view.to_px(x, y);
+        (a + f64::from(l.map_origin.0), b + f64::from(l.map_origin.1))
+    };
+    let s = l.view.scale;
+    // The image's corners (its own pixels: firmware east, firmware south) against the true
+    // frame's corners of the strip.
+    for ((u, v), fw) in [
+        ((0.0, 0.0), (0.0, 0.0)),
+        ((2.0 * s, 0.0), (2.0, 0.0)),
+        ((0.0, 0.4 * s), (0.0, -0.4)),
+        ((2.0 * s, 0.4 * s), (2.0, -0.4)),
+    ] {
+        let (tx, ty) = offset.to_true(fw.0, fw.1);
+        let want = page(tx, ty);
+        let got = apply(u, v);
+        assert!(
+            (got.0 - want.0).abs() < 0.02 && (got.1 - want.1).abs() < 0.02,
+            "{fw:?}: {got:?} {want:?}"
+        );
+    }
+}
+
+#[test]
+fn noisy_missions_draw_the_map_in_the_true_frame() {
+    let world = World::load(
+        &root().join("worlds/doorway.toml"),
+        &WorldOptions::default(),
+    )
+    .unwrap();
+    let spec = MissionSpec {
+        noise: NoiseModel::Datasheet,
+        seed: 2,
+        ..short_mission(&world, 20.0)
+    };
+    struct Offset(Option<FrameOffset>);
+    impl MissionObserver for Offset {
+        fn period_us(&self) -> Option<u64> {
+            None
+        }
+        fn observe(&mut self, s: &Snapshot<'_>) {
+            self.0 = s.frame_offset;
+        }
+    }
+    let mut seen = Offset(None);
+    let r = run_mission_observed(&world, &spec, None, Some(&mut seen));
+    let f = seen.0.expect("an estimate");
+    assert!(f.shift_m() > 0.3, "{}", f.shift_m());
+    assert_eq!(rota_host_sim::picture::drawn_offset(Some(f)), Some(f));
+    // The firmware's occupied cells mostly lie on true surfaces once carried over, and not as
+    // given: the picture's transform is the metric's.
+    let near = |pts: &[(f64, f64)]| {
+        pts.iter()
+            .filter(|p| world.surface_distance(p.0, p.1, 1.0) <= 0.05)
+            .count() as f64
+            / pts.len() as f64
+    };
+    let input = PictureInput {
+        world: &world,
+        map: None,
+        map_occupied: &r.map_occupied,
+        map_cell_m: 0.05,
+        trajectory: &[],
+        waypoints: &[],
+        tree_nodes: &[],
+        dead_nodes: &[],
+        start: (0.0, 0.0),
+        goal: (0.0, 0.0),
+        gps_goal: None,
+        firmware_frame: Some(f),
+        footprint_at_end: None,
+        title: &[],
+    };
+    let drawn = input.occupied_drawn();
+    let (drawn, given) = (near(&drawn), near(&r.map_occupied));
+    eprintln!("near true surfaces: drawn {drawn}, as given {given}");
+    assert!(drawn > 0.5 && given < 0.2, "{drawn} {given}");
+    // Without noise the offset is rounding and drawn as none: the pictures stay as they were.
+    let mut plain = Offset(None);
+    run_mission_observed(&world, &short_mission(&world, 5.0), None, Some(&mut plain));
+    assert!(plain.0.is_some());
+    assert_eq!(rota_host_sim::picture::drawn_offset(plain.0), None);
 }

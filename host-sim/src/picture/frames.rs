@@ -11,6 +11,7 @@ use super::{
     write_picture, Caption, Format, MapRaster, PictureError, PictureInput, MAX_FRAME_PERIOD_S,
     MIN_FRAME_PERIOD_S,
 };
+use crate::metrics::gps_goal;
 use crate::runner::{MissionObserver, Snapshot};
 use crate::world::World;
 
@@ -139,6 +140,7 @@ impl<'w> MissionPictures<'w> {
             ..self.caption.clone()
         };
         let title = caption.lines();
+        let offset = super::drawn_offset(s.frame_offset);
         let input = PictureInput {
             world: self.world,
             map: Some(&map),
@@ -150,6 +152,9 @@ impl<'w> MissionPictures<'w> {
             dead_nodes: &pick(MarkerKind::DeadNode),
             start: self.start,
             goal: self.goal,
+            // The firmware aims at the goal's numbers in its own frame.
+            gps_goal: offset.map(|f| gps_goal(f, self.goal)),
+            firmware_frame: offset,
             footprint_at_end: Some(s.pose),
             title: &title,
         };

@@ -38,6 +38,8 @@ pub enum Swatch {
     Disc(Rgba),
     /// A target: ring and dot (goal).
     Target(Rgba),
+    /// A diamond outline and dot (GPS goal).
+    Diamond(Rgba),
     /// A rectangle outline with a heading tick (footprint).
     Footprint(Rgba),
 }
@@ -201,20 +203,29 @@ pub fn layout(input: &PictureInput) -> Layout {
         (Swatch::Line(PATH, 3.0, false), "driven path (true)"),
     ];
     // Only what is drawn is listed.
-    if input.waypoints.iter().any(|p| finite(*p)) {
+    let drawn = |pts: &[(f64, f64)]| pts.iter().any(|p| finite(input.firmware_to_true(*p)));
+    if drawn(input.waypoints) {
         entries.push((Swatch::Route, "planned route, corners"));
     }
-    if input.tree_nodes.iter().any(|p| finite(*p)) {
+    if drawn(input.tree_nodes) {
         entries.push((Swatch::Ring(NODE), "thesis tree nodes (open)"));
     }
-    if input.dead_nodes.iter().any(|p| finite(*p)) {
+    if drawn(input.dead_nodes) {
         entries.push((Swatch::Cross(DEAD), "tree nodes ruled out"));
     }
     if input.footprint_at_end.is_some() {
         entries.push((Swatch::Footprint(FOOTPRINT), "youBot footprint, last pose"));
     }
     entries.push((Swatch::Disc(START), "start"));
-    entries.push((Swatch::Target(GOAL), "goal"));
+    if input.gps_goal_drawn().is_some() {
+        entries.push((Swatch::Target(GOAL), "true goal (world)"));
+        entries.push((
+            Swatch::Diamond(GPS_GOAL),
+            "GPS goal (where the firmware was sent)",
+        ));
+    } else {
+        entries.push((Swatch::Target(GOAL), "goal"));
+    }
     let mut legend = Vec::new();
     for (swatch, label) in entries {
         let label = wrap(label, TextStyle::Label, label_w);
@@ -251,11 +262,20 @@ pub fn layout(input: &PictureInput) -> Layout {
     } else {
         nice_above(30.0 / view.scale)
     };
-    for line in [
+    let mut lines = vec![
         format!("grid lines every {}", metres_label(grid_m)),
         format!("{:.0} px per metre", view.scale),
         "x east, y north".to_string(),
-    ] {
+    ];
+    if let Some(f) = input.firmware_frame {
+        // One decimal, and + 0.0 so a tiny negative turn does not read "-0.0".
+        let turn_deg = (f.rotation_rad().to_degrees() * 10.0).round() / 10.0 + 0.0;
+        lines.push(format!(
+            "firmware map, route and tree carried into the true frame: moved {:.2} m, turned {turn_deg:.1} deg (start-up GPS and heading error)",
+            f.shift_m()
+        ));
+    }
+    for line in lines {
         for part in wrap(&line, TextStyle::Label, LEGEND_W_PX - 2 * pad) {
             notes.push(TextItem {
                 x: lx + pad,

@@ -6,7 +6,15 @@
 //! map shows through), the firmware's occupied cells (black, at least 3 px so a 1 cm cell is
 //! visible), the driven path (blue), the planned route (dashed orange) with its corners, the
 //! thesis planner's tree nodes (purple rings; ruled out: red crosses), the final footprint
-//! (navy, with a heading tick), the start (green) and the goal (red target).
+//! (navy, with a heading tick), the start (green) and the goal (red target), and where the
+//! firmware was really sent, the GPS goal (magenta diamond), when that is not the goal.
+//!
+//! Frames: the true world, path, footprint, start and goal are true-frame metres; the firmware's
+//! map, route and tree are in the firmware's frame, which under GPS noise is offset from the truth
+//! by the start-up GPS error and turned by the start-up heading error. [`PictureInput::
+//! firmware_frame`] carries them into the true frame before drawing (the map raster by looking up
+//! each pixel's true point in the firmware frame), so the map's walls lie on the true walls up to
+//! the pose error, and the route starts at the robot.
 //!
 //! Scale: 100 px per metre while the view (the world's bounds plus 0.2 m of wall all round) is
 //! at most 16 m across, else 1600 px over its larger side; small worlds are enlarged to at least
@@ -29,6 +37,7 @@ use std::fmt;
 use std::io;
 use std::path::{Path, PathBuf};
 
+use crate::metrics::FrameOffset;
 use crate::truth::body::{BODY_HALF_LENGTH_M, BODY_HALF_WIDTH_M};
 use rota_firmware::map::{Cell, OccupancyGrid};
 
@@ -198,34 +207,102 @@ impl Caption {
     }
 }
 
-/// Everything a picture shows. Positions are world-frame metres.
+/// Everything a picture shows. Positions are metres: the firmware's layers (`map`,
+/// `map_occupied`, `waypoints`, `tree_nodes`, `dead_nodes`) in the firmware's frame, carried into
+/// the true frame by `firmware_frame`; everything else in the true world frame.
 pub struct PictureInput<'a> {
     /// The true world.
     pub world: &'a World,
-    /// The firmware's map (seen-free and unknown cells); `None` draws only `map_occupied`.
+    /// The firmware's map (seen-free and unknown cells), firmware frame; `None` draws only
+    /// `map_occupied`.
     pub map: Option<&'a MapRaster>,
-    /// Centres of the occupied cells of the firmware's map.
+    /// Centres of the occupied cells of the firmware's map, firmware frame.
     pub map_occupied: &'a [(f64, f64)],
     /// Edge of one map cell, metres.
     pub map_cell_m: f64,
     /// The true robot centre's path.
     pub trajectory: &'a [(f64, f64)],
-    /// The planned route's corners, in order (the planner's waypoints); the route is drawn from
-    /// `footprint_at_end`'s position, the robot, through them.
+    /// The planned route's corners, in order (the planner's waypoints), firmware frame; the
+    /// route is drawn from `footprint_at_end`'s position, the robot, through them.
     pub waypoints: &'a [(f64, f64)],
-    /// Nodes of the backtracking tree.
+    /// Nodes of the backtracking tree, firmware frame.
     pub tree_nodes: &'a [(f64, f64)],
-    /// Tree nodes ruled out (status "impossible").
+    /// Tree nodes ruled out (status "impossible"), firmware frame.
     pub dead_nodes: &'a [(f64, f64)],
-    /// Start position.
+    /// Start position, true frame.
     pub start: (f64, f64),
-    /// Goal position.
+    /// Goal position, true frame (the world's goal).
     pub goal: (f64, f64),
+    /// Where the firmware was really sent, true frame ([`crate::metrics::gps_goal`]): drawn as
+    /// a second goal marker and listed in the legend; `None`: only `goal`.
+    pub gps_goal: Option<(f64, f64)>,
+    /// The transform from the firmware's frame to the true frame, which the firmware's layers are
+    /// drawn through; `None`: the two frames are one (no truth to compare with, as for real URG
+    /// logs, or an offset too small to see), and the firmware's layers are drawn as given.
+    pub firmware_frame: Option<FrameOffset>,
     /// Pose at which to outline the youBot's 580 x 380 mm footprint, if any.
     pub footprint_at_end: Option<Pose>,
     /// The title's lines (see [`Caption::lines`]); the first is drawn larger.
     pub title: &'a [String],
 }
+
+impl PictureInput<'_> {
+    /// A firmware-frame point (m) where it is drawn, true frame (m); non-finite points as given.
+    pub fn firmware_to_true(&self, p: (f64, f64)) -> (f64, f64) {
+        match self.firmware_frame {
+            Some(f) if finite(p) => f.to_true(p.0, p.1),
+            _ => p,
+        }
+    }
+
+    /// [`Self::firmware_to_true`] of every point.
+    fn firmware_points(&self, pts: &[(f64, f64)]) -> Vec<(f64, f64)> {
+        pts.iter().map(|&p| self.firmware_to_true(p)).collect()
+    }
+
+    /// The firmware's occupied cells' centres, true frame (m).
+    pub fn occupied_drawn(&self) -> Vec<(f64, f64)> {
+        self.firmware_points(self.map_occupied)
+    }
+
+    /// The route's corners, true frame (m).
+    pub fn waypoints_drawn(&self) -> Vec<(f64, f64)> {
+        self.firmware_points(self.waypoints)
+    }
+
+    /// The tree's open nodes, true frame (m).
+    pub fn tree_nodes_drawn(&self) -> Vec<(f64, f64)> {
+        self.firmware_points(self.tree_nodes)
+    }
+
+    /// The tree's ruled-out nodes, true frame (m).
+    pub fn dead_nodes_drawn(&self) -> Vec<(f64, f64)> {
+        self.firmware_points(self.dead_nodes)
+    }
+
+    /// The GPS goal if it is drawn: given and finite.
+    fn gps_goal_drawn(&self) -> Option<(f64, f64)> {
+        self.gps_goal.filter(|p| finite(*p))
+    }
+}
+
+/// Whether `offset` is worth drawing: a start-up shift of at least [`NEGLIGIBLE_SHIFT_M`] or a
+/// turn of at least [`NEGLIGIBLE_TURN_DEG`]. Without noise the firmware's frame is within about
+/// 2 mm of the truth (the GPS goal offset of every shipped world), which would move the drawing
+/// by a fraction of a pixel and change nothing but anti-aliasing, so noiseless pictures stay
+/// byte for byte as they were; under GPS noise the offset is 0.5–6 m.
+pub fn drawn_offset(offset: Option<FrameOffset>) -> Option<FrameOffset> {
+    offset.filter(|f| {
+        f.shift_m() >= NEGLIGIBLE_SHIFT_M
+            || f.rotation_rad().abs().to_degrees() >= NEGLIGIBLE_TURN_DEG
+    })
+}
+
+/// Smallest start-up shift of the firmware frame that pictures draw, metres (half a pixel at the
+/// nominal 100 px per metre).
+pub const NEGLIGIBLE_SHIFT_M: f64 = 0.005;
+/// Smallest start-up turn of the firmware frame that pictures draw, degrees (5 mm at 6 m).
+pub const NEGLIGIBLE_TURN_DEG: f64 = 0.05;
 
 /// Why a picture was not written.
 #[derive(Debug)]
@@ -320,8 +397,10 @@ pub mod palette {
     pub const DEAD: Rgba = [205, 0, 0, 255];
     /// Start.
     pub const START: Rgba = [20, 160, 60, 255];
-    /// Goal.
+    /// Goal (the world's, true).
     pub const GOAL: Rgba = [225, 25, 40, 255];
+    /// Where the firmware was really sent (the GPS goal).
+    pub const GPS_GOAL: Rgba = [215, 0, 170, 255];
     /// Final footprint.
     pub const FOOTPRINT: Rgba = [0, 35, 110, 255];
     /// Halo around markers, so they read on any background.
@@ -462,4 +541,80 @@ fn footprint_corners(p: Pose) -> [(f64, f64); 4] {
     let (s, c) = p.theta.sin_cos();
     [(hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw)]
         .map(|(u, v)| (p.x + c * u - s * v, p.y + s * u + c * v))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn offset(dx: f64, dy: f64, turn_deg: f64) -> FrameOffset {
+        FrameOffset {
+            est0: Pose {
+                x: 1.0 + dx,
+                y: -2.0 + dy,
+                theta: 0.5 - turn_deg.to_radians(),
+            },
+            true0: Pose {
+                x: 1.0,
+                y: -2.0,
+                theta: 0.5,
+            },
+        }
+    }
+
+    #[test]
+    fn a_shifted_frame_moves_firmware_points_by_the_shift() {
+        let world = World::parse(
+            "bounds = [-5.0, -5.0, 5.0, 5.0]\n",
+            crate::world::WorldFormat::Scene,
+            &crate::world::WorldOptions::default(),
+        )
+        .unwrap();
+        let occupied = [(0.25, 0.75), (f64::NAN, 1.0)];
+        let mut input = PictureInput {
+            world: &world,
+            map: None,
+            map_occupied: &occupied,
+            map_cell_m: 0.05,
+            trajectory: &[],
+            waypoints: &[(3.0, 4.0)],
+            tree_nodes: &[],
+            dead_nodes: &[],
+            start: (0.0, 0.0),
+            goal: (0.0, 0.0),
+            gps_goal: None,
+            firmware_frame: None,
+            footprint_at_end: None,
+            title: &[],
+        };
+        assert_eq!(input.occupied_drawn()[0], (0.25, 0.75));
+        // The firmware frame 2 m east and 0.5 m south of the truth: drawn 2 m west, 0.5 m north.
+        input.firmware_frame = Some(offset(2.0, -0.5, 0.0));
+        let d = input.occupied_drawn();
+        assert!(
+            (d[0].0 + 1.75).abs() < 1e-12 && (d[0].1 - 1.25).abs() < 1e-12,
+            "{d:?}"
+        );
+        assert!(
+            d[1].0.is_nan(),
+            "non-finite points stay so (and are not drawn)"
+        );
+        let w = input.waypoints_drawn();
+        assert!((w[0].0 - 1.0).abs() < 1e-12 && (w[0].1 - 4.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn offsets_below_a_pixel_are_drawn_as_none() {
+        assert_eq!(drawn_offset(None), None);
+        for small in [offset(0.001, -0.001, 0.0), offset(0.0, 0.004, 0.04)] {
+            assert_eq!(drawn_offset(Some(small)), None, "{small:?}");
+        }
+        for big in [
+            offset(0.006, 0.0, 0.0),
+            offset(-1.5, 2.0, 3.0),
+            offset(0.0, 0.0, -0.06),
+        ] {
+            assert_eq!(drawn_offset(Some(big)), Some(big), "{big:?}");
+        }
+    }
 }

@@ -99,6 +99,17 @@ impl Pen<'_> {
         self.ring(x, y, 9.0, 3.0, GOAL);
         self.circle(x, y, 3.5, GOAL);
     }
+
+    /// The GPS goal: a diamond, so it reads apart from the true goal's round target even where
+    /// the two overlap.
+    fn diamond(&mut self, x: f32, y: f32) {
+        let r = 10.0;
+        if let Some(p) = polyline(&[(x, y - r), (x + r, y), (x, y + r), (x - r, y)], true) {
+            self.stroke(&p, HALO, &stroke(6.0));
+            self.stroke(&p, GPS_GOAL, &stroke(3.0));
+        }
+        self.circle(x, y, 3.5, GPS_GOAL);
+    }
 }
 
 fn polyline(pts: &[(f32, f32)], close: bool) -> Option<Path> {
@@ -183,7 +194,8 @@ fn draw_text(pixmap: &mut Pixmap, t: &TextItem) {
     text::draw(pixmap, t.x as i32, t.y as i32, &t.text, t.style, ink);
 }
 
-/// The firmware's view of the floor, cell by cell (nearest cell at each pixel's centre).
+/// The firmware's view of the floor, cell by cell (nearest cell at each pixel's centre, looked up
+/// in the firmware's frame).
 fn floor(pixmap: &mut Pixmap, input: &PictureInput, l: &Layout) {
     let view = l.view;
     let (ox, oy) = l.map_origin;
@@ -193,10 +205,26 @@ fn floor(pixmap: &mut Pixmap, input: &PictureInput, l: &Layout) {
             .unwrap_or(tiny_skia::PremultipliedColorU8::TRANSPARENT)
     };
     let (unknown, free) = (px(UNKNOWN), px(FREE));
+    // A pixel's firmware-frame point is affine in (i, j): one transform per picture, not per
+    // pixel.
+    let steps = input.firmware_frame.map(|f| {
+        let at = |i, j| {
+            let (x, y) = view.at_px(i, j);
+            f.to_firmware(x, y)
+        };
+        let (o, e, s) = (at(0, 0), at(1, 0), at(0, 1));
+        (o, (e.0 - o.0, e.1 - o.1), (s.0 - o.0, s.1 - o.1))
+    });
     let pixels = pixmap.pixels_mut();
     for j in 0..view.height {
         for i in 0..view.width {
-            let (x, y) = view.at_px(i, j);
+            let (x, y) = match steps {
+                Some((o, di, dj)) => {
+                    let (i, j) = (f64::from(i), f64::from(j));
+                    (o.0 + i * di.0 + j * dj.0, o.1 + i * di.1 + j * dj.1)
+                }
+                None => view.at_px(i, j),
+            };
             let known = match input.map {
                 Some(m) => m.state_at(x, y) != CellState::Unknown,
                 None => true,
@@ -343,7 +371,7 @@ fn occupied(pen: &mut Pen, input: &PictureInput, view: &View) {
     let side = occupied_side_px(input.map_cell_m, view.scale) as f32;
     let half = 0.5 * side;
     let mut pb = PathBuilder::new();
-    for (x, y) in to_px(view, input.map_occupied) {
+    for (x, y) in to_px(view, &input.occupied_drawn()) {
         if let Some(r) = Rect::from_xywh(x - half, y - half, side, side) {
             pb.push_rect(r);
         }
@@ -359,17 +387,17 @@ fn layers(pen: &mut Pen, input: &PictureInput, view: &View) {
     pen.polyline(&path, HALO, &stroke(5.0));
     pen.polyline(&path, PATH, &stroke(3.0));
     // Planned route and its corners.
-    let route = to_px(view, input.waypoints);
+    let route = to_px(view, &input.waypoints_drawn());
     route_line(pen, &route_from_robot(input, view, &route));
     for &(x, y) in &route {
         pen.circle(x, y, 5.5, HALO);
         pen.circle(x, y, 4.0, ROUTE);
     }
-    for (x, y) in to_px(view, input.tree_nodes) {
+    for (x, y) in to_px(view, &input.tree_nodes_drawn()) {
         pen.ring(x, y, 6.5, 4.5, HALO);
         pen.ring(x, y, 6.5, 2.5, NODE);
     }
-    for (x, y) in to_px(view, input.dead_nodes) {
+    for (x, y) in to_px(view, &input.dead_nodes_drawn()) {
         pen.cross(x, y, 5.5, DEAD);
     }
     if let Some(p) = input
@@ -392,6 +420,10 @@ fn layers(pen: &mut Pen, input: &PictureInput, view: &View) {
     }
     if let Some(&(x, y)) = to_px(view, &[input.goal]).first() {
         pen.target(x, y);
+    }
+    // Over the true goal: where the two overlap, the diamond still shows around the target.
+    if let Some(&(x, y)) = to_px(view, input.gps_goal_drawn().as_slice()).first() {
+        pen.diamond(x, y);
     }
 }
 
@@ -449,6 +481,7 @@ fn legend(pen: &mut Pen, l: &Layout) {
             Swatch::Cross(c) => pen.cross(cx, cy, 5.5, c),
             Swatch::Disc(_) => pen.start(cx, cy),
             Swatch::Target(_) => pen.target(cx, cy),
+            Swatch::Diamond(_) => pen.diamond(cx, cy),
             Swatch::Footprint(c) => {
                 let pts = [
                     (x0 + 1.0, cy - 6.0),

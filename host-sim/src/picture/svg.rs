@@ -92,6 +92,30 @@ fn target(s: &mut String, x: f64, y: f64) {
     circle(s, x, y, 3.5, GOAL);
 }
 
+/// The GPS goal: a diamond outline and dot (as the PNG draws it).
+fn diamond(s: &mut String, x: f64, y: f64) {
+    let r = 10.0;
+    let d = format!(
+        "M{:.2} {:.2}L{:.2} {:.2}L{:.2} {:.2}L{:.2} {:.2}Z",
+        x,
+        y - r,
+        x + r,
+        y,
+        x,
+        y + r,
+        x - r,
+        y
+    );
+    for (c, w) in [(HALO, 6.0), (GPS_GOAL, 3.0)] {
+        let _ = writeln!(
+            s,
+            "<path fill=\"none\" stroke=\"{}\" stroke-width=\"{w}\" stroke-linejoin=\"round\" d=\"{d}\"/>",
+            rgb(c)
+        );
+    }
+    circle(s, x, y, 3.5, GPS_GOAL);
+}
+
 fn cross(s: &mut String, x: f64, y: f64, r: f64, c: Rgba) {
     for (c, w) in [(HALO, 4.5), (c, 2.5)] {
         let _ = writeln!(
@@ -178,10 +202,27 @@ pub(super) fn svg(input: &PictureInput, l: &Layout) -> String {
         }
         let mut png = Vec::new();
         if encode_png(&mut png, m.cols as u32, m.rows as u32, &img, &[]).is_ok() {
-            let (x0, y0) = p(m.west_m, m.north_m);
+            // Placed by its firmware-frame north-west corner, then turned into the true frame.
+            let place = match input.firmware_frame {
+                None => {
+                    let (x0, y0) = p(m.west_m, m.north_m);
+                    format!("x=\"{x0:.2}\" y=\"{y0:.2}\"")
+                }
+                Some(f) => {
+                    let (tx, ty) = f.to_true(m.west_m, m.north_m);
+                    let (e, g) = p(tx, ty);
+                    // Pixels have y down, so a counter-clockwise turn in the world is clockwise
+                    // on the page: x' = c·x + s·y + e, y' = −s·x + c·y + g.
+                    let (sn, c) = f.rotation_rad().sin_cos();
+                    format!(
+                        "x=\"0\" y=\"0\" transform=\"matrix({c:.9} {:.9} {sn:.9} {c:.9} {e:.2} {g:.2})\"",
+                        -sn
+                    )
+                }
+            };
             let _ = writeln!(
                 s,
-                "<image x=\"{x0:.2}\" y=\"{y0:.2}\" width=\"{:.2}\" height=\"{:.2}\" preserveAspectRatio=\"none\" style=\"image-rendering:pixelated\" href=\"data:image/png;base64,{}\"/>",
+                "<image {place} width=\"{:.2}\" height=\"{:.2}\" preserveAspectRatio=\"none\" style=\"image-rendering:pixelated\" href=\"data:image/png;base64,{}\"/>",
                 m.cols as f64 * m.cell_m * view.scale,
                 m.rows as f64 * m.cell_m * view.scale,
                 base64(&png)
@@ -286,7 +327,7 @@ pub(super) fn svg(input: &PictureInput, l: &Layout) -> String {
     // The firmware's occupied cells, at least 3 px.
     let side = occupied_side_px(input.map_cell_m, view.scale);
     let _ = writeln!(s, "<g fill=\"{}\">", rgb(OCCUPIED));
-    for (x, y) in pts(input.map_occupied) {
+    for (x, y) in pts(&input.occupied_drawn()) {
         let _ = writeln!(
             s,
             "<rect x=\"{:.2}\" y=\"{:.2}\" width=\"{side:.2}\" height=\"{side:.2}\"/>",
@@ -298,7 +339,7 @@ pub(super) fn svg(input: &PictureInput, l: &Layout) -> String {
     let path = pts(input.trajectory);
     polyline(&mut s, &path, HALO, 5.0, "");
     polyline(&mut s, &path, PATH, 3.0, "");
-    let corners = pts(input.waypoints);
+    let corners = pts(&input.waypoints_drawn());
     if !corners.is_empty() {
         // From the robot (the footprint's pose) through the corners, as the PNG draws it.
         let robot = input.footprint_at_end.map(|q| (q.x, q.y));
@@ -312,11 +353,11 @@ pub(super) fn svg(input: &PictureInput, l: &Layout) -> String {
         circle(&mut s, x, y, 5.5, HALO);
         circle(&mut s, x, y, 4.0, ROUTE);
     }
-    for (x, y) in pts(input.tree_nodes) {
+    for (x, y) in pts(&input.tree_nodes_drawn()) {
         ring(&mut s, x, y, 6.5, 4.5, HALO);
         ring(&mut s, x, y, 6.5, 2.5, NODE);
     }
-    for (x, y) in pts(input.dead_nodes) {
+    for (x, y) in pts(&input.dead_nodes_drawn()) {
         cross(&mut s, x, y, 5.5, DEAD);
     }
     if let Some(pose) = input
@@ -338,6 +379,9 @@ pub(super) fn svg(input: &PictureInput, l: &Layout) -> String {
     }
     if let Some(&(x, y)) = pts(&[input.goal]).first() {
         target(&mut s, x, y);
+    }
+    if let Some(&(x, y)) = pts(input.gps_goal_drawn().as_slice()).first() {
+        diamond(&mut s, x, y);
     }
     s.push_str("</g>\n");
     let _ = writeln!(
@@ -393,6 +437,7 @@ fn legend(s: &mut String, l: &Layout) {
             Swatch::Cross(c) => cross(s, cx, cy, 5.5, c),
             Swatch::Disc(_) => start(s, cx, cy),
             Swatch::Target(_) => target(s, cx, cy),
+            Swatch::Diamond(_) => diamond(s, cx, cy),
             Swatch::Footprint(c) => {
                 let pts = [
                     (x0 + 1.0, cy - 6.0),
