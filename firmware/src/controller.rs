@@ -420,6 +420,13 @@ where
                 self.phase = self.phase_for(&self.decision);
                 self.guard.current_into(&odometry, &mut self.returns);
                 let decision = self.motion_decision(now, &pose);
+                // A retreat's target is on the driven path, never where the robot is to stand.
+                let stop = if self.retreat.is_some() {
+                    None
+                } else {
+                    self.planner.stop_point()
+                };
+                self.nav.set_stop_point(stop);
                 let v = self.nav.update(
                     now,
                     &decision,

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{big_stack, maps, observe, Aabb};
+use common::{big_stack, maps, maps_with, observe, Aabb};
 use proptest::prelude::*;
 use rota_firmware::geometry::{Point2, Pose2};
 use rota_firmware::plan::clearway::{ClearwayConfig, ClearwayPlanner};
@@ -270,5 +270,55 @@ fn an_unreachable_gps_goal_falls_back_to_the_nearest_reachable_point_within_its_
         let end = *lenient.route().last().unwrap();
         assert!(end.distance(goal) <= 1.0 + 1e-3, "{end:?}");
         assert!(end.y < 1.0 - 0.2, "stand-in in front of the wall: {end:?}");
+    });
+}
+
+#[test]
+fn at_a_stand_in_the_robot_goes_the_last_centimetres_its_planning_cell_hides() {
+    big_stack(|| {
+        // 2.5 cm cells, 10 cm planning cells, as under GPS noise.
+        let (mut grid, mut clearance) = maps_with(0.025);
+        // A wall across the whole 25 m grid, seen whole from along it, its face placed so the
+        // nearest planning cell centre with the body's clearance (y = 0.7625 m) has 9 cm more.
+        let boxes = vec![Aabb::new(-13.0, 1.05, 13.0, 1.15)];
+        let start = Pose2::new(0.0, -1.0, core::f32::consts::FRAC_PI_2);
+        for x in [-12.0f32, -9.0, -6.0, -3.0, 3.0, 6.0, 9.0, 12.0, 0.0] {
+            for heading in [1.2, core::f32::consts::FRAC_PI_2, 1.9] {
+                observe(
+                    &mut grid,
+                    &mut clearance,
+                    &boxes,
+                    &Pose2::new(x, -1.0, heading),
+                );
+            }
+        }
+        let goal = Point2::new(0.0, 1.5);
+        let view = MapView {
+            grid: &grid,
+            clearance: &clearance,
+        };
+        let config = ClearwayConfig {
+            goal_uncertainty_m: 1.0,
+            ..ClearwayConfig::default()
+        };
+        let mut p = Box::new(ClearwayPlanner::new(config));
+        p.begin(start.position, goal);
+        p.step(&view, &start);
+        let stand_in = *p.route().last().unwrap();
+        // Standing at the stand-in (a planning cell's centre), the robot is sent on towards the
+        // goal, to a point that still keeps the body's clearance to the exact obstacle cells.
+        let there = Pose2::new(stand_in.x, stand_in.y, core::f32::consts::FRAC_PI_2);
+        let Decision::Drive { target, .. } = p.step(&view, &there) else {
+            panic!("no last centimetres from {stand_in:?}");
+        };
+        assert!(
+            target.distance(goal) < stand_in.distance(goal) - 0.02,
+            "{target:?}"
+        );
+        assert!(clearance.point_clearance(target, 1.0) >= config.pass_radius_m() - 1e-3);
+        assert_eq!(p.stop_point(), Some(target));
+        // There, it settles: near the goal, not at it.
+        let at = Pose2::new(target.x, target.y, core::f32::consts::FRAC_PI_2);
+        assert!(matches!(p.step(&view, &at), Decision::NearGoal { .. }));
     });
 }

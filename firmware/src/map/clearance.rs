@@ -160,6 +160,23 @@ impl<const W: usize, const H: usize> ClearanceGrid<W, H> {
         min
     }
 
+    /// Distance from world point `p` to the nearest occupied fine cell's centre, metres, up to
+    /// `cap_m` (returned when none is nearer): exact, where [`Self::clearance_at`] answers for
+    /// `p`'s planning cell's centre. Off the grid: 0.
+    pub fn point_clearance(&self, p: Point2, cap_m: f32) -> f32 {
+        if self.cell_at(p).is_none() {
+            return 0.0;
+        }
+        let mut best = cap_m * cap_m;
+        self.for_each_obstacle_near(p, cap_m, |q| {
+            let d2 = (q.x - p.x) * (q.x - p.x) + (q.y - p.y) * (q.y - p.y);
+            if d2 < best {
+                best = d2;
+            }
+        });
+        libm::sqrtf(best)
+    }
+
     /// Calls `f` with the world position (metres) of every occupied fine cell whose planning cell
     /// lies within `radius_m` of `centre` (a square window; the caller filters by distance). Cheap:
     /// empty planning cells are skipped by their mask.

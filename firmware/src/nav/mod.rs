@@ -99,9 +99,23 @@ pub struct Navigator {
     aligned: bool,
     target: Option<Point2>,
     escape_until: Option<Instant>,
+    /// Where the robot is to stand at the end of this drive ([`Self::set_stop_point`]).
+    stop_point: Option<Point2>,
+    /// The heading chosen to stand at the stop point, once the robot is within
+    /// [`PARK_RADIUS_M`] of it: (stop point, heading in radians).
+    park: Option<(Point2, f32)>,
     /// Number of cycles in which the safety check reduced the command.
     pub safety_interventions: u32,
 }
+
+/// Distance from the stop point within which the omni mode turns the body to the heading with
+/// the most room there instead of facing the target, metres.
+pub const PARK_RADIUS_M: f32 = 0.6;
+/// Room around the footprint at the stop point that is enough: a heading that has this much is
+/// kept rather than turned from, metres.
+pub const PARK_ROOM_M: f32 = 0.1;
+/// Headings tried for parking, over a half turn (the footprint is symmetric).
+const PARK_HEADINGS: usize = 16;
 
 impl Navigator {
     /// A navigator in `mode` with `config`.
@@ -119,7 +133,21 @@ impl Navigator {
             aligned: false,
             target: None,
             escape_until: None,
+            stop_point: None,
+            park: None,
             safety_interventions: 0,
+        }
+    }
+
+    /// Tells the navigator where the current drive ends with the robot standing still (the
+    /// planner's [`crate::plan::Planner::stop_point`]), or `None` when the target is a point to
+    /// pass. Within [`PARK_RADIUS_M`] of it the omni mode turns to the heading with the most
+    /// room at that point (the youBot is 0.2 m longer than wide: a goal 0.25 m from a wall can be
+    /// stood at side-on, not facing the wall).
+    pub fn set_stop_point(&mut self, stop: Option<Point2>) {
+        if stop != self.stop_point {
+            self.stop_point = stop;
+            self.park = None;
         }
     }
 
@@ -166,12 +194,24 @@ impl Navigator {
             self.target = target;
             self.aligned = false;
         }
+        if self.mode == NavMode::Omni && self.park.is_none() {
+            if let (Some(t), Some(stop)) = (target, self.stop_point) {
+                if t == stop && pose.position.distance(t) <= PARK_RADIUS_M {
+                    let heading = park_heading(grid, &self.config.footprint, t, pose.theta);
+                    self.park = Some((t, heading));
+                }
+            }
+        }
+        let park = self
+            .park
+            .filter(|&(p, _)| Some(p) == target)
+            .map(|(_, h)| h);
         let wanted = match target {
             None => {
                 self.motion = Motion::Idle;
                 BodyVelocity::default()
             }
-            Some(t) => self.towards(t, pose),
+            Some(t) => self.towards(t, pose, park),
         };
         let limited = self.limit(wanted, dt);
         let mut safe = safety::make_safe(grid, pose, limited, &self.config, scan);
@@ -234,7 +274,9 @@ impl Navigator {
         safe
     }
 
-    fn towards(&mut self, target: Point2, pose: &Pose2) -> BodyVelocity {
+    /// Velocity towards `target`; facing it, or turning to `park` (world heading, radians) when
+    /// the robot is to stand there.
+    fn towards(&mut self, target: Point2, pose: &Pose2, park: Option<f32>) -> BodyVelocity {
         let local = pose.inverse_transform(target);
         let distance = local.norm();
         let bearing = local.angle();
@@ -248,10 +290,10 @@ impl Navigator {
             Point2::default()
         };
         // Near the target the bearing is meaningless: hold the heading and creep in.
-        let heading_error = if distance < 0.05 {
-            0.0
-        } else {
-            wrap_angle(bearing)
+        let heading_error = match park {
+            Some(h) => wrap_angle(h - pose.theta),
+            None if distance < 0.05 => 0.0,
+            None => wrap_angle(bearing),
         };
         let omega_for = |err: f32| {
             let w = libm::sqrtf(2.0 * c.max_alpha_rad_s2 * err.abs()).min(c.max_omega_rad_s);
@@ -353,6 +395,56 @@ impl Navigator {
     }
 }
 
+/// The heading (world, radians) with which `footprint` standing at `at` has the most room to
+/// the known obstacles (the planning grid's occupied fine cells), preferring the fewest radians of
+/// turn from `current` among those with [`PARK_ROOM_M`] or, failing that, within 1 cm of the most.
+fn park_heading<const W: usize, const H: usize>(
+    grid: &ClearanceGrid<W, H>,
+    footprint: &Footprint,
+    at: Point2,
+    current: f32,
+) -> f32 {
+    let reach = footprint.circumradius_m() + PARK_ROOM_M;
+    // Room for each candidate: the current heading first, then a half turn in equal steps.
+    let mut candidates = [(0.0f32, f32::MAX); PARK_HEADINGS + 1];
+    candidates[0].0 = current;
+    for (k, c) in candidates.iter_mut().enumerate().skip(1) {
+        c.0 = (k - 1) as f32 * core::f32::consts::PI / PARK_HEADINGS as f32;
+    }
+    grid.for_each_obstacle_near(at, reach, |p| {
+        let d = p - at;
+        if d.norm() > reach {
+            return;
+        }
+        for c in candidates.iter_mut() {
+            let (s, co) = (libm::sinf(c.0), libm::cosf(c.0));
+            let local = Point2::new(co * d.x + s * d.y, -s * d.x + co * d.y);
+            c.1 = c.1.min(footprint.distance_m(local));
+        }
+    });
+    let best = candidates.iter().map(|c| c.1).fold(f32::MIN, f32::max);
+    let enough = best.min(PARK_ROOM_M) - 0.01;
+    // The footprint is symmetric under a half turn: measure each candidate's turn both ways.
+    let turn = |h: f32| {
+        let e = wrap_angle(h - current).abs();
+        e.min(core::f32::consts::PI - e)
+    };
+    let mut choice = (current, f32::MAX);
+    for c in candidates.iter().filter(|c| c.1 >= enough) {
+        let t = turn(c.0);
+        if t < choice.1 {
+            choice = (c.0, t);
+        }
+    }
+    // Of the two headings that put the body the same way, the one nearer the current heading.
+    let h = choice.0;
+    if wrap_angle(h - current).abs() <= core::f32::consts::FRAC_PI_2 {
+        h
+    } else {
+        wrap_angle(h + core::f32::consts::PI)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -422,6 +514,66 @@ mod tests {
             prev = v.vx_m_s;
         }
         assert!(prev > 0.7);
+    }
+
+    /// A wall along y = `y` m across x in [-1, 1] m, mapped from a scanner at the origin.
+    fn wall_north(y: f32) -> Box<ClearanceGrid<26, 26>> {
+        let mut g = grid();
+        let rays = (-40..=40).map(|i| {
+            let x = i as f32 * 0.025;
+            crate::geometry::ScanRay {
+                beam: 0,
+                bearing_rad: libm::atan2f(y, x),
+                range_m: Some(libm::hypotf(x, y)),
+            }
+        });
+        g.integrate_scan(
+            &Pose2::new(0.0, 0.0, 0.0),
+            crate::geometry::consecutive_beams(rays),
+            4.0,
+        );
+        assert!(g.occupied_count() > 20);
+        clearance_of(&g)
+    }
+
+    #[test]
+    fn a_stop_point_beside_a_wall_is_stood_at_side_on() {
+        // The wall's cells are 5 cm: their centres 0.3 m north of the stop point. Facing the wall
+        // (north) the 0.29 m half-length leaves no room; side-on the 0.19 m half-width leaves
+        // about 9 cm.
+        let grid = wall_north(0.3);
+        let at = Point2::new(0.0, 0.0);
+        let h = park_heading(&grid, &Footprint::YOUBOT, at, core::f32::consts::FRAC_PI_2);
+        assert!(libm::sinf(h).abs() < 0.2, "heading {h} rad faces the wall");
+        // With room whichever way, the robot keeps its heading.
+        let h = park_heading(&empty(), &Footprint::YOUBOT, at, 1.0);
+        assert_eq!(h, 1.0);
+        // Already side-on: nothing to turn.
+        let h = park_heading(&grid, &Footprint::YOUBOT, at, 0.02);
+        assert!((h - 0.02).abs() < 1e-6, "{h}");
+    }
+
+    #[test]
+    fn the_navigator_turns_to_the_parking_heading_only_for_a_stop_point() {
+        let grid = wall_north(0.3);
+        let pose = Pose2::new(0.0, -0.3, core::f32::consts::FRAC_PI_2);
+        let target = Point2::new(0.0, 0.0);
+        let d = drive(target);
+        let turn_after = |stop: Option<Point2>| {
+            let mut nav = Navigator::new(NavMode::Omni, NavConfig::default());
+            nav.set_stop_point(stop);
+            let mut t = Instant::ZERO;
+            let mut v = BodyVelocity::default();
+            for _ in 0..30 {
+                t += crate::time::Duration::from_millis(10);
+                v = nav.update(t, &d, &pose, &grid, &safety::AllSeen, &[]);
+            }
+            v.omega_rad_s
+        };
+        // Passing through, the robot faces its target (straight ahead): no turn.
+        assert!(turn_after(None).abs() < 1e-3);
+        // Stopping there, it turns a quarter turn (either way) to stand side-on to the wall.
+        assert!(turn_after(Some(target)).abs() > 0.1);
     }
 
     #[test]

@@ -114,6 +114,15 @@ pub trait Planner<
         0.0
     }
 
+    /// Where the robot is to stand still at the end of the current drive (the goal, the goal's
+    /// stand-in or the start), when the current target is that point and not a waypoint to pass;
+    /// the navigator then turns the body to the heading with the most room there (an omni base can
+    /// park sideways beside a wall where it could not stand facing it). World frame, metres. The
+    /// default: never (every target is passed through).
+    fn stop_point(&self) -> Option<Point2> {
+        None
+    }
+
     /// Told by the loop that the robot has been unable to move towards `target` from `pose` for
     /// a while (the safety check refuses every motion the footprint would need). A planner may
     /// avoid that spot from now on; the default ignores it (the thesis's planner has no such

@@ -85,7 +85,17 @@ pub fn observe(
 
 /// Fresh maps with the thesis's geometry.
 pub fn maps() -> (Box<OccupancyGrid>, Box<ClearanceGrid>) {
-    let grid = Box::new(OccupancyGrid::new(GridGeometry::default()));
+    maps_with(0.01)
+}
+
+/// Empty maps centred on the origin with `resolution_m` fine cells (rota-sim uses 2.3 cm ones
+/// under datasheet GPS noise).
+#[allow(dead_code)]
+pub fn maps_with(resolution_m: f32) -> (Box<OccupancyGrid>, Box<ClearanceGrid>) {
+    let grid = Box::new(OccupancyGrid::new(GridGeometry {
+        centre: Point2::new(0.0, 0.0),
+        resolution_m,
+    }));
     let mut clearance = Box::new(ClearanceGrid::new());
     clearance.reset(&grid);
     (grid, clearance)

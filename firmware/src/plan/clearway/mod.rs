@@ -29,6 +29,9 @@ use route::Route;
 pub const ESCAPE_RADIUS_M: f32 = 0.4;
 /// Longest route, in planning cells, that one search returns.
 pub const MAX_PATH_CELLS: usize = 4096;
+/// Step of the walk that brings a stand-in closer to the goal than its planning cell's centre,
+/// metres.
+pub const STAND_IN_STEP_M: f32 = 0.01;
 
 /// Clearway's parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -115,6 +118,8 @@ pub struct ClearwayPlanner<const W: usize = 251, const H: usize = 251> {
     no_go: heapless::Deque<Point2, MAX_NO_GO>,
     /// The reachable point standing in for an unreachable goal (see `goal_uncertainty_m`).
     substitute: Option<Point2>,
+    /// The last centimetres from the stand-in's planning cell towards the goal, once there.
+    approach: Option<Point2>,
 }
 
 /// Most spots a mission remembers as impassable for the footprint (oldest forgotten first).
@@ -139,6 +144,7 @@ impl<const W: usize, const H: usize> ClearwayPlanner<W, H> {
             stats: ClearwayStats::default(),
             no_go: heapless::Deque::new(),
             substitute: None,
+            approach: None,
         }
     }
 
@@ -154,6 +160,7 @@ impl<const W: usize, const H: usize> ClearwayPlanner<W, H> {
         self.stats = ClearwayStats::default();
         self.no_go.clear();
         self.substitute = None;
+        self.approach = None;
     }
 
     /// Counters.
@@ -266,6 +273,7 @@ impl<const W: usize, const H: usize> ClearwayPlanner<W, H> {
         self.route.clear();
         self.no_go.clear();
         self.substitute = None;
+        self.approach = None;
     }
 
     /// Avoids the spot ahead of `pose` towards `target`, where the robot could not move, from now
@@ -283,6 +291,10 @@ impl<const W: usize, const H: usize> ClearwayPlanner<W, H> {
             self.no_go.pop_front();
         }
         let _ = self.no_go.push_back(ahead);
+        if self.approach.take().is_some() {
+            // The last centimetres to a stand-in are refused: settle where the robot stands.
+            self.done = true;
+        }
         // Re-plan on the next scan.
         self.route.clear();
     }
@@ -302,6 +314,45 @@ impl<const W: usize, const H: usize> ClearwayPlanner<W, H> {
     /// ([`ClearwayConfig::goal_uncertainty_m`]).
     pub fn goal_uncertainty_m(&self) -> f32 {
         self.config.goal_uncertainty_m
+    }
+
+    /// The route's last vertex, when it is the next one, or the stand-in's last centimetres:
+    /// where the robot is to stand (see [`Planner::stop_point`]).
+    pub fn stop_point(&self) -> Option<Point2> {
+        if !self.has_mission || self.done {
+            return None;
+        }
+        match (self.approach, self.route.vertices()) {
+            (Some(p), _) => Some(p),
+            (None, [last]) => Some(*last),
+            _ => None,
+        }
+    }
+
+    /// The stand-in moved from the centre of the planning cell the search found (`at`) towards
+    /// the goal in [`STAND_IN_STEP_M`] steps, for as long as every point of the way keeps the
+    /// body's clearance to the exact obstacle cells, at most two planning cells: the search
+    /// answers per planning cell (4 fine cells wide), whose centre can lie most of a cell further
+    /// from the goal than the body has to stand.
+    fn closer_stand_in(&self, grid: &ClearanceGrid<W, H>, at: Point2) -> Point2 {
+        let pass = self.config.pass_radius_m();
+        let d = at.distance(self.goal);
+        if d <= STAND_IN_STEP_M {
+            return at;
+        }
+        let limit = d.min(grid.cell_size_m() * 2.0);
+        let dir = (self.goal - at) * (1.0 / d);
+        let mut best = at;
+        let mut walked = STAND_IN_STEP_M;
+        while walked <= limit {
+            let p = at + dir * walked;
+            if grid.point_clearance(p, pass + 0.05) < pass {
+                break;
+            }
+            best = p;
+            walked += STAND_IN_STEP_M;
+        }
+        best
     }
 
     /// Reports the current route's waypoints to `f` (see [`Planner::markers`]).
@@ -338,6 +389,47 @@ impl<const FW: usize, const FH: usize, const W: usize, const H: usize> Planner<F
         }
         let grid = maps.clearance;
         let here = pose.position;
+        if let Some(closer) = self.approach {
+            // The last centimetres to a stand-in, checked against the exact obstacle cells (the
+            // route's check answers per planning cell) and by the loop's safety check.
+            if here.distance(closer) > self.config.goal_tolerance_m
+                && grid.point_clearance(here, 1.0) >= self.config.pass_radius_m() - 0.005
+            {
+                return Decision::Drive {
+                    target: closer,
+                    returning: false,
+                };
+            }
+            self.approach = None;
+            self.done = true;
+        }
+        if !self.done
+            && !self.returning
+            && self.substitute.is_some()
+            && here.distance(self.destination()) <= self.config.goal_tolerance_m
+        {
+            // At the stand-in: search once more for the goal itself (the map has changed on the
+            // way), else go the last centimetres the planning grid's cells hide.
+            let standing_at = self.substitute;
+            let _ = self.plan(grid, here);
+            if self.substitute.is_some() {
+                // Still no route to the goal: stay with this stand-in (another one as near
+                // would only trade places with it).
+                self.substitute = standing_at;
+            }
+            if let Some(at) = self.substitute {
+                let closer = self.closer_stand_in(grid, at);
+                if here.distance(at) <= self.config.goal_tolerance_m
+                    && closer.distance(at) > self.config.goal_tolerance_m
+                {
+                    self.approach = Some(closer);
+                    return Decision::Drive {
+                        target: closer,
+                        returning: false,
+                    };
+                }
+            }
+        }
         if self.done || here.distance(self.destination()) <= self.config.goal_tolerance_m {
             self.done = true;
             return if self.returning {
@@ -409,5 +501,9 @@ impl<const FW: usize, const FH: usize, const W: usize, const H: usize> Planner<F
 
     fn markers(&self, f: &mut dyn FnMut(Marker)) {
         Self::markers(self, f)
+    }
+
+    fn stop_point(&self) -> Option<Point2> {
+        Self::stop_point(self)
     }
 }
