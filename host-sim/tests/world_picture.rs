@@ -171,20 +171,12 @@ fn layout_has_the_title_a_legend_entry_per_layer_and_a_scale_bar() {
     let world = simple();
     let title = title("thesis-simple.toml");
     let mut input = PictureInput {
-        world: &world,
-        map: None,
-        map_occupied: &[],
         map_cell_m: 0.01,
         trajectory: &[(3.5, 2.0)],
-        waypoints: &[],
-        tree_nodes: &[],
-        dead_nodes: &[],
         start: (3.5, 2.0),
         goal: (-2.0, 3.0),
-        gps_goal: None,
-        firmware_frame: None,
-        footprint_at_end: None,
         title: &title,
+        ..PictureInput::bare(&world)
     };
     let l = layout(&input);
     let texts = l.texts();
@@ -282,20 +274,10 @@ fn big_and_small_worlds_are_scaled_into_limits() {
     assert_eq!((v.width, v.height), (1600, 1600));
     let title = title("arena.map");
     let input = PictureInput {
-        world: &big,
-        map: None,
-        map_occupied: &[],
-        map_cell_m: 0.05,
-        trajectory: &[],
-        waypoints: &[],
-        tree_nodes: &[],
-        dead_nodes: &[],
         start: (0.0, 0.0),
         goal: (f64::NAN, 0.0),
-        gps_goal: None,
-        firmware_frame: None,
-        footprint_at_end: None,
         title: &title,
+        ..PictureInput::bare(&big)
     };
     let path = out("arena.png");
     write_picture(&path, &input).unwrap();
@@ -318,20 +300,14 @@ fn svg_has_title_legend_and_shapes() {
     let title = vec!["complex <test> & more".to_string(), "planner thesis".into()];
     let raster = seen_square();
     let input = PictureInput {
-        world: &world,
         map: Some(&raster),
         map_occupied: &[(0.0, 0.75)],
         map_cell_m: 0.01,
         trajectory: &[(0.5, -4.0), (0.5, 0.0)],
-        waypoints: &[],
-        tree_nodes: &[],
-        dead_nodes: &[],
         start: (0.5, -4.0),
         goal: (-1.0, 3.5),
-        gps_goal: None,
-        firmware_frame: None,
-        footprint_at_end: None,
         title: &title,
+        ..PictureInput::bare(&world)
     };
     let path = out("complex.svg");
     write_picture(&path, &input).unwrap();
@@ -406,20 +382,11 @@ fn hostile_input_is_drawn_around_or_refused_without_a_panic() {
         write_picture(&out("hostile.svg"), &input).unwrap();
     }
     let input = PictureInput {
-        world: &world,
-        map: None,
-        map_occupied: &[],
         map_cell_m: 0.01,
-        trajectory: &[],
-        waypoints: &[],
-        tree_nodes: &[],
-        dead_nodes: &[],
         start: (0.0, 0.0),
         goal: (0.0, 0.0),
-        gps_goal: None,
-        firmware_frame: None,
-        footprint_at_end: None,
         title: &title,
+        ..PictureInput::bare(&world)
     };
     let missing = out("no-such-dir").join("deeper").join("x.png");
     assert!(matches!(
@@ -635,20 +602,15 @@ fn firmware_layers_are_carried_into_the_true_frame() {
     let moved = |p: (f64, f64)| (p.0 + shift.0, p.1 + shift.1);
     let goal = (-2.0, 3.0);
     let mut input = PictureInput {
-        world: &world,
         map: Some(&raster),
         map_occupied: &[wall],
         map_cell_m: 0.1,
-        trajectory: &[],
         waypoints: &[(0.0, -3.0), (2.0, -3.0)],
         tree_nodes: &[(2.0, -4.0)],
-        dead_nodes: &[],
         start: (3.5, 2.0),
         goal,
-        gps_goal: None,
-        firmware_frame: None,
-        footprint_at_end: None,
         title: &title,
+        ..PictureInput::bare(&world)
     };
     // As given without a frame offset.
     let plain = out("frame-plain.png");
@@ -776,20 +738,14 @@ fn a_turned_firmware_frame_turns_the_map_in_png_and_svg() {
         cells: vec![CellState::Free; 80],
     };
     let input = PictureInput {
-        world: &world,
         map: Some(&raster),
         map_occupied: &[(1.95, -0.05)],
         map_cell_m: 0.1,
-        trajectory: &[],
-        waypoints: &[],
-        tree_nodes: &[],
-        dead_nodes: &[],
         start: (3.5, 2.0),
         goal: (-2.0, 3.0),
-        gps_goal: None,
         firmware_frame: Some(offset),
-        footprint_at_end: None,
         title: &title,
+        ..PictureInput::bare(&world)
     };
     let png = out("frame-turned.png");
     write_picture(&png, &input).unwrap();
@@ -878,20 +834,11 @@ fn noisy_missions_draw_the_map_in_the_true_frame() {
             / pts.len() as f64
     };
     let input = PictureInput {
-        world: &world,
-        map: None,
         map_occupied: &r.map_occupied,
-        map_cell_m: 0.05,
-        trajectory: &[],
-        waypoints: &[],
-        tree_nodes: &[],
-        dead_nodes: &[],
         start: (0.0, 0.0),
         goal: (0.0, 0.0),
-        gps_goal: None,
         firmware_frame: Some(f),
-        footprint_at_end: None,
-        title: &[],
+        ..PictureInput::bare(&world)
     };
     let drawn = input.occupied_drawn();
     let (drawn, given) = (near(&drawn), near(&r.map_occupied));

@@ -246,6 +246,31 @@ pub struct PictureInput<'a> {
     pub title: &'a [String],
 }
 
+impl<'a> PictureInput<'a> {
+    /// The true world alone, untitled: no map, path, route or tree, start and goal at the world's
+    /// (the origin where it has none), no frame offset. Set the fields a picture shows with
+    /// struct-update syntax (`PictureInput { trajectory: &path, ..PictureInput::bare(&world) }`).
+    pub fn bare(world: &'a World) -> Self {
+        let start = world.start().map_or((0.0, 0.0), |p| (p.x, p.y));
+        PictureInput {
+            world,
+            map: None,
+            map_occupied: &[],
+            map_cell_m: 0.05,
+            trajectory: &[],
+            waypoints: &[],
+            tree_nodes: &[],
+            dead_nodes: &[],
+            start,
+            goal: world.goal().unwrap_or((0.0, 0.0)),
+            gps_goal: None,
+            firmware_frame: None,
+            footprint_at_end: None,
+            title: &[],
+        }
+    }
+}
+
 impl PictureInput<'_> {
     /// A firmware-frame point (m) where it is drawn, true frame (m); non-finite points as given.
     pub fn firmware_to_true(&self, p: (f64, f64)) -> (f64, f64) {
@@ -572,20 +597,11 @@ mod tests {
         .unwrap();
         let occupied = [(0.25, 0.75), (f64::NAN, 1.0)];
         let mut input = PictureInput {
-            world: &world,
-            map: None,
             map_occupied: &occupied,
-            map_cell_m: 0.05,
-            trajectory: &[],
             waypoints: &[(3.0, 4.0)],
-            tree_nodes: &[],
-            dead_nodes: &[],
             start: (0.0, 0.0),
             goal: (0.0, 0.0),
-            gps_goal: None,
-            firmware_frame: None,
-            footprint_at_end: None,
-            title: &[],
+            ..PictureInput::bare(&world)
         };
         assert_eq!(input.occupied_drawn()[0], (0.25, 0.75));
         // The firmware frame 2 m east and 0.5 m south of the truth: drawn 2 m west, 0.5 m north.
