@@ -49,8 +49,13 @@ impl Point2 {
 
     /// The vector rotated by `theta` radians counter-clockwise.
     pub fn rotated(self, theta: f32) -> Point2 {
-        let (s, c) = (libm::sinf(theta), libm::cosf(theta));
-        Point2::new(c * self.x - s * self.y, s * self.x + c * self.y)
+        self.rotated_by(libm::sinf(theta), libm::cosf(theta))
+    }
+
+    /// The vector rotated counter-clockwise by the angle whose sine and cosine are `sin` and
+    /// `cos` (for rotating many points by one angle without its trigonometry each time).
+    pub fn rotated_by(self, sin: f32, cos: f32) -> Point2 {
+        Point2::new(cos * self.x - sin * self.y, sin * self.x + cos * self.y)
     }
 }
 

@@ -405,11 +405,17 @@ fn park_heading<const W: usize, const H: usize>(
     current: f32,
 ) -> f32 {
     let reach = footprint.circumradius_m() + PARK_ROOM_M;
-    // Room for each candidate: the current heading first, then a half turn in equal steps.
-    let mut candidates = [(0.0f32, f32::MAX); PARK_HEADINGS + 1];
-    candidates[0].0 = current;
-    for (k, c) in candidates.iter_mut().enumerate().skip(1) {
-        c.0 = (k - 1) as f32 * core::f32::consts::PI / PARK_HEADINGS as f32;
+    // Each candidate's heading, the sine and cosine that take a world offset into the body's
+    // frame at that heading, and its room: the current heading first, then a half turn in
+    // equal steps.
+    let mut candidates = [(0.0f32, 0.0f32, 1.0f32, f32::MAX); PARK_HEADINGS + 1];
+    for (k, c) in candidates.iter_mut().enumerate() {
+        c.0 = if k == 0 {
+            current
+        } else {
+            (k - 1) as f32 * core::f32::consts::PI / PARK_HEADINGS as f32
+        };
+        (c.1, c.2) = (libm::sinf(-c.0), libm::cosf(-c.0));
     }
     grid.for_each_obstacle_near(at, reach, |p| {
         let d = p - at;
@@ -417,12 +423,10 @@ fn park_heading<const W: usize, const H: usize>(
             return;
         }
         for c in candidates.iter_mut() {
-            let (s, co) = (libm::sinf(c.0), libm::cosf(c.0));
-            let local = Point2::new(co * d.x + s * d.y, -s * d.x + co * d.y);
-            c.1 = c.1.min(footprint.distance_m(local));
+            c.3 = c.3.min(footprint.distance_m(d.rotated_by(c.1, c.2)));
         }
     });
-    let best = candidates.iter().map(|c| c.1).fold(f32::MIN, f32::max);
+    let best = candidates.iter().map(|c| c.3).fold(f32::MIN, f32::max);
     let enough = best.min(PARK_ROOM_M) - 0.01;
     // The footprint is symmetric under a half turn: measure each candidate's turn both ways.
     let turn = |h: f32| {
@@ -430,7 +434,7 @@ fn park_heading<const W: usize, const H: usize>(
         e.min(core::f32::consts::PI - e)
     };
     let mut choice = (current, f32::MAX);
-    for c in candidates.iter().filter(|c| c.1 >= enough) {
+    for c in candidates.iter().filter(|c| c.3 >= enough) {
         let t = turn(c.0);
         if t < choice.1 {
             choice = (c.0, t);

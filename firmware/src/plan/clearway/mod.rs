@@ -389,22 +389,9 @@ impl<const FW: usize, const FH: usize, const W: usize, const H: usize> Planner<F
         }
         let grid = maps.clearance;
         let here = pose.position;
-        if let Some(closer) = self.approach {
-            // The last centimetres to a stand-in, checked against the exact obstacle cells (the
-            // route's check answers per planning cell) and by the loop's safety check.
-            if here.distance(closer) > self.config.goal_tolerance_m
-                && grid.point_clearance(here, 1.0) >= self.config.pass_radius_m() - 0.005
-            {
-                return Decision::Drive {
-                    target: closer,
-                    returning: false,
-                };
-            }
-            self.approach = None;
-            self.done = true;
-        }
         if !self.done
             && !self.returning
+            && self.approach.is_none()
             && self.substitute.is_some()
             && here.distance(self.destination()) <= self.config.goal_tolerance_m
         {
@@ -419,16 +406,24 @@ impl<const FW: usize, const FH: usize, const W: usize, const H: usize> Planner<F
             }
             if let Some(at) = self.substitute {
                 let closer = self.closer_stand_in(grid, at);
-                if here.distance(at) <= self.config.goal_tolerance_m
-                    && closer.distance(at) > self.config.goal_tolerance_m
-                {
+                if closer.distance(at) > self.config.goal_tolerance_m {
                     self.approach = Some(closer);
-                    return Decision::Drive {
-                        target: closer,
-                        returning: false,
-                    };
                 }
             }
+        }
+        if let Some(closer) = self.approach {
+            // The last centimetres to a stand-in, checked against the exact obstacle cells (the
+            // route's check answers per planning cell) and by the loop's safety check.
+            if here.distance(closer) > self.config.goal_tolerance_m
+                && grid.point_clearance(here, 1.0) >= self.config.pass_radius_m() - 0.005
+            {
+                return Decision::Drive {
+                    target: closer,
+                    returning: false,
+                };
+            }
+            self.approach = None;
+            self.done = true;
         }
         if self.done || here.distance(self.destination()) <= self.config.goal_tolerance_m {
             self.done = true;
