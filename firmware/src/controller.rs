@@ -42,6 +42,7 @@ use crate::geometry::BodyVelocity;
 use crate::geometry::{Point2, Pose2, URG_MOUNT};
 use crate::map::clearance::CELL_FACTOR;
 use crate::map::{ClearanceGrid, GridGeometry, OccupancyGrid};
+use crate::nav::breadcrumbs::Breadcrumbs;
 use crate::nav::scan_guard::{GuardPoint, ScanGuard, MAX_GUARD_POINTS};
 use crate::nav::{NavConfig, NavMode, Navigator};
 use crate::plan::{Decision, MapView, Planner};
@@ -246,6 +247,12 @@ pub struct Controller<
     trail: heapless::Deque<Point2, TRAIL_LEN>,
     /// Backing out along the driven path: the point to reach, and until when to try.
     retreat: Option<(Point2, Instant)>,
+    /// The loop-erased driven path since the start: the way back when the map has none.
+    way_back: Breadcrumbs<WAY_BACK_CRUMBS>,
+    /// True while the robot retraces [`Self::way_back`] (the planner found no route back).
+    retracing: bool,
+    /// True once the escape count was restarted for the way back.
+    return_counted: bool,
 }
 
 /// Longest gap between taken wheel statuses before the robot stops.
@@ -277,6 +284,11 @@ pub const RETREAT_M: f32 = 0.5;
 const RETREAT_TOLERANCE_M: f32 = 0.05;
 /// Longest a retreat lasts.
 const RETREAT_TIMEOUT: Duration = Duration::from_millis(6000);
+/// Crumbs of the way back kept (4 kB: 77 m of loop-erased path at 0.15 m before it is thinned).
+pub const WAY_BACK_CRUMBS: usize = 512;
+/// Distance at which a crumb of the way back counts as reached, and the start as regained,
+/// metres (the planner's own goal tolerance).
+const WAY_BACK_TOLERANCE_M: f32 = 0.05;
 
 impl<'a, P: Planner> Controller<'a, P> {
     /// A controller for a mission to `goal`, using `maps` (already reset to the mission's grid
@@ -330,6 +342,9 @@ where
             progress_from: None,
             trail: heapless::Deque::new(),
             retreat: None,
+            way_back: Breadcrumbs::new(),
+            retracing: false,
+            return_counted: false,
         }
     }
 
@@ -420,8 +435,12 @@ where
                 self.phase = self.phase_for(&self.decision);
                 self.guard.current_into(&odometry, &mut self.returns);
                 let decision = self.motion_decision(now, &pose);
-                // A retreat's target is on the driven path, never where the robot is to stand.
-                let stop = if self.retreat.is_some() {
+                if decision == Decision::BackAtStart {
+                    self.phase = Phase::BackAtStart;
+                }
+                // A retreat's target is on the driven path, never where the robot is to stand;
+                // nor is a crumb of the way back.
+                let stop = if self.retreat.is_some() || self.retracing {
                     None
                 } else {
                     self.planner.stop_point()
@@ -435,7 +454,7 @@ where
                     &self.maps.grid,
                     &self.returns,
                 );
-                self.watch_blocked(now, &pose);
+                self.watch_blocked(now, &pose, &decision);
                 self.base.command(now, v);
                 v
             }
@@ -507,8 +526,8 @@ where
     /// Tells the planner when the robot has been stuck behind the safety check for a while, or
     /// has made no progress (creeping back and forth) for [`PROGRESS_WINDOW`]; counts both
     /// towards giving up at one spot.
-    fn watch_blocked(&mut self, now: Instant, pose: &Pose2) {
-        let target = match self.decision {
+    fn watch_blocked(&mut self, now: Instant, pose: &Pose2, decision: &Decision) {
+        let target = match *decision {
             Decision::Drive { target, .. } => target,
             _ => {
                 self.blocked_since = None;
@@ -565,7 +584,37 @@ where
             }
             let _ = self.trail.push_back(here);
         }
-        self.decision
+        self.way_back.record(here);
+        self.retracing = false;
+        if !self.planner.impossible_declared() {
+            return self.decision;
+        }
+        if !self.return_counted {
+            // The way back is a new attempt: escapes spent seeking do not count against it.
+            self.return_counted = true;
+            self.stuck_at = None;
+        }
+        if !matches!(self.decision, Decision::Hold) {
+            return self.decision;
+        }
+        // The planner has no route back over the map (under noise it can close behind the
+        // robot); the driven path is known free, so retrace it.
+        match self.way_back.next_back(here, WAY_BACK_TOLERANCE_M) {
+            Some(target) => {
+                self.retracing = true;
+                Decision::Drive {
+                    target,
+                    returning: true,
+                }
+            }
+            None if self
+                .mission
+                .is_some_and(|(start, _)| start.distance(here) <= 2.0 * WAY_BACK_TOLERANCE_M) =>
+            {
+                Decision::BackAtStart
+            }
+            None => self.decision,
+        }
     }
 
     /// Starts backing out along the driven path (known free: the body was there) for
@@ -604,12 +653,14 @@ where
     /// goal, as the GPS gives it, lies where the robot cannot go), otherwise stuck.
     fn given_up(&self) -> Option<Phase> {
         let (spot, n) = self.stuck_at?;
-        if n < MAX_ESCAPES || self.planner.impossible_declared() {
+        if n < MAX_ESCAPES {
             return None;
         }
-        let near = self
-            .mission
-            .is_some_and(|(_, goal)| spot.distance(goal) <= self.planner.goal_uncertainty_m());
+        // Wedged on the way back is wedged, wherever the goal is.
+        let near = !self.planner.impossible_declared()
+            && self
+                .mission
+                .is_some_and(|(_, goal)| spot.distance(goal) <= self.planner.goal_uncertainty_m());
         Some(if near { Phase::NearGoal } else { Phase::Stuck })
     }
 

@@ -220,7 +220,8 @@ pub enum Outcome {
     /// The given goal is out of reach: the robot stands at the reachable point nearest to it
     /// within the goal's uncertainty (`near_goal_distance_m` says how far from the given goal).
     NearGoal,
-    /// The firmware gave up after failing to get out of one spot (`Phase::Stuck`).
+    /// The firmware gave up after failing to get out of one spot (`Phase::Stuck`) before any
+    /// verdict (wedged on the way back after one, the outcome is [`Outcome::Impossible`]).
     Stuck,
 }
 
@@ -785,7 +786,13 @@ where
                 break;
             }
             Phase::Stuck => {
-                result.outcome = Outcome::Stuck;
+                // Wedged on the way back after the verdict: the verdict is the outcome, as when
+                // time runs out on the way back (`returned_to_start` stays false).
+                result.outcome = if controller.planner().impossible_declared() {
+                    Outcome::Impossible
+                } else {
+                    Outcome::Stuck
+                };
                 break;
             }
             Phase::Fault(_) => {

@@ -230,3 +230,22 @@ fn harsh_noise_never_leads_to_contact() {
         assert_ne!(r.outcome, Outcome::Timeout, "{w} seed {seed}");
     }
 }
+
+#[test]
+fn a_way_back_that_stays_closed_ends_the_mission_instead_of_waiting_for_the_time_cap() {
+    // Harsh noise, seed 1: the GPS puts this walled-in goal 12 m off; the robot declares it
+    // impossible, and spurious returns then close the doorway it came through in the map. It
+    // used to stand idle in `Returning` until the time cap (400 s here); now it retraces its
+    // driven path, and when that is wedged too it stops for good after a bounded number of
+    // escapes, keeping the verdict.
+    let r = mission(
+        "generated/office-walled-1.toml",
+        PlannerKind::Clearway,
+        NoiseModel::Harsh,
+        1,
+    );
+    assert_eq!(r.collisions, 0);
+    assert_eq!(r.outcome, Outcome::Impossible);
+    assert!(!r.returned_to_start);
+    assert!(r.sim_time_s < 200.0, "ended at {} s", r.sim_time_s);
+}

@@ -11,6 +11,7 @@
 //! command is checked by [`safety`] against the known obstacles: the footprint swept over the
 //! stopping distance must stay clear, otherwise the command is scaled down, down to a stop.
 
+pub mod breadcrumbs;
 pub mod safety;
 pub mod scan_guard;
 
