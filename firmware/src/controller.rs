@@ -453,6 +453,7 @@ where
                     &self.maps.clearance,
                     &self.maps.grid,
                     &self.returns,
+                    self.guard.seen_through(&odometry, &URG_MOUNT).as_ref(),
                 );
                 self.watch_blocked(now, &pose, &decision);
                 self.base.command(now, v);
@@ -510,9 +511,14 @@ where
             .correct_with_scan(&self.matcher, &self.maps.grid, &URG_MOUNT, scan.rays());
         let pose = self.estimator.pose().unwrap_or(pose);
         let sensor = pose.compose(&URG_MOUNT);
-        self.maps
-            .grid
-            .integrate_scan(&sensor, scan.rays(), self.config.free_range_m);
+        // The map takes only the returns the guard confirmed (or could not check): a lone spurious
+        // short return is neither an obstacle nor the end of seen-free space.
+        let guard = &self.guard;
+        self.maps.grid.integrate_scan(
+            &sensor,
+            scan.rays().filter(|r| guard.is_confirmed(r.beam)),
+            self.config.free_range_m,
+        );
         self.maps.clearance.apply_changes(&self.maps.grid);
         let view = MapView {
             grid: &self.maps.grid,

@@ -88,7 +88,8 @@ proptest! {
         let (_grid, clearance) = maps();
         let c = NavConfig::default();
         let v = BodyVelocity { vx_m_s: vx, vy_m_s: vy, omega_rad_s: w };
-        let safe = make_safe(&clearance, &pose, v, &c, &returns);
+        let through = guard.seen_through(&pose, &URG_MOUNT);
+        let safe = make_safe(&clearance, &pose, v, &c, &returns, through.as_ref());
         for g in returns.iter() {
             let before = outside_body(g.position);
             if before < 0.0 {
@@ -137,7 +138,16 @@ fn a_map_shifted_by_30_cm_does_not_let_the_robot_touch() {
             }
             let mut returns: heapless::Vec<GuardPoint, MAX_GUARD_POINTS> = heapless::Vec::new();
             guard.current_into(&pose, &mut returns);
-            let v = nav.update(t, &drive, &pose, &clearance, &AllSeen, &returns);
+            let through = guard.seen_through(&pose, &URG_MOUNT);
+            let v = nav.update(
+                t,
+                &drive,
+                &pose,
+                &clearance,
+                &AllSeen,
+                &returns,
+                through.as_ref(),
+            );
             // The true robot follows the command exactly for one 10 ms cycle.
             let dt = 0.01;
             let (s, c) = pose.theta.sin_cos();
@@ -154,5 +164,52 @@ fn a_map_shifted_by_30_cm_does_not_let_the_robot_touch() {
         }
         // It did drive up to the wall, and stopped short of it.
         assert!(nearest < 0.2, "never came near: {nearest}");
+    });
+}
+
+#[test]
+fn a_map_cell_the_newest_scan_sees_past_does_not_stop_the_robot_and_one_it_cannot_see_does() {
+    big_stack(|| {
+        // A phantom in the map 0.45 m ahead (what a spurious return leaves), and the true world:
+        // a wall 2.5 m ahead, which the scan sees straight through the phantom's place.
+        let phantom = [Aabb::new(0.45, -0.05, 0.5, 0.05)];
+        let wall = [Aabb::new(2.5, -3.0, 2.6, 3.0)];
+        let (mut grid, mut clearance) = maps();
+        let pose = Pose2::new(0.0, 0.0, 0.0);
+        observe(&mut grid, &mut clearance, &phantom, &pose);
+        let mut guard = ScanGuard::new();
+        guard.update(scan(&wall, &pose).into_iter(), &URG_MOUNT, pose);
+        let mut returns: heapless::Vec<GuardPoint, MAX_GUARD_POINTS> = heapless::Vec::new();
+        guard.current_into(&pose, &mut returns);
+        let c = NavConfig::default();
+        let v = BodyVelocity {
+            vx_m_s: 0.5,
+            vy_m_s: 0.0,
+            omega_rad_s: 0.0,
+        };
+        // The map alone stops the robot short of the phantom.
+        assert!(make_safe(&clearance, &pose, v, &c, &returns, None).vx_m_s < 0.5);
+        // With the scan's evidence the phantom is seen past: full speed.
+        let through = guard.seen_through(&pose, &URG_MOUNT);
+        assert_eq!(
+            make_safe(&clearance, &pose, v, &c, &returns, through.as_ref()),
+            v
+        );
+        // Backing up towards a phantom behind the robot, in the URG's blind sector, the map
+        // still holds: the scan cannot see there.
+        let behind = [Aabb::new(-0.5, -0.05, -0.45, 0.05)];
+        let (mut grid, mut clearance) = maps();
+        observe(
+            &mut grid,
+            &mut clearance,
+            &behind,
+            &Pose2::new(-1.2, 0.0, 0.0),
+        );
+        let back = BodyVelocity {
+            vx_m_s: -0.5,
+            vy_m_s: 0.0,
+            omega_rad_s: 0.0,
+        };
+        assert!(make_safe(&clearance, &pose, back, &c, &returns, through.as_ref()).vx_m_s > -0.5);
     });
 }

@@ -232,12 +232,13 @@ fn harsh_noise_never_leads_to_contact() {
 }
 
 #[test]
-fn a_way_back_that_stays_closed_ends_the_mission_instead_of_waiting_for_the_time_cap() {
-    // Harsh noise, seed 1: the GPS puts this walled-in goal 12 m off; the robot declares it
-    // impossible, and spurious returns then close the doorway it came through in the map. It
-    // used to stand idle in `Returning` until the time cap (400 s here); now it retraces its
-    // driven path, and when that is wedged too it stops for good after a bounded number of
-    // escapes, keeping the verdict.
+fn harsh_noise_a_walled_in_goal_is_declared_and_the_robot_gets_home() {
+    // Harsh noise, seed 1: the GPS puts this walled-in goal 12 m off, and 1 % of the URG's steps
+    // are spurious short returns. They used to enter the map as phantom cells that closed the
+    // doorway behind the robot: it declared the goal impossible and then stood idle in
+    // `Returning` until the time cap (400 s here). Now the map takes only confirmed returns, the
+    // safety check lets the newest scan overrule map cells it sees past, and where the planner
+    // still finds no way back the robot retraces its driven path.
     let r = mission(
         "generated/office-walled-1.toml",
         PlannerKind::Clearway,
@@ -246,6 +247,5 @@ fn a_way_back_that_stays_closed_ends_the_mission_instead_of_waiting_for_the_time
     );
     assert_eq!(r.collisions, 0);
     assert_eq!(r.outcome, Outcome::Impossible);
-    assert!(!r.returned_to_start);
-    assert!(r.sim_time_s < 200.0, "ended at {} s", r.sim_time_s);
+    assert!(r.returned_to_start, "ended at {} s", r.sim_time_s);
 }

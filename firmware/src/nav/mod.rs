@@ -19,7 +19,7 @@ use crate::geometry::{wrap_angle, BodyVelocity, Footprint, Point2, Pose2};
 use crate::map::ClearanceGrid;
 use crate::plan::Decision;
 use crate::time::Instant;
-use scan_guard::GuardPoint;
+use scan_guard::{GuardPoint, SeenThrough};
 
 /// How long a back-off lasts once the robot is wedged, milliseconds.
 const ESCAPE_MS: u64 = 600;
@@ -170,8 +170,9 @@ impl Navigator {
         self.aligned = false;
     }
 
-    /// The velocity to command at `now` for `decision`, given the pose estimate, the map and the
-    /// newest scan's returns in the robot frame now (`scan`, from [`scan_guard::ScanGuard`]).
+    /// The velocity to command at `now` for `decision`, given the pose estimate, the map, the
+    /// newest scan's returns in the robot frame now (`scan`, from [`scan_guard::ScanGuard`]) and
+    /// where that scan saw past the map's cells (`through`: those are left out of the check).
     #[allow(clippy::too_many_arguments)]
     pub fn update<const W: usize, const H: usize>(
         &mut self,
@@ -181,6 +182,7 @@ impl Navigator {
         grid: &ClearanceGrid<W, H>,
         seen: &impl safety::SeenMap,
         scan: &[GuardPoint],
+        through: Option<&SeenThrough<'_>>,
     ) -> BodyVelocity {
         let dt = self
             .last_time
@@ -215,14 +217,20 @@ impl Navigator {
             Some(t) => self.towards(t, pose, park),
         };
         let limited = self.limit(wanted, dt);
-        let mut safe = safety::make_safe(grid, pose, limited, &self.config, scan);
+        let mut safe = safety::make_safe(grid, pose, limited, &self.config, scan, through);
         if self.mode == NavMode::Omni && self.motion == Motion::Turning && safe.omega_rad_s == 0.0 {
             // No room to turn here: an omni base can still translate towards the target without
             // turning (typically backing out of a tight spot), if that sweep is clear.
             if let Some(t) = target {
                 let sideways = self.translate_only(t, pose);
-                let alt =
-                    safety::make_safe(grid, pose, self.limit(sideways, dt), &self.config, scan);
+                let alt = safety::make_safe(
+                    grid,
+                    pose,
+                    self.limit(sideways, dt),
+                    &self.config,
+                    scan,
+                    through,
+                );
                 if alt.vx_m_s != 0.0 || alt.vy_m_s != 0.0 {
                     self.motion = Motion::Driving;
                     safe = alt;
@@ -250,15 +258,20 @@ impl Navigator {
         if let Some(until) = self.escape_until {
             if now >= until {
                 self.escape_until = None;
-            } else if let Some(dir) =
-                safety::escape_direction(grid, pose, ESCAPE_REACH_M, scan, &self.config.footprint)
-            {
+            } else if let Some(dir) = safety::escape_direction(
+                grid,
+                pose,
+                ESCAPE_REACH_M,
+                scan,
+                through,
+                &self.config.footprint,
+            ) {
                 let back = BodyVelocity {
                     vx_m_s: dir.x * ESCAPE_SPEED_M_S,
                     vy_m_s: dir.y * ESCAPE_SPEED_M_S,
                     omega_rad_s: 0.0,
                 };
-                let alt = safety::make_safe(grid, pose, back, &self.config, scan);
+                let alt = safety::make_safe(grid, pose, back, &self.config, scan, through);
                 let alt = safety::no_blind_reversing(seen, pose, alt, &self.config);
                 if alt != BodyVelocity::default() {
                     self.motion = Motion::Escaping;
@@ -486,7 +499,7 @@ mod tests {
         let pose = Pose2::new(0.0, 0.0, 0.0);
         let d = drive(Point2::new(0.0, 1.0));
         let mut t = Instant::ZERO;
-        let v = nav.update(t, &d, &pose, &grid, &safety::AllSeen, &[]);
+        let v = nav.update(t, &d, &pose, &grid, &safety::AllSeen, &[], None);
         assert_eq!(nav.motion(), Motion::Turning);
         assert_eq!((v.vx_m_s, v.vy_m_s), (0.0, 0.0));
         // Aligned: it translates, without rotating.
@@ -494,7 +507,7 @@ mod tests {
         nav.halt(t);
         for _ in 0..20 {
             t += crate::time::Duration::from_millis(10);
-            let v = nav.update(t, &d, &pose, &grid, &safety::AllSeen, &[]);
+            let v = nav.update(t, &d, &pose, &grid, &safety::AllSeen, &[], None);
             assert_eq!(v.omega_rad_s, 0.0);
         }
         assert_eq!(nav.motion(), Motion::Driving);
@@ -510,10 +523,10 @@ mod tests {
         let d = drive(Point2::new(2.0, 0.0));
         let mut t = Instant::ZERO;
         let mut prev = 0.0f32;
-        nav.update(t, &d, &pose, &grid, &safety::AllSeen, &[]);
+        nav.update(t, &d, &pose, &grid, &safety::AllSeen, &[], None);
         for _ in 0..300 {
             t += crate::time::Duration::from_millis(10);
-            let v = nav.update(t, &d, &pose, &grid, &safety::AllSeen, &[]);
+            let v = nav.update(t, &d, &pose, &grid, &safety::AllSeen, &[], None);
             assert!(v.vx_m_s - prev <= config.max_accel_m_s2 * 0.01 + 1e-5);
             assert!(v.vx_m_s <= config.max_speed_m_s + 1e-5);
             prev = v.vx_m_s;
@@ -571,7 +584,7 @@ mod tests {
             let mut v = BodyVelocity::default();
             for _ in 0..30 {
                 t += crate::time::Duration::from_millis(10);
-                v = nav.update(t, &d, &pose, &grid, &safety::AllSeen, &[]);
+                v = nav.update(t, &d, &pose, &grid, &safety::AllSeen, &[], None);
             }
             v.omega_rad_s
         };
@@ -603,7 +616,7 @@ mod tests {
         let mut t = Instant::ZERO;
         for _ in 0..100 {
             t += crate::time::Duration::from_millis(10);
-            let v = nav.update(t, &d, &pose, &grid, &safety::AllSeen, &[]);
+            let v = nav.update(t, &d, &pose, &grid, &safety::AllSeen, &[], None);
             // Whatever it commands, the stopping distance must end before the wall.
             let stop = v.vx_m_s * v.vx_m_s / (2.0 * NavConfig::default().max_accel_m_s2);
             assert!(0.29 + stop < 0.45, "v {} would hit", v.vx_m_s);

@@ -7,7 +7,10 @@
 //! - the newest scan's confirmed returns in the robot frame ([`super::scan_guard`]): they do not
 //!   depend on the map or the pose estimate, so a drifted estimate cannot let the robot into
 //!   anything the laser sees;
-//! - the map's occupied cells near the robot, for the URG's blind sector behind it.
+//! - the map's occupied cells near the robot, for the URG's blind sector behind it. Inside the
+//!   field of view a cell the newest scan saw past ([`SeenThrough`]) is left out: the scan is
+//!   the truth about now there, and a phantom cell (a spurious return, a cell the pose error
+//!   moved off its obstacle) must not wedge the robot.
 //!
 //! If a point lies in the sweep, the command is scaled down until it is clear (first as a whole,
 //! then rotation or translation alone), down to a stop. A point already within the margin may not
@@ -16,7 +19,7 @@
 //! than the buffer holds, the rest are checked by walking the map again for each candidate, never
 //! skipped.
 
-use super::scan_guard::GuardPoint;
+use super::scan_guard::{GuardPoint, SeenThrough};
 use super::NavConfig;
 use crate::geometry::{BodyVelocity, Footprint, Point2, Pose2};
 use crate::map::ClearanceGrid;
@@ -34,12 +37,14 @@ const SCALES: [f32; 5] = [1.0, 0.7, 0.5, 0.3, 0.15];
 
 /// Returns `v` scaled down as far as needed for its stopping sweep to stay clear of the map's
 /// obstacles and of the newest scan's returns `scan` (robot frame, now), see the module docs.
+/// Map cells the newest scan saw past (`through`) are left out.
 pub fn make_safe<const W: usize, const H: usize>(
     grid: &ClearanceGrid<W, H>,
     pose: &Pose2,
     v: BodyVelocity,
     config: &NavConfig,
     scan: &[GuardPoint],
+    through: Option<&SeenThrough<'_>>,
 ) -> BodyVelocity {
     let speed = Point2::new(v.vx_m_s, v.vy_m_s).norm();
     let reach = config.footprint.circumradius_m()
@@ -47,7 +52,7 @@ pub fn make_safe<const W: usize, const H: usize>(
         + stopping_distance(speed, config)
         + 2.0 * grid.fine_resolution_m();
     let mut near: heapless::Vec<Point2, MAX_NEAR> = heapless::Vec::new();
-    let overflowed = collect_near(grid, pose, reach, &mut near);
+    let overflowed = collect_near(grid, pose, reach, through, &mut near);
     let scan_reach = |g: &GuardPoint| g.position.norm() <= reach + g.want_m;
     if near.is_empty() && !overflowed && !scan.iter().any(scan_reach) {
         return v;
@@ -76,7 +81,7 @@ pub fn make_safe<const W: usize, const H: usize>(
             .iter()
             .all(|g| sweep.keeps_clear(g.position, g.want_m.max(config.safety_margin_m)))
             && near.iter().all(|&p| sweep.keeps_clear(p, want))
-            && (!overflowed || map_stays_clear(grid, pose, reach, &sweep, want));
+            && (!overflowed || map_stays_clear(grid, pose, reach, through, &sweep, want));
         if clear {
             return cand;
         }
@@ -90,6 +95,7 @@ fn map_stays_clear<const W: usize, const H: usize>(
     grid: &ClearanceGrid<W, H>,
     pose: &Pose2,
     reach: f32,
+    through: Option<&SeenThrough<'_>>,
     sweep: &Sweep,
     want: f32,
 ) -> bool {
@@ -97,7 +103,7 @@ fn map_stays_clear<const W: usize, const H: usize>(
     grid.for_each_obstacle_near(pose.position, reach, |centre| {
         if clear {
             let p = pose.inverse_transform(centre);
-            clear = p.norm() > reach || sweep.keeps_clear(p, want);
+            clear = p.norm() > reach || seen_past(through, p) || sweep.keeps_clear(p, want);
         }
     });
     clear
@@ -111,10 +117,17 @@ pub fn escape_direction<const W: usize, const H: usize>(
     pose: &Pose2,
     reach_m: f32,
     scan: &[GuardPoint],
+    through: Option<&SeenThrough<'_>>,
     footprint: &Footprint,
 ) -> Option<Point2> {
     let mut near: heapless::Vec<Point2, MAX_NEAR> = heapless::Vec::new();
-    collect_near(grid, pose, footprint.circumradius_m() + reach_m, &mut near);
+    collect_near(
+        grid,
+        pose,
+        footprint.circumradius_m() + reach_m,
+        through,
+        &mut near,
+    );
     // Push away from every close point, the closest the hardest.
     let mut push = Point2::default();
     for p in near.iter().copied().chain(scan.iter().map(|g| g.position)) {
@@ -331,6 +344,7 @@ fn collect_near<const W: usize, const H: usize, const N: usize>(
     grid: &ClearanceGrid<W, H>,
     pose: &Pose2,
     reach: f32,
+    through: Option<&SeenThrough<'_>>,
     out: &mut heapless::Vec<Point2, N>,
 ) -> bool {
     // Nothing within the clearance: nothing to collect (clearance is exact up to its cap).
@@ -340,11 +354,17 @@ fn collect_near<const W: usize, const H: usize, const N: usize>(
     let mut full = false;
     grid.for_each_obstacle_near(pose.position, reach, |centre| {
         let p = pose.inverse_transform(centre);
-        if !full && p.norm() <= reach && out.push(p).is_err() {
+        if !full && p.norm() <= reach && !seen_past(through, p) && out.push(p).is_err() {
             full = true;
         }
     });
     full
+}
+
+/// True if the newest scan saw past robot-frame point `p` (inside the field of view, where the
+/// scan is the truth about now: see [`SeenThrough`]).
+fn seen_past(through: Option<&SeenThrough<'_>>, p: Point2) -> bool {
+    through.is_some_and(|t| t.sees_past(p))
 }
 
 #[cfg(test)]

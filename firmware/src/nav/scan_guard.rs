@@ -24,7 +24,7 @@
 //! and is not held against the robot. A real obstacle is confirmed at once by its neighbouring
 //! beams, or one scan (100 ms) later when it is so thin that one beam alone sees it.
 
-use crate::drivers::urg::range_error_bound_m;
+use crate::drivers::urg::{range_error_bound_m, STEP_RAD};
 use crate::geometry::ScanRay;
 use crate::geometry::{Point2, Pose2};
 
@@ -90,6 +90,60 @@ pub struct ScanGuard {
     memory: heapless::Vec<MemoryPoint, MAX_MEMORY>,
     /// Odometry travel up to the newest scan, metres.
     travel_m: f32,
+    /// How far each beam of the newest scan (by beam index) is known free, metres: its measured
+    /// range, or 0 for no return or an error code (nothing is known free along it).
+    through: heapless::Vec<f32, MAX_RETURNS>,
+    /// Bearing of beam 0 of the newest scan, scanner frame, radians.
+    bearing0_rad: f32,
+    /// Beams of the newest scan (by beam index) whose return was near enough to be checked and
+    /// was not confirmed: a bit per beam.
+    lone: [u32; LONE_WORDS],
+}
+
+/// Words of the lone-return bit set.
+const LONE_WORDS: usize = MAX_RETURNS.div_ceil(32);
+
+/// Allowance beyond a point for the beams' and the point's own extent, metres: a map cell's
+/// half-diagonal at the coarsest grid (2.3 cm cells) plus the pose allowance.
+const THROUGH_ALLOWANCE_M: f32 = 0.02;
+/// Beams either side of a point's bearing that must all see past it.
+const THROUGH_BEAMS: usize = 1;
+
+/// The newest scan as evidence of free space, for the map-based part of the safety check: inside
+/// the field of view, a map cell the scan's beams pass beyond is not there now (a phantom from a
+/// spurious return, or a cell the pose error has shifted off its obstacle, which the scan's own
+/// returns then hold against the robot instead). Built by [`ScanGuard::seen_through`].
+#[derive(Debug, Clone, Copy)]
+pub struct SeenThrough<'a> {
+    through: &'a [f32],
+    bearing0_rad: f32,
+    /// The scanner's pose in the robot frame now (moved by the odometry since the scan).
+    sensor: Pose2,
+}
+
+impl SeenThrough<'_> {
+    /// True if the newest scan saw past robot-frame point `p` (metres): `p` lies in the field of
+    /// view, and the beam at its bearing and [`THROUGH_BEAMS`] either side all measured a return
+    /// farther than `p` by more than their range error bound plus [`THROUGH_ALLOWANCE_M`]. A
+    /// missing return (no echo, an error code, a dropped step) never counts as seeing past.
+    pub fn sees_past(&self, p: Point2) -> bool {
+        let q = self.sensor.inverse_transform(p);
+        let r = q.norm();
+        let bearing = q.angle();
+        if !(r >= FOV_RANGE_M.0 && r <= FOV_RANGE_M.1 && bearing.abs() <= FOV_HALF_RAD) {
+            return false;
+        }
+        let k = libm::roundf((bearing - self.bearing0_rad) / STEP_RAD);
+        if !k.is_finite() || k < THROUGH_BEAMS as f32 {
+            return false;
+        }
+        let k = k as usize;
+        (k - THROUGH_BEAMS..=k + THROUGH_BEAMS).all(|j| {
+            self.through
+                .get(j)
+                .is_some_and(|&m| m > r + range_error_bound_m(m) + THROUGH_ALLOWANCE_M)
+        })
+    }
 }
 
 impl Default for ScanGuard {
@@ -108,6 +162,9 @@ impl ScanGuard {
             odometry_at_scan: None,
             memory: heapless::Vec::new(),
             travel_m: 0.0,
+            through: heapless::Vec::new(),
+            bearing0_rad: 0.0,
+            lone: [0; LONE_WORDS],
         }
     }
 
@@ -117,6 +174,8 @@ impl ScanGuard {
         self.previous.clear();
         self.odometry_at_scan = None;
         self.memory.clear();
+        self.through.clear();
+        self.lone = [0; LONE_WORDS];
     }
 
     /// Takes a new scan: `rays` in the scanner frame (the scanner sits at `mount` in the robot
@@ -124,7 +183,22 @@ impl ScanGuard {
     pub fn update(&mut self, rays: impl Iterator<Item = ScanRay>, mount: &Pose2, odometry: Pose2) {
         // Returns of this scan in beam order, robot frame, with their range (None: no return).
         let mut now: heapless::Vec<Option<(Point2, f32)>, MAX_RETURNS> = heapless::Vec::new();
+        let mut beams: heapless::Vec<u16, MAX_RETURNS> = heapless::Vec::new();
+        self.through.clear();
+        self.lone = [0; LONE_WORDS];
+        let mut first = true;
         for ray in rays {
+            if first {
+                first = false;
+                self.bearing0_rad = ray.bearing_rad - f32::from(ray.beam) * STEP_RAD;
+            }
+            let beam = usize::from(ray.beam);
+            while self.through.len() <= beam && self.through.push(0.0).is_ok() {}
+            if let (Some(slot), Some(r)) = (self.through.get_mut(beam), ray.range_m) {
+                if r.is_finite() && r > 0.0 {
+                    *slot = r;
+                }
+            }
             let entry = ray
                 .range_m
                 .filter(|r| r.is_finite() && *r > 0.0 && *r <= KEEP_RANGE_M)
@@ -135,7 +209,7 @@ impl ScanGuard {
                     );
                     (mount.transform(local), r)
                 });
-            if now.push(entry).is_err() {
+            if now.push(entry).is_err() || beams.push(ray.beam).is_err() {
                 break;
             }
         }
@@ -175,6 +249,10 @@ impl ScanGuard {
                     position: p,
                     want_m: range_error_bound_m(range) + EXTRA_MARGIN_M,
                 });
+            } else if let Some(&b) = beams.get(i) {
+                if let Some(w) = self.lone.get_mut(usize::from(b) / 32) {
+                    *w |= 1 << (b % 32);
+                }
             }
         }
         self.previous.clear();
@@ -257,6 +335,26 @@ impl ScanGuard {
                 want_m: m.want_m + DRIFT_PER_M * (travel_now - m.travel_m).max(0.0),
             });
         }
+    }
+
+    /// The newest scan as evidence of free space, seen from the robot at odometry pose
+    /// `odometry_now`, the scanner mounted at `mount`; `None` before a scan.
+    pub fn seen_through(&self, odometry_now: &Pose2, mount: &Pose2) -> Option<SeenThrough<'_>> {
+        let shift = relative(odometry_now, &self.odometry_at_scan?)?;
+        Some(SeenThrough {
+            through: &self.through,
+            bearing0_rad: self.bearing0_rad,
+            sensor: shift.compose(mount),
+        })
+    }
+
+    /// False if beam `beam` of the newest scan returned within reach of the confirmation check
+    /// and nothing confirmed it: a spurious short return, which the map should not take either
+    /// (it would leave a phantom cell that only a later beam crossing that very cell removes).
+    pub fn is_confirmed(&self, beam: u16) -> bool {
+        self.lone
+            .get(usize::from(beam) / 32)
+            .is_none_or(|w| w & (1 << (beam % 32)) == 0)
     }
 
     /// Returns remembered out of view.
@@ -380,5 +478,86 @@ mod memory_tests {
         assert!(near < 0.01, "{out:?}");
         // Its allowance grew with the driving.
         assert!(out.iter().all(|p| p.want_m > 0.035));
+    }
+}
+
+#[cfg(test)]
+mod through_tests {
+    use super::*;
+
+    /// A full-arc scan (beams 0..=681 from −120°) of a wall across the scanner's x axis at `wall_m`,
+    /// with beam `gap` reading no return; the scanner is the robot (no mount offset).
+    fn wall_scan(wall_m: f32, gap: Option<u16>) -> impl Iterator<Item = ScanRay> + Clone {
+        let b0 = -120.0f32.to_radians();
+        (0..=681u16).map(move |beam| {
+            let bearing = b0 + f32::from(beam) * STEP_RAD;
+            let c = libm::cosf(bearing);
+            let range_m = (c > 0.05 && Some(beam) != gap).then(|| (wall_m / c).min(4.0));
+            ScanRay {
+                beam,
+                bearing_rad: bearing,
+                range_m,
+            }
+        })
+    }
+
+    #[test]
+    fn a_point_in_front_of_the_wall_is_seen_past_and_one_behind_it_or_out_of_view_is_not() {
+        let mut g = ScanGuard::new();
+        let mount = Pose2::default();
+        g.update(wall_scan(2.0, None), &mount, Pose2::default());
+        let t = g.seen_through(&Pose2::default(), &mount).unwrap();
+        assert!(t.sees_past(Point2::new(1.0, 0.0)));
+        assert!(t.sees_past(Point2::new(1.5, 0.4)));
+        // Within the wall's range error bound (3 % of 2 m) plus the allowance: not past.
+        assert!(!t.sees_past(Point2::new(1.95, 0.0)));
+        assert!(!t.sees_past(Point2::new(2.3, 0.0)));
+        // Behind the scanner: the blind sector says nothing.
+        assert!(!t.sees_past(Point2::new(-0.5, 0.0)));
+        // After driving 1.2 m towards the wall the same scan, moved by the odometry, still
+        // puts the wall 2 m from where the robot was: 0.5 m ahead is short of it, 1 m is not.
+        let moved = g.seen_through(&Pose2::new(1.2, 0.0, 0.0), &mount).unwrap();
+        assert!(moved.sees_past(Point2::new(0.5, 0.0)));
+        assert!(!moved.sees_past(Point2::new(1.0, 0.0)));
+    }
+
+    #[test]
+    fn a_missing_return_never_counts_as_seeing_past() {
+        let mut g = ScanGuard::new();
+        let mount = Pose2::default();
+        // Beam 340 (straight ahead is 120°/STEP ≈ 341.3) reads nothing: a dropped step.
+        g.update(wall_scan(2.0, Some(341)), &mount, Pose2::default());
+        let t = g.seen_through(&Pose2::default(), &mount).unwrap();
+        let ahead = |beam: u16| {
+            let b = -120.0f32.to_radians() + f32::from(beam) * STEP_RAD;
+            Point2::new(libm::cosf(b), libm::sinf(b))
+        };
+        assert!(!t.sees_past(ahead(341)));
+        assert!(!t.sees_past(ahead(342)));
+        assert!(t.sees_past(ahead(345)));
+        // Without any scan there is no evidence at all.
+        assert!(ScanGuard::new()
+            .seen_through(&Pose2::default(), &mount)
+            .is_none());
+    }
+
+    #[test]
+    fn a_lone_short_return_is_not_confirmed_for_the_map_and_the_wall_is() {
+        let mut g = ScanGuard::new();
+        let mount = Pose2::default();
+        let spurious = 300u16;
+        let rays = wall_scan(2.0, None).map(move |mut r| {
+            if r.beam == spurious {
+                r.range_m = Some(0.6);
+            }
+            r
+        });
+        g.update(rays, &mount, Pose2::default());
+        assert!(!g.is_confirmed(spurious));
+        assert!(g.is_confirmed(spurious + 1));
+        assert!(g.is_confirmed(341));
+        // Returns beyond the guard's reach are not checked, and so not refused.
+        g.update(wall_scan(3.0, None), &mount, Pose2::default());
+        assert!((0..=681).all(|b| g.is_confirmed(b)));
     }
 }

@@ -58,7 +58,7 @@ pub fn scan(boxes: &[Aabb], pose: &Pose2) -> Vec<ScanRay> {
             let bearing = (step as f32 - 384.0) * 2.0 * core::f32::consts::PI / 1024.0;
             let r = raycast(boxes, sensor.position, sensor.theta + bearing, 5.6);
             ScanRay {
-                beam: 0,
+                beam: (step - 44) as u16,
                 bearing_rad: bearing,
                 range_m: r,
             }
