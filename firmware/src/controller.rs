@@ -249,8 +249,6 @@ pub struct Controller<
     retreat: Option<(Point2, Instant)>,
     /// The loop-erased driven path since the start: the way back when the map has none.
     way_back: Breadcrumbs<WAY_BACK_CRUMBS>,
-    /// True while the robot retraces [`Self::way_back`] (the planner found no route back).
-    retracing: bool,
     /// True once the escape count was restarted for the way back.
     return_counted: bool,
 }
@@ -343,7 +341,6 @@ where
             trail: heapless::Deque::new(),
             retreat: None,
             way_back: Breadcrumbs::new(),
-            retracing: false,
             return_counted: false,
         }
     }
@@ -438,12 +435,12 @@ where
                 if decision == Decision::BackAtStart {
                     self.phase = Phase::BackAtStart;
                 }
-                // A retreat's target is on the driven path, never where the robot is to stand;
-                // nor is a crumb of the way back.
-                let stop = if self.retreat.is_some() || self.retracing {
-                    None
-                } else {
+                // A target the planner did not choose (a retreat along the trail, a crumb of the
+                // way back) is on the driven path, never where the robot is to stand.
+                let stop = if decision == self.decision {
                     self.planner.stop_point()
+                } else {
+                    None
                 };
                 self.nav.set_stop_point(stop);
                 let v = self.nav.update(
@@ -591,7 +588,6 @@ where
             let _ = self.trail.push_back(here);
         }
         self.way_back.record(here);
-        self.retracing = false;
         if !self.planner.impossible_declared() {
             return self.decision;
         }
@@ -606,13 +602,10 @@ where
         // The planner has no route back over the map (under noise it can close behind the
         // robot); the driven path is known free, so retrace it.
         match self.way_back.next_back(here, WAY_BACK_TOLERANCE_M) {
-            Some(target) => {
-                self.retracing = true;
-                Decision::Drive {
-                    target,
-                    returning: true,
-                }
-            }
+            Some(target) => Decision::Drive {
+                target,
+                returning: true,
+            },
             None if self
                 .mission
                 .is_some_and(|(start, _)| start.distance(here) <= 2.0 * WAY_BACK_TOLERANCE_M) =>

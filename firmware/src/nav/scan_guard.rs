@@ -181,9 +181,9 @@ impl ScanGuard {
     /// Takes a new scan: `rays` in the scanner frame (the scanner sits at `mount` in the robot
     /// frame), taken at odometry pose `odometry`.
     pub fn update(&mut self, rays: impl Iterator<Item = ScanRay>, mount: &Pose2, odometry: Pose2) {
-        // Returns of this scan in beam order, robot frame, with their range (None: no return).
-        let mut now: heapless::Vec<Option<(Point2, f32)>, MAX_RETURNS> = heapless::Vec::new();
-        let mut beams: heapless::Vec<u16, MAX_RETURNS> = heapless::Vec::new();
+        // Returns of this scan in beam order, robot frame, with their range and beam index (None:
+        // no return).
+        let mut now: heapless::Vec<Option<(Point2, f32, u16)>, MAX_RETURNS> = heapless::Vec::new();
         self.through.clear();
         self.lone = [0; LONE_WORDS];
         let mut first = true;
@@ -207,9 +207,9 @@ impl ScanGuard {
                         r * libm::cosf(ray.bearing_rad),
                         r * libm::sinf(ray.bearing_rad),
                     );
-                    (mount.transform(local), r)
+                    (mount.transform(local), r, ray.beam)
                 });
-            if now.push(entry).is_err() || beams.push(ray.beam).is_err() {
+            if now.push(entry).is_err() {
                 break;
             }
         }
@@ -227,12 +227,14 @@ impl ScanGuard {
         self.points.clear();
         let r2 = CONFIRM_RADIUS_M * CONFIRM_RADIUS_M;
         for (i, entry) in now.iter().enumerate() {
-            let Some((p, range)) = *entry else { continue };
+            let Some((p, range, beam)) = *entry else {
+                continue;
+            };
             let lo = i.saturating_sub(CONFIRM_BEAMS);
             let hi = (i + CONFIRM_BEAMS).min(now.len().saturating_sub(1));
             let by_neighbour = (lo..=hi).any(|j| {
                 j != i
-                    && now[j].is_some_and(|(q, _)| {
+                    && now[j].is_some_and(|(q, _, _)| {
                         let d = q - p;
                         d.dot(d) <= r2
                     })
@@ -249,14 +251,12 @@ impl ScanGuard {
                     position: p,
                     want_m: range_error_bound_m(range) + EXTRA_MARGIN_M,
                 });
-            } else if let Some(&b) = beams.get(i) {
-                if let Some(w) = self.lone.get_mut(usize::from(b) / 32) {
-                    *w |= 1 << (b % 32);
-                }
+            } else if let Some(w) = self.lone.get_mut(usize::from(beam) / 32) {
+                *w |= 1 << (beam % 32);
             }
         }
         self.previous.clear();
-        for (p, _) in now.iter().flatten() {
+        for (p, _, _) in now.iter().flatten() {
             let _ = self.previous.push(*p);
         }
         self.odometry_at_scan = Some(odometry);
