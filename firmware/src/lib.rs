@@ -25,3 +25,29 @@ pub mod map;
 pub mod nav;
 pub mod plan;
 pub mod time;
+
+/// Test-only allocation of the large fixed-size maps (13 MB and more, too big for a test
+/// thread's stack, where `Box::new(T::new(..))` builds them first).
+#[cfg(test)]
+pub(crate) mod test_alloc {
+    use std::boxed::Box;
+
+    /// A boxed all-zero value of `T`.
+    ///
+    /// Only for types documented as valid when all-zero (the grids and the planners, whose fields
+    /// are integers, floats, bools and arrays of them).
+    #[allow(unsafe_code)]
+    pub(crate) fn boxed_zeroed<T>() -> Box<T> {
+        let layout = std::alloc::Layout::new::<T>();
+        assert!(layout.size() > 0);
+        // SAFETY: non-zero-sized layout of T; callers only use types whose all-zero bit pattern
+        // is a valid value, so the zeroed allocation is a valid T the Box may own.
+        unsafe {
+            let ptr = std::alloc::alloc_zeroed(layout).cast::<T>();
+            if ptr.is_null() {
+                std::alloc::handle_alloc_error(layout);
+            }
+            Box::from_raw(ptr)
+        }
+    }
+}

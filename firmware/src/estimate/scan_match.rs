@@ -482,7 +482,7 @@ fn associate<const W: usize, const H: usize>(
             break;
         }
         let mut visit = |col: i32, r: i32| {
-            if grid.is_occupied_at(col, r) {
+            if grid.is_evidence_at(col, r) {
                 let (dc, dr) = ((col - pc) as f32, (r - pr) as f32);
                 let d2 = dc * dc + dr * dr;
                 if best.is_none_or(|(_, _, b)| d2 < b) {
@@ -524,7 +524,7 @@ fn associate<const W: usize, const H: usize>(
     let mut cells = 0;
     for r in br - fit_cells..=br + fit_cells {
         for col in bc - fit_cells..=bc + fit_cells {
-            let hits = grid.occupied_hits_at(col, r);
+            let hits = grid.evidence_hits_at(col, r);
             if hits == 0 {
                 continue;
             }
@@ -583,7 +583,7 @@ fn associate<const W: usize, const H: usize>(
             // Grid axes: the column grows east with x, the row grows south against y.
             let col = bc + libm::roundf(d.x) as i32;
             let row = br - libm::roundf(d.y) as i32;
-            strip[(u + MAX_BAND_CELLS) as usize] += f32::from(grid.occupied_hits_at(col, row));
+            strip[(u + MAX_BAND_CELLS) as usize] += f32::from(grid.evidence_hits_at(col, row));
         }
     }
     // Only the band q belongs to: outward from q until two empty lines in a row. The other face
@@ -641,10 +641,7 @@ mod tests {
 
     /// A box room 3 x 2 m with one pillar, as the grid would map it: every cell on its walls hit.
     fn room() -> Box<Grid> {
-        let mut g = Box::new(Grid::new(GridGeometry {
-            centre: Point2::new(0.0, 0.0),
-            resolution_m: 0.01,
-        }));
+        let mut g = crate::test_alloc::boxed_zeroed::<Grid>();
         g.reset(GridGeometry {
             centre: Point2::new(0.0, 0.0),
             resolution_m: 0.01,
@@ -722,7 +719,7 @@ mod tests {
 
     #[test]
     fn an_empty_map_or_a_far_guess_refuses() {
-        let mut empty = Box::new(Grid::new(GridGeometry::default()));
+        let mut empty = crate::test_alloc::boxed_zeroed::<Grid>();
         empty.reset(GridGeometry::default());
         let mount = crate::geometry::URG_MOUNT;
         let rays = scan_from(Pose2::new(0.0, 0.0, 0.0).compose(&mount));
@@ -742,7 +739,7 @@ mod tests {
     #[test]
     fn a_corridor_is_uncertain_along_its_axis() {
         // Only the two long walls: x is unconstrained, y and θ are.
-        let mut g = Box::new(Grid::new(GridGeometry::default()));
+        let mut g = crate::test_alloc::boxed_zeroed::<Grid>();
         g.reset(GridGeometry {
             centre: Point2::new(0.0, 0.0),
             resolution_m: 0.01,
@@ -792,7 +789,7 @@ mod tests {
     /// A 6 cm wall whose north face alone is mapped (the robot passed it on that side), a wall
     /// south of the robot and two end walls: what a scanner south of it sees is the south face.
     fn thin_wall_seen_from_the_other_side() -> (Box<Grid>, Pose2) {
-        let mut g = Box::new(Grid::new(GridGeometry::default()));
+        let mut g = crate::test_alloc::boxed_zeroed::<Grid>();
         g.reset(GridGeometry::default());
         let north_face = (-150..=150).map(|i| Point2::new(i as f32 * 0.01, 0.56));
         let south_wall = (-150..=150).map(|i| Point2::new(i as f32 * 0.01, -0.6));
@@ -874,7 +871,7 @@ mod tests {
         // 1.5 cm off across it, short of it: along the beams that is 5–8 cm, more than the returns' range
         // error allows, but across the wall it is well within it, so the returns are the near
         // face's, not a hidden one's.
-        let mut g = Box::new(Grid::new(GridGeometry::default()));
+        let mut g = crate::test_alloc::boxed_zeroed::<Grid>();
         g.reset(GridGeometry::default());
         let walls = || {
             (-150..=150)

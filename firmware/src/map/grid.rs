@@ -16,6 +16,24 @@
 //! single spurious return that later beams see straight through fades away. A cell no beam has
 //! touched is *unknown*, distinct from *free*.
 //!
+//! Range noise spreads a surface's returns over a band: ±3σ is ±12 cm for a wall seen from 4 m,
+//! and the evidence rule keeps the whole band (each cell in it is hit now and then). So each cell
+//! also keeps a *surface estimate*, a truncated signed distance along the beams in the manner of
+//! KinectFusion's TSDF: every return tells each cell along its beam within its range error
+//! (3σ short of it, up to [`SURFACE_BEHIND_MAX_M`] beyond) how far beyond the cell it ended, and
+//! the cell keeps the mean weighted by 1/σ². The noise averages out, so the mean crosses zero on
+//! the surface however far it was seen from. A cell counts as **occupied** only if its evidence
+//! says so *and* its surface estimate puts the surface within a cell of it: the band's near half
+//! (which narrows doorways and hides goals beside walls) and its far half (inside the obstacle, or
+//! beyond a thin wall) are left out. The estimates are kept apart by the direction the beams were
+//! heading (east, north, west, south), and a cell on the surface as seen from any one of them
+//! counts: a thin wall's faces are seen by beams heading opposite ways, so one face's returns
+//! cannot argue the other face away.
+//!
+//! The scan matcher reads the evidence itself ([`OccupancyGrid::evidence_hits_at`]): it finds
+//! the band's middle on its own, and a map sharpened by poses it corrected would feed its own
+//! errors back (tried: heading p95 0.92° → 1.69°).
+//!
 //! Cell indices: `col` grows east, `row` grows south (row 0 is the northern edge), as the thesis's
 //! `(−y·100 + 501, x·100 + 501)` does; the centre cell `(W/2, H/2)` is centred on the grid's centre.
 
@@ -83,11 +101,13 @@ pub const MAX_CHANGES: usize = 8192;
 
 /// Occupancy grid of `W` x `H` cells with a run-time geometry.
 ///
-/// About `W·H` bytes; the default 1001 x 1001 is 1 MB, so on a microcontroller it lives in a
+/// About `13·W·H` bytes (a byte of evidence and twelve of surface estimates per cell); the
+/// default 1001 x 1001 is 13 MB, so on a microcontroller it lives in a
 /// `static` and on a host in a `Box` (all-zero bytes are a valid, empty grid: see
 /// [`OccupancyGrid::reset`]).
 pub struct OccupancyGrid<const W: usize = 1001, const H: usize = 1001> {
     cells: [[u8; W]; H],
+    surface: [[Surface; W]; H],
     geometry: GridGeometry,
     changes: heapless::Vec<CellChange, MAX_CHANGES>,
     overflowed: bool,
@@ -105,6 +125,7 @@ impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
     pub fn new(geometry: GridGeometry) -> Self {
         Self {
             cells: [[0; W]; H],
+            surface: [[Surface::UNSEEN; W]; H],
             geometry,
             changes: heapless::Vec::new(),
             overflowed: false,
@@ -117,6 +138,9 @@ impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
     pub fn reset(&mut self, geometry: GridGeometry) {
         for row in self.cells.iter_mut() {
             row.fill(0);
+        }
+        for row in self.surface.iter_mut() {
+            row.fill(Surface::UNSEEN);
         }
         self.geometry = geometry;
         self.changes.clear();
@@ -219,12 +243,10 @@ impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
         )
     }
 
-    /// True if `cell` holds an obstacle (see the module docs for the evidence rule).
+    /// True if `cell` holds an obstacle: its evidence says occupied and the surface estimate does
+    /// not put it in front of the surface (see the module docs).
     pub fn is_occupied(&self, cell: Cell) -> bool {
-        self.cells
-            .get(cell.row as usize)
-            .and_then(|r| r.get(cell.col as usize))
-            .is_some_and(|&v| occupied(v))
+        self.is_occupied_at(i32::from(cell.col), i32::from(cell.row))
     }
 
     /// True if no beam has touched `cell` (or it is off the grid).
@@ -235,20 +257,38 @@ impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
             .is_none_or(|&v| v == 0)
     }
 
-    /// True if signed coordinates (`col`, `row`) are an occupied cell; off-grid is not occupied.
+    /// True if signed coordinates (`col`, `row`) are an occupied cell ([`Self::is_occupied`]);
+    /// off-grid is not occupied.
     pub fn is_occupied_at(&self, col: i32, row: i32) -> bool {
         col >= 0
             && row >= 0
             && self
-                .cells
+                .surface
                 .get(row as usize)
                 .and_then(|r| r.get(col as usize))
-                .is_some_and(|&v| occupied(v))
+                .is_some_and(|s| s.shown())
     }
 
-    /// Hit evidence of the occupied cell at signed coordinates (`col`, `row`): 1..=7, more for a
-    /// cell returns keep landing in; 0 for a cell that is not occupied or is off the grid.
+    /// True if the hit/miss evidence alone says (`col`, `row`) is occupied, whatever the surface
+    /// estimate says; off-grid is not. This is the band of every return near a surface, which
+    /// the scan matcher reads: its middle is the surface.
+    pub fn is_evidence_at(&self, col: i32, row: i32) -> bool {
+        self.evidence_hits_at(col, row) > 0
+    }
+
+    /// Hit evidence of an occupied cell ([`Self::is_occupied_at`]), 0 for any other.
     pub fn occupied_hits_at(&self, col: i32, row: i32) -> u8 {
+        if self.is_occupied_at(col, row) {
+            self.evidence_hits_at(col, row)
+        } else {
+            0
+        }
+    }
+
+    /// Hit evidence of the cell at signed coordinates (`col`, `row`) if its evidence says occupied
+    /// ([`Self::is_evidence_at`]): 1..=7, more for a cell returns keep landing in; 0 for a cell
+    /// that is not occupied by evidence or is off the grid.
+    pub fn evidence_hits_at(&self, col: i32, row: i32) -> u8 {
         if col < 0 || row < 0 {
             return 0;
         }
@@ -282,10 +322,10 @@ impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
 
     /// Iterates over every occupied cell (for rebuilding derived maps and for pictures).
     pub fn occupied_cells(&self) -> impl Iterator<Item = Cell> + '_ {
-        self.cells.iter().enumerate().flat_map(|(r, row)| {
+        self.surface.iter().enumerate().flat_map(|(r, row)| {
             row.iter()
                 .enumerate()
-                .filter(|(_, &v)| occupied(v))
+                .filter(|(_, s)| s.shown())
                 .map(move |(c, _)| Cell::new(c as u16, r as u16))
         })
     }
@@ -347,6 +387,10 @@ impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
             self.trace_free(sc, sr, ec, er, skip_cells(i >> 1), reach, guard);
             if hit && ec >= 0 && er >= 0 && (ec as usize) < W && (er as usize) < H {
                 self.update(ec as usize, er as usize, true);
+            }
+            if hit && range > 0.0 {
+                let along = (end - sensor_pose.position) * (1.0 / range);
+                self.observe_surface(sensor_pose.position, along, range);
             }
         }
     }
@@ -458,18 +502,103 @@ impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
         };
         *v = if after { OCCUPIED_BIT } else { 0 } | (hits << HIT_SHIFT) | misses;
         if before != after {
-            if after {
-                self.occupied_count += 1;
+            self.refresh(col, row);
+        }
+    }
+
+    /// Folds one return into the surface estimates of the cells along its beam within its range
+    /// error of the return: each learns, as a running mean weighted by the return's 1/σ², how far
+    /// beyond (positive) or short of (negative) its centre the surface lies along the beam.
+    ///
+    /// `origin` is the scanner (world, metres), `along` the beam's unit direction, `range_m` the
+    /// measured range (metres). At most [`MAX_SURFACE_CELLS`] cells, whatever the range.
+    fn observe_surface(&mut self, origin: Point2, along: Point2, range_m: f32) {
+        if !(range_m.is_finite() && range_m > 0.0) || self.cell_at(origin).is_none() {
+            return;
+        }
+        let res = self.geometry.resolution_m;
+        let sigma_m = crate::drivers::urg::range_sigma_m(range_m);
+        let reach = (SURFACE_SIGMAS * sigma_m).max(2.0 * res);
+        let (front, behind) = (reach, reach.min(SURFACE_BEHIND_MAX_M.max(2.0 * res)));
+        let precision = SURFACE_SIGMA_REF_M / sigma_m;
+        let weight = libm::roundf(SURFACE_WEIGHT_SCALE * precision * precision)
+            .clamp(1.0, SURFACE_WEIGHT_SCALE) as u8;
+        let direction = Surface::direction(along);
+        // Every cell the beam's line crosses within the window, found by stepping from one cell
+        // edge to the next (Amanatides and Woo): the cells depend on the line alone, not on where
+        // this return's window happens to start, so each cell hears from every return whose
+        // window covers it, whatever its error (a line rasterised from the window's ends would
+        // pick, near each of its steps, only the returns of some errors).
+        let g = self.geometry;
+        let start = origin + along * (range_m - front);
+        let (fc, fr) = (
+            (start.x - g.centre.x) / res + 0.5 + (W / 2) as f32,
+            (g.centre.y - start.y) / res + 0.5 + (H / 2) as f32,
+        );
+        let (dc, dr) = (along.x, -along.y);
+        let length = (front + behind) / res;
+        let (mut c, mut r) = (libm::floorf(fc) as i32, libm::floorf(fr) as i32);
+        let first_edge = |f: f32, cell: i32, d: f32| -> (f32, f32) {
+            if d > 0.0 {
+                ((cell as f32 + 1.0 - f) / d, 1.0 / d)
+            } else if d < 0.0 {
+                ((f - cell as f32) / -d, -1.0 / d)
             } else {
-                self.occupied_count = self.occupied_count.saturating_sub(1);
+                (f32::INFINITY, f32::INFINITY)
             }
-            let change = CellChange {
-                cell: Cell::new(col as u16, row as u16),
-                occupied: after,
-            };
-            if self.changes.push(change).is_err() {
-                self.overflowed = true;
+        };
+        let (mut next_c, step_c) = first_edge(fc, c, dc);
+        let (mut next_r, step_r) = first_edge(fr, r, dr);
+        for _ in 0..MAX_SURFACE_CELLS {
+            if c >= 0 && r >= 0 && (c as usize) < W && (r as usize) < H {
+                let (col, row) = (c as usize, r as usize);
+                let centre = self.cell_centre(Cell::new(col as u16, row as u16));
+                let beyond_m = (range_m - (centre - origin).dot(along)).clamp(-behind, front);
+                self.surface[row][col].observe(
+                    direction,
+                    beyond_m / res * SURFACE_UNITS_PER_CELL,
+                    weight,
+                );
+                self.refresh(col, row);
             }
+            if next_c.min(next_r) > length {
+                break;
+            }
+            if next_c < next_r {
+                next_c += step_c;
+                c += if dc > 0.0 { 1 } else { -1 };
+            } else {
+                next_r += step_r;
+                r += if dr > 0.0 { 1 } else { -1 };
+            }
+        }
+    }
+
+    /// Recomputes whether the cell at (`col`, `row`) counts as occupied from its evidence and its
+    /// surface estimate, counting and logging a flip.
+    fn refresh(&mut self, col: usize, row: usize) {
+        let (Some(&v), Some(&surface)) = (
+            self.cells.get(row).and_then(|r| r.get(col)),
+            self.surface.get(row).and_then(|r| r.get(col)),
+        ) else {
+            return;
+        };
+        let now = occupied(v) && !surface.off_surface();
+        if now == surface.shown() {
+            return;
+        }
+        self.surface[row][col].set_shown(now);
+        if now {
+            self.occupied_count += 1;
+        } else {
+            self.occupied_count = self.occupied_count.saturating_sub(1);
+        }
+        let change = CellChange {
+            cell: Cell::new(col as u16, row as u16),
+            occupied: now,
+        };
+        if self.changes.push(change).is_err() {
+            self.overflowed = true;
         }
     }
 }
@@ -481,13 +610,118 @@ impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
     fn has_occupied_neighbour(&self, col: usize, row: usize) -> bool {
         let (c, r) = (col as i32, row as i32);
         (-1..=1).any(|dr| {
-            (-1..=1).any(|dc| (dc, dr) != (0, 0) && self.occupied_hits_at(c + dc, r + dr) >= 2)
+            (-1..=1).any(|dc| (dc, dr) != (0, 0) && self.evidence_hits_at(c + dc, r + dr) >= 2)
         })
     }
 }
 
 fn occupied(v: u8) -> bool {
     v & OCCUPIED_BIT != 0
+}
+
+/// Range σs either side of a return over which it informs the surface estimates.
+const SURFACE_SIGMAS: f32 = 3.0;
+/// Farthest beyond a return that it informs the surface estimates, metres. Beyond a wall's near
+/// face its returns would teach the far face that the surface lies before it; kept apart by
+/// direction, only beams grazing both faces at more than 45° share an estimate, and those cross
+/// a 5 cm wall over more than 7 cm. Shorter than 3σ of a far return, it biases the estimate at
+/// the surface by +0.4 cm at 4 m (the mean of a Gaussian cut at −1.75σ).
+pub const SURFACE_BEHIND_MAX_M: f32 = 0.07;
+/// Most cells one return informs (bounds the work whatever the range).
+const MAX_SURFACE_CELLS: usize = 64;
+/// Range σ whose return carries the full weight [`SURFACE_WEIGHT_SCALE`], metres (the URG's
+/// below 1 m); a return with σ weighs (σ_ref/σ)² of it, at least 1.
+const SURFACE_SIGMA_REF_M: f32 = 0.01;
+/// Weight of the most precise return in a surface estimate.
+const SURFACE_WEIGHT_SCALE: f32 = 16.0;
+/// Largest total weight of a surface estimate: past it the estimate is a running mean over
+/// about the last eight precise returns, so it follows a pose that was corrected.
+const SURFACE_WEIGHT_MAX: u8 = 0x7F;
+/// Fixed-point units of a surface offset per cell edge: fine enough that a far return moving a
+/// mean of total weight [`SURFACE_WEIGHT_MAX`] by 1/128 of its offset is not rounded away.
+const SURFACE_UNITS_PER_CELL: f32 = 256.0;
+/// Farthest from a cell's centre, along the beams, that a surface estimate may lie and the cell
+/// still be on the surface, in surface units (one cell).
+const SURFACE_ON: i16 = 256;
+
+/// Directions a surface estimate is kept apart for: a beam heading east, north, west or south
+/// (±45°). The two faces of a thin wall are seen by beams heading opposite ways, so each face's
+/// estimate is learnt only from its own side's returns, and the far side's returns (which put the
+/// surface at the near face, inside the wall) cannot argue it away.
+const SURFACE_DIRECTIONS: usize = 4;
+
+/// A cell's surface estimates, one per beam direction ([`SURFACE_DIRECTIONS`]): for the returns
+/// whose beams heading that way ended within their range error of the cell, the weighted mean of
+/// how far beyond the cell's centre along the beam the return was, in 1/256 cell (positive: the
+/// surface lies beyond the cell, seen from the scanner), and its total weight; and whether the
+/// cell currently counts as occupied. All zero: nothing seen, not occupied.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Surface {
+    offset: [i16; SURFACE_DIRECTIONS],
+    /// Total weights (7 bits); bit 7 of the first is the cell's occupied flag.
+    weight: [u8; SURFACE_DIRECTIONS],
+}
+
+impl Surface {
+    const SHOWN_BIT: u8 = 0x80;
+    const UNSEEN: Self = Self {
+        offset: [0; SURFACE_DIRECTIONS],
+        weight: [0; SURFACE_DIRECTIONS],
+    };
+
+    /// The estimate a beam heading along unit vector `along` (world frame) informs.
+    fn direction(along: Point2) -> usize {
+        if libm::fabsf(along.x) >= libm::fabsf(along.y) {
+            if along.x >= 0.0 {
+                0
+            } else {
+                2
+            }
+        } else if along.y >= 0.0 {
+            1
+        } else {
+            3
+        }
+    }
+
+    fn weight(self, k: usize) -> u8 {
+        self.weight[k] & !Self::SHOWN_BIT
+    }
+
+    fn shown(self) -> bool {
+        self.weight[0] & Self::SHOWN_BIT != 0
+    }
+
+    fn set_shown(&mut self, shown: bool) {
+        self.weight[0] =
+            (self.weight[0] & !Self::SHOWN_BIT) | if shown { Self::SHOWN_BIT } else { 0 };
+    }
+
+    /// True if every direction that saw returns near this cell puts the surface more than a cell
+    /// beyond it (the near half of the band of noisy returns) or short of it (the far half).
+    fn off_surface(self) -> bool {
+        let mut seen = false;
+        for k in 0..SURFACE_DIRECTIONS {
+            if self.weight(k) > 0 {
+                if (-SURFACE_ON..=SURFACE_ON).contains(&self.offset[k]) {
+                    return false;
+                }
+                seen = true;
+            }
+        }
+        seen
+    }
+
+    /// Folds one return `beyond` (surface units) with weight `weight` into direction `k`.
+    fn observe(&mut self, k: usize, beyond: f32, weight: u8) {
+        let total = self.weight(k);
+        let mean = f32::from(self.offset[k]);
+        let mean =
+            mean + (beyond - mean) * f32::from(weight) / (f32::from(total) + f32::from(weight));
+        self.offset[k] = libm::roundf(mean).clamp(-32767.0, 32767.0) as i16;
+        let total = total.saturating_add(weight).min(SURFACE_WEIGHT_MAX);
+        self.weight[k] = (self.weight[k] & Self::SHOWN_BIT) | total;
+    }
 }
 
 #[cfg(test)]
@@ -675,6 +909,138 @@ mod tests {
             );
         }
         assert!(g.is_occupied(end), "the wall's end was erased");
+    }
+
+    /// A deterministic Gaussian (sum of 12 uniforms), σ = 1.
+    struct Gauss(u64);
+
+    impl Gauss {
+        fn next(&mut self) -> f32 {
+            let mut sum = 0.0;
+            for _ in 0..12 {
+                self.0 ^= self.0 << 13;
+                self.0 ^= self.0 >> 7;
+                self.0 ^= self.0 << 17;
+                sum += (self.0 >> 40) as f32 / (1u64 << 24) as f32;
+            }
+            sum - 6.0
+        }
+    }
+
+    /// One scan from `sensor` of a wall along x = `wall_x` (metres), seen over ±0.2 rad, each range
+    /// with a Gaussian error of the URG's σ at its range, cut at 3σ as the datasheet bound.
+    fn noisy_wall_scan(g: &mut Fine, sensor: Pose2, wall_x: f32, noise: &mut Gauss) {
+        let rays: heapless::Vec<ScanRay, 128> = (-32..=32)
+            .map(|k| {
+                let bearing_rad = k as f32 * STEP_RAD;
+                let range = (wall_x - sensor.position.x) / libm::cosf(sensor.theta + bearing_rad);
+                let sigma = crate::drivers::urg::range_sigma_m(range);
+                ScanRay {
+                    beam: (k + 32) as u16,
+                    bearing_rad,
+                    range_m: Some(range + (noise.next() * sigma).clamp(-3.0 * sigma, 3.0 * sigma)),
+                }
+            })
+            .collect();
+        g.integrate_scan(&sensor, rays.into_iter(), 4.0);
+    }
+
+    type Fine = OccupancyGrid<601, 101>;
+
+    fn fine() -> Box<Fine> {
+        let mut g = crate::test_alloc::boxed_zeroed::<Fine>();
+        g.reset(GridGeometry {
+            centre: Point2::new(3.0, 0.0),
+            resolution_m: 0.01,
+        });
+        g
+    }
+
+    /// True if the beam `k` of [`noisy_wall_scan`] from `sensor` has an occupied cell within a
+    /// cell of where it meets the wall x = `wall_x` (metres), along the beam.
+    fn beam_meets_occupied(g: &Fine, sensor: Pose2, k: i32, wall_x: f32) -> bool {
+        let heading = sensor.theta + k as f32 * STEP_RAD;
+        let along = Point2::new(libm::cosf(heading), libm::sinf(heading));
+        let range = (wall_x - sensor.position.x) / along.x;
+        [-0.01f32, 0.0, 0.01].iter().any(|d| {
+            g.cell_at(sensor.position + along * (range + d))
+                .is_some_and(|c| g.is_occupied(c))
+        })
+    }
+
+    /// Every occupied cell's distance east of the nearest of `faces` (x, metres), and the number
+    /// of cells the evidence alone holds.
+    fn occupied_offsets(g: &Fine, faces: &[f32]) -> (std::vec::Vec<f32>, usize) {
+        let mut evidence = 0;
+        let mut offsets = std::vec::Vec::new();
+        for row in 0..101 {
+            for col in 0..601 {
+                evidence += usize::from(g.is_evidence_at(col, row));
+                if g.is_occupied_at(col, row) {
+                    let x = g.cell_centre(Cell::new(col as u16, row as u16)).x;
+                    let d = faces.iter().map(|f| x - f).fold(f32::MAX, |a, b| {
+                        if b.abs() < a.abs() {
+                            b
+                        } else {
+                            a
+                        }
+                    });
+                    offsets.push(d);
+                }
+            }
+        }
+        (offsets, evidence)
+    }
+
+    #[test]
+    fn a_wall_seen_from_far_through_range_noise_is_mapped_as_one_line() {
+        // 3.5 m away: σ 3.5 cm, so the returns spread over ±10 cm.
+        let mut g = fine();
+        let mut noise = Gauss(7);
+        let sensor = Pose2::new(0.0, 0.0, 0.0);
+        for _ in 0..60 {
+            noisy_wall_scan(&mut g, sensor, 3.5, &mut noise);
+        }
+        let (offsets, evidence) = occupied_offsets(&g, &[3.5]);
+        for d in &offsets {
+            assert!(d.abs() <= 0.025, "occupied {d:+.3} m off the wall");
+        }
+        // The evidence keeps the noise's band (the matcher reads it) ...
+        assert!(
+            evidence >= 3 * offsets.len(),
+            "{evidence} evidence cells, {} occupied",
+            offsets.len()
+        );
+        // ... and every beam finds the wall's line where it meets the wall (beams past ±22 meet
+        // it off this 1 m tall grid).
+        for k in -22..=22 {
+            assert!(beam_meets_occupied(&g, sensor, k, 3.5), "beam {k}");
+        }
+    }
+
+    #[test]
+    fn a_thin_wall_seen_from_both_sides_keeps_both_faces() {
+        // A 5 cm wall, x = 3.0..3.05 m, seen through noise from 2 m on either side in turn: each
+        // side's returns, carried beyond its face, put the far face inside the wall.
+        let mut g = fine();
+        let mut noise = Gauss(11);
+        let west = Pose2::new(1.0, 0.0, 0.0);
+        let east = Pose2::new(5.05, 0.0, core::f32::consts::PI);
+        for _ in 0..40 {
+            noisy_wall_scan(&mut g, west, 3.0, &mut noise);
+            noisy_wall_scan(&mut g, east, 3.05, &mut noise);
+        }
+        for k in -32..=32 {
+            assert!(beam_meets_occupied(&g, west, k, 3.0), "west face, beam {k}");
+            assert!(
+                beam_meets_occupied(&g, east, k, 3.05),
+                "east face, beam {k}"
+            );
+        }
+        let (offsets, _) = occupied_offsets(&g, &[3.0, 3.05]);
+        for d in &offsets {
+            assert!(d.abs() <= 0.025, "occupied {d:+.3} m off a face");
+        }
     }
 
     #[test]

@@ -469,10 +469,12 @@ mod tests {
     use crate::map::{GridGeometry, OccupancyGrid};
 
     fn grid() -> Box<OccupancyGrid<101, 101>> {
-        Box::new(OccupancyGrid::new(GridGeometry {
+        let mut g = crate::test_alloc::boxed_zeroed::<OccupancyGrid<101, 101>>();
+        g.reset(GridGeometry {
             centre: Point2::new(0.0, 0.0),
             resolution_m: 0.05,
-        }))
+        });
+        g
     }
 
     fn clearance_of(grid: &OccupancyGrid<101, 101>) -> Box<ClearanceGrid<26, 26>> {

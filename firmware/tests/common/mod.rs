@@ -92,13 +92,16 @@ pub fn maps() -> (Box<OccupancyGrid>, Box<ClearanceGrid>) {
 /// under datasheet GPS noise).
 #[allow(dead_code)]
 pub fn maps_with(resolution_m: f32) -> (Box<OccupancyGrid>, Box<ClearanceGrid>) {
-    let grid = Box::new(OccupancyGrid::new(GridGeometry {
-        centre: Point2::new(0.0, 0.0),
-        resolution_m,
-    }));
-    let mut clearance = Box::new(ClearanceGrid::new());
-    clearance.reset(&grid);
-    (grid, clearance)
+    // Built by value before boxing (13 MB): on a thread with room for it, whoever calls.
+    big_stack(move || {
+        let grid = Box::new(OccupancyGrid::new(GridGeometry {
+            centre: Point2::new(0.0, 0.0),
+            resolution_m,
+        }));
+        let mut clearance = Box::new(ClearanceGrid::new());
+        clearance.reset(&grid);
+        (grid, clearance)
+    })
 }
 
 /// Runs `f` on a thread with a 256 MB stack (the maps are built by value before boxing).

@@ -296,24 +296,7 @@ pub(crate) mod tests {
     use crate::map::GridGeometry;
     use std::boxed::Box;
 
-    /// A boxed all-zero value of `T`.
-    ///
-    /// Only for types documented as valid when all-zero (here the grid and the planner, whose fields
-    /// are integers, floats, bools and arrays of them).
-    #[allow(unsafe_code)]
-    pub(crate) fn boxed_zeroed<T>() -> Box<T> {
-        let layout = std::alloc::Layout::new::<T>();
-        assert!(layout.size() > 0);
-        // SAFETY: non-zero-sized layout of T; callers only use types whose all-zero bit pattern
-        // is a valid value, so the zeroed allocation is a valid T the Box may own.
-        unsafe {
-            let ptr = std::alloc::alloc_zeroed(layout).cast::<T>();
-            if ptr.is_null() {
-                std::alloc::handle_alloc_error(layout);
-            }
-            Box::from_raw(ptr)
-        }
-    }
+    pub(crate) use crate::test_alloc::boxed_zeroed;
 
     pub(crate) fn empty_grid() -> Box<OccupancyGrid> {
         let mut g = boxed_zeroed::<OccupancyGrid>();
