@@ -26,10 +26,10 @@ pub mod nav;
 pub mod plan;
 pub mod time;
 
-/// Test-only allocation of the large fixed-size maps (13 MB and more, too big for a test
-/// thread's stack, where `Box::new(T::new(..))` builds them first).
+/// Test-only helpers: allocation of the large fixed-size maps (13 MB and more, too big for a
+/// test thread's stack, where `Box::new(T::new(..))` builds them first) and seeded noise.
 #[cfg(test)]
-pub(crate) mod test_alloc {
+pub(crate) mod test_support {
     use std::boxed::Box;
 
     /// A boxed all-zero value of `T`.
@@ -48,6 +48,30 @@ pub(crate) mod test_alloc {
                 std::alloc::handle_alloc_error(layout);
             }
             Box::from_raw(ptr)
+        }
+    }
+
+    /// A deterministic Gaussian (sum of 12 uniforms of a xorshift generator), σ = 1.
+    pub(crate) struct Gauss(pub(crate) u64);
+
+    impl Gauss {
+        /// The next draw.
+        pub(crate) fn next(&mut self) -> f32 {
+            let mut sum = 0.0;
+            for _ in 0..12 {
+                self.0 ^= self.0 << 13;
+                self.0 ^= self.0 >> 7;
+                self.0 ^= self.0 << 17;
+                sum += (self.0 >> 40) as f32 / (1u64 << 24) as f32;
+            }
+            sum - 6.0
+        }
+
+        /// A URG range error for a true range of `range_m` metres: the datasheet's bound as 3σ
+        /// (docs/devices.md), cut there.
+        pub(crate) fn range_error_m(&mut self, range_m: f32) -> f32 {
+            let sigma = crate::drivers::urg::range_sigma_m(range_m);
+            (self.next() * sigma).clamp(-3.0 * sigma, 3.0 * sigma)
         }
     }
 }

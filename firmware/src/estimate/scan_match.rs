@@ -3,6 +3,14 @@
 //! An iterative closest-line search (point-to-line ICP over the occupancy grid, solved by
 //! Gauss–Newton, in the spirit of Hector SLAM's optimisation on the map itself rather than on a
 //! second scan). For each scan return, projected from the current guess:
+//! 0. where the grid's surface estimates (a truncated signed distance along the beams, one per
+//!    beam direction: [`crate::map::grid`]) around the return are all there, agree on one plane
+//!    and the return is at least [`MatchConfig::surface_min_range_m`] away, the line is their
+//!    zero crossing: the noise of every return that built them averages out there, which the
+//!    band of occupied cells below only approximates (7 x 5 m room mapped through noise: 0.8 cm
+//!    against 2.9 cm; datasheet noise, 111 missions: `pose_error_m_max` median 0.077 → 0.040 m).
+//!    Only the estimates of beams heading the way this one does are read, so the far face of a
+//!    thin wall, seen from its other side, is never matched. Otherwise:
 //! 1. the nearest occupied fine cell within [`MatchConfig::search_radius_m`] is found by a bounded
 //!    window walk over the grid;
 //! 2. the occupied cells within [`fit_cells`] of it are fitted with a line (centroid and
@@ -86,6 +94,14 @@ pub struct MatchConfig {
     pub min_position_var_m2: f32,
     /// Smallest heading variance a match may claim, rad² (so the AHRS keeps a say).
     pub min_heading_var_rad2: f32,
+    /// Least weight each of the four surface estimates around a return must have for the return
+    /// to be matched to their zero crossing rather than to the occupied cells (16 is one return
+    /// from within 1 m, 1 one from 4 m); 0 never uses them.
+    pub surface_min_weight: u8,
+    /// Returns nearer than this are matched to the occupied cells, not to the surface estimates,
+    /// metres: near the scanner one cell is crossed by beams over a wide fan of angles, and a
+    /// distance along the beam averaged over them bends the estimates' gradient.
+    pub surface_min_range_m: f32,
 }
 
 impl Default for MatchConfig {
@@ -106,7 +122,12 @@ impl Default for MatchConfig {
             fit_radius_m: 0.03,
             band_radius_m: 0.1,
             min_position_var_m2: 0.003 * 0.003,
-            min_heading_var_rad2: 0.003 * 0.003,
+            // 0.57°: the AHRS (±1°, 3σ) keeps a say; at 0.17° runs of matches turned the
+            // estimate by 0.1° a scan along the map's own heading errors (heading p95 1.05°,
+            // 0.57° with this floor; pose p95 0.12 → 0.11 m).
+            min_heading_var_rad2: 0.01 * 0.01,
+            surface_min_weight: 4,
+            surface_min_range_m: 1.0,
         }
     }
 }
@@ -298,6 +319,12 @@ impl ScanMatcher {
             // reaches the far face of a thin wall, which the sensor cannot see, and puts the
             // surface between the two faces (a 10 cm wall seen from both sides moved the pose
             // 5 cm towards its middle every time the robot passed it).
+            if c.surface_min_weight > 0 {
+                if let Some(line) = surface_line(grid, origin, p, sigma, c) {
+                    let _ = out.push(Some(line));
+                    continue;
+                }
+            }
             let band_m = (BAND_SIGMAS * sigma).min(c.band_radius_m);
             let band_cells = (libm::ceilf(band_m / res) as i32).clamp(0, MAX_BAND_CELLS);
             let _ = out.push(associate(
@@ -432,6 +459,39 @@ fn covariance(h: &Matrix3<f32>, sigma2: f32) -> Option<Matrix3<f32>> {
         c += v * v.transpose() * var;
     }
     Some(c)
+}
+
+/// The surface the grid's surface estimates put near the return `p` seen from `origin` (world,
+/// metres), as the line through the nearest point of their zero crossing, or `None` where they
+/// say nothing clear (too little weight, no gradient, or farther than the return's range error
+/// plus the search radius).
+fn surface_line<const W: usize, const H: usize>(
+    grid: &OccupancyGrid<W, H>,
+    origin: Point2,
+    p: Point2,
+    sigma: f32,
+    c: &MatchConfig,
+) -> Option<Association> {
+    let ray = p - origin;
+    let len = ray.norm();
+    if len.is_nan() || len < c.surface_min_range_m {
+        return None;
+    }
+    let (beyond, gradient) = grid.surface_near(p, ray * (1.0 / len), c.surface_min_weight)?;
+    let slope = gradient.norm();
+    // Along the beam the distance falls by 1 per metre towards the surface (1/cos of the angle
+    // where the beam meets it obliquely); much less is the flat of a cut-off window, much more a
+    // beam grazing the surface, whose distance along it says little.
+    if !(0.5..=3.0).contains(&slope) || beyond.abs() > BAND_SIGMAS * sigma + c.search_radius_m {
+        return None;
+    }
+    // The distance decreases towards the surface: the normal points from p to it, and the
+    // surface lies `beyond / slope` away across it.
+    let normal = gradient * (-1.0 / slope);
+    Some(Association::Line {
+        normal,
+        offset: normal.dot(p) + beyond / slope,
+    })
 }
 
 /// What a point was associated with.
@@ -636,12 +696,13 @@ fn associate<const W: usize, const H: usize>(
 mod tests {
     use super::*;
     use crate::map::GridGeometry;
+    use crate::test_support::Gauss;
 
     type Grid = OccupancyGrid<401, 401>;
 
     /// A box room 3 x 2 m with one pillar, as the grid would map it: every cell on its walls hit.
     fn room() -> Box<Grid> {
-        let mut g = crate::test_alloc::boxed_zeroed::<Grid>();
+        let mut g = crate::test_support::boxed_zeroed::<Grid>();
         g.reset(GridGeometry {
             centre: Point2::new(0.0, 0.0),
             resolution_m: 0.01,
@@ -697,6 +758,89 @@ mod tests {
         rays
     }
 
+    /// What the scanner at `sensor` measures of a box room `2·hx` x `2·hy` m centred on the
+    /// origin, beam by beam (682 beams), each range with the URG's error.
+    fn noisy_box_scan(
+        sensor: Pose2,
+        hx: f32,
+        hy: f32,
+        noise: &mut Gauss,
+    ) -> heapless::Vec<ScanRay, 682> {
+        (0..682)
+            .map(|i| {
+                let bearing = crate::drivers::urg::Scan::bearing_rad(i);
+                let d = Point2::new(1.0, 0.0).rotated(sensor.theta + bearing);
+                let p = sensor.position;
+                let to = |wall: f32, from: f32, dir: f32| {
+                    if dir.abs() < 1e-6 {
+                        f32::INFINITY
+                    } else {
+                        ((if dir > 0.0 { wall } else { -wall }) - from) / dir
+                    }
+                };
+                let range = to(hx, p.x, d.x).min(to(hy, p.y, d.y));
+                ScanRay {
+                    beam: i as u16,
+                    bearing_rad: bearing,
+                    range_m: Some(range + noise.range_error_m(range)),
+                }
+            })
+            .collect()
+    }
+
+    /// A 7 x 5 m room mapped on 2 cm cells through range noise from ten poses, and the matcher's
+    /// pose for a noisy scan from `truth` starting at `guess`, with `config`.
+    fn match_in_noisy_room(config: MatchConfig, truth: Pose2, guess: Pose2) -> Pose2 {
+        let mut g = crate::test_support::boxed_zeroed::<Grid>();
+        g.reset(GridGeometry {
+            centre: Point2::new(0.0, 0.0),
+            resolution_m: 0.02,
+        });
+        let mut noise = Gauss(5);
+        let mount = crate::geometry::URG_MOUNT;
+        for k in 0..40 {
+            let robot = Pose2::new(
+                -1.5 + 0.075 * k as f32,
+                -0.5 + 0.02 * k as f32,
+                0.15 * k as f32,
+            );
+            let sensor = robot.compose(&mount);
+            let rays = noisy_box_scan(sensor, 3.5, 2.5, &mut noise);
+            g.integrate_scan(&sensor, rays.into_iter(), 5.6);
+        }
+        let rays = noisy_box_scan(truth.compose(&mount), 3.5, 2.5, &mut noise);
+        ScanMatcher::new(config)
+            .match_scan(&g, &guess, &mount, rays.into_iter())
+            .expect("matches")
+            .pose
+    }
+
+    #[test]
+    fn a_room_mapped_through_noise_is_matched_to_its_surfaces_not_its_band() {
+        let truth = Pose2::new(0.3, 0.2, 0.4);
+        let guess = Pose2::new(0.33, 0.18, 0.41);
+        let surfaces = match_in_noisy_room(MatchConfig::default(), truth, guess);
+        let band = match_in_noisy_room(
+            MatchConfig {
+                surface_min_weight: 0,
+                ..MatchConfig::default()
+            },
+            truth,
+            guess,
+        );
+        let err = |p: Pose2| {
+            (
+                p.position.distance(truth.position),
+                (p.theta - truth.theta).abs(),
+            )
+        };
+        let ((ds, ts), (db, _)) = (err(surfaces), err(band));
+        // The guess is 3.6 cm and 0.57° off; the walls' returns spread ±10 cm.
+        assert!(ds < 0.012 && ts < 0.002, "surfaces: {ds} m, {ts} rad");
+        // The cells of the band alone do worse (measured: 2.9 cm, 0.49°).
+        assert!(db > 2.0 * ds, "band {db} m, surfaces {ds} m");
+    }
+
     #[test]
     fn an_offset_guess_is_pulled_onto_the_map() {
         let grid = room();
@@ -719,7 +863,7 @@ mod tests {
 
     #[test]
     fn an_empty_map_or_a_far_guess_refuses() {
-        let mut empty = crate::test_alloc::boxed_zeroed::<Grid>();
+        let mut empty = crate::test_support::boxed_zeroed::<Grid>();
         empty.reset(GridGeometry::default());
         let mount = crate::geometry::URG_MOUNT;
         let rays = scan_from(Pose2::new(0.0, 0.0, 0.0).compose(&mount));
@@ -739,7 +883,7 @@ mod tests {
     #[test]
     fn a_corridor_is_uncertain_along_its_axis() {
         // Only the two long walls: x is unconstrained, y and θ are.
-        let mut g = crate::test_alloc::boxed_zeroed::<Grid>();
+        let mut g = crate::test_support::boxed_zeroed::<Grid>();
         g.reset(GridGeometry {
             centre: Point2::new(0.0, 0.0),
             resolution_m: 0.01,
@@ -789,7 +933,7 @@ mod tests {
     /// A 6 cm wall whose north face alone is mapped (the robot passed it on that side), a wall
     /// south of the robot and two end walls: what a scanner south of it sees is the south face.
     fn thin_wall_seen_from_the_other_side() -> (Box<Grid>, Pose2) {
-        let mut g = crate::test_alloc::boxed_zeroed::<Grid>();
+        let mut g = crate::test_support::boxed_zeroed::<Grid>();
         g.reset(GridGeometry::default());
         let north_face = (-150..=150).map(|i| Point2::new(i as f32 * 0.01, 0.56));
         let south_wall = (-150..=150).map(|i| Point2::new(i as f32 * 0.01, -0.6));
@@ -871,7 +1015,7 @@ mod tests {
         // 1.5 cm off across it, short of it: along the beams that is 5–8 cm, more than the returns' range
         // error allows, but across the wall it is well within it, so the returns are the near
         // face's, not a hidden one's.
-        let mut g = crate::test_alloc::boxed_zeroed::<Grid>();
+        let mut g = crate::test_support::boxed_zeroed::<Grid>();
         g.reset(GridGeometry::default());
         let walls = || {
             (-150..=150)

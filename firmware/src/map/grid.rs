@@ -299,6 +299,45 @@ impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
             .map_or(0, |&v| ((v >> HIT_SHIFT) & HIT_MAX).max(1))
     }
 
+    /// The surface estimates around world point `p` (metres) for beams heading along unit vector
+    /// `along` (world frame), bilinearly interpolated between the four cells whose centres
+    /// surround `p`: how far beyond `p` along such a beam the surface lies (metres; negative:
+    /// `p` is past it) and that distance's gradient (world frame, per metre). `None` unless all
+    /// four cells have an estimate for that direction of at least `min_weight` (16 is one return
+    /// from within 1 m), and unless they lie on one plane (not at a corner). Within a few
+    /// centimetres of a surface only: farther, the estimates are cut off by the windows of the
+    /// returns that made them.
+    pub fn surface_near(&self, p: Point2, along: Point2, min_weight: u8) -> Option<(f32, Point2)> {
+        let g = &self.geometry;
+        let u = (p.x - g.centre.x) / g.resolution_m + (W / 2) as f32;
+        let v = (g.centre.y - p.y) / g.resolution_m + (H / 2) as f32;
+        if !(u >= 0.0 && v >= 0.0 && u < (W - 1) as f32 && v < (H - 1) as f32) {
+            return None;
+        }
+        let (c0, r0) = (libm::floorf(u) as usize, libm::floorf(v) as usize);
+        let (fu, fv) = (u - c0 as f32, v - r0 as f32);
+        let k = Surface::direction(along);
+        let at = |c: usize, r: usize| -> Option<f32> {
+            let s = self.surface[r][c];
+            (s.weight(k) >= min_weight.max(1))
+                .then(|| f32::from(s.offset[k]) / SURFACE_UNITS_PER_CELL)
+        };
+        let (d00, d10) = (at(c0, r0)?, at(c0 + 1, r0)?);
+        let (d01, d11) = (at(c0, r0 + 1)?, at(c0 + 1, r0 + 1)?);
+        // Four cells on one straight surface vary linearly; a corner, or two surfaces, do not.
+        if libm::fabsf(d00 + d11 - d10 - d01) > SURFACE_MAX_TWIST {
+            return None;
+        }
+        let d = (1.0 - fu) * (1.0 - fv) * d00
+            + fu * (1.0 - fv) * d10
+            + (1.0 - fu) * fv * d01
+            + fu * fv * d11;
+        let du = (1.0 - fv) * (d10 - d00) + fv * (d11 - d01);
+        let dv = (1.0 - fu) * (d01 - d00) + fu * (d11 - d10);
+        // Cells to metres; rows grow south, against y.
+        Some((d * g.resolution_m, Point2::new(du, -dv)))
+    }
+
     /// Number of occupied cells.
     pub fn occupied_count(&self) -> u32 {
         self.occupied_count
@@ -583,7 +622,7 @@ impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
         ) else {
             return;
         };
-        let now = occupied(v) && !surface.off_surface();
+        let now = occupied(v) && !surface.off_surface(SURFACE_ON);
         if now == surface.shown() {
             return;
         }
@@ -633,13 +672,17 @@ const MAX_SURFACE_CELLS: usize = 64;
 /// below 1 m); a return with σ weighs (σ_ref/σ)² of it, at least 1.
 const SURFACE_SIGMA_REF_M: f32 = 0.01;
 /// Weight of the most precise return in a surface estimate.
-const SURFACE_WEIGHT_SCALE: f32 = 16.0;
+const SURFACE_WEIGHT_SCALE: f32 = 4.0;
 /// Largest total weight of a surface estimate: past it the estimate is a running mean over
-/// about the last eight precise returns, so it follows a pose that was corrected.
+/// about the last 32 precise returns (127 from 2 m or farther), so it follows a pose that was
+/// corrected.
 const SURFACE_WEIGHT_MAX: u8 = 0x7F;
 /// Fixed-point units of a surface offset per cell edge: fine enough that a far return moving a
 /// mean of total weight [`SURFACE_WEIGHT_MAX`] by 1/128 of its offset is not rounded away.
 const SURFACE_UNITS_PER_CELL: f32 = 256.0;
+/// Largest departure of four neighbouring surface estimates from one plane for
+/// [`OccupancyGrid::surface_near`] to interpolate them, cells.
+const SURFACE_MAX_TWIST: f32 = 0.5;
 /// Farthest from a cell's centre, along the beams, that a surface estimate may lie and the cell
 /// still be on the surface, in surface units (one cell).
 const SURFACE_ON: i16 = 256;
@@ -697,13 +740,14 @@ impl Surface {
             (self.weight[0] & !Self::SHOWN_BIT) | if shown { Self::SHOWN_BIT } else { 0 };
     }
 
-    /// True if every direction that saw returns near this cell puts the surface more than a cell
-    /// beyond it (the near half of the band of noisy returns) or short of it (the far half).
-    fn off_surface(self) -> bool {
+    /// True if every direction that saw returns near this cell puts the surface more than
+    /// `within` (surface units) beyond it (the near half of the band of noisy returns) or short
+    /// of it (the far half).
+    fn off_surface(self, within: i16) -> bool {
         let mut seen = false;
         for k in 0..SURFACE_DIRECTIONS {
             if self.weight(k) > 0 {
-                if (-SURFACE_ON..=SURFACE_ON).contains(&self.offset[k]) {
+                if (-within..=within).contains(&self.offset[k]) {
                     return false;
                 }
                 seen = true;
@@ -911,21 +955,7 @@ mod tests {
         assert!(g.is_occupied(end), "the wall's end was erased");
     }
 
-    /// A deterministic Gaussian (sum of 12 uniforms), σ = 1.
-    struct Gauss(u64);
-
-    impl Gauss {
-        fn next(&mut self) -> f32 {
-            let mut sum = 0.0;
-            for _ in 0..12 {
-                self.0 ^= self.0 << 13;
-                self.0 ^= self.0 >> 7;
-                self.0 ^= self.0 << 17;
-                sum += (self.0 >> 40) as f32 / (1u64 << 24) as f32;
-            }
-            sum - 6.0
-        }
-    }
+    use crate::test_support::Gauss;
 
     /// One scan from `sensor` of a wall along x = `wall_x` (metres), seen over ±0.2 rad, each range
     /// with a Gaussian error of the URG's σ at its range, cut at 3σ as the datasheet bound.
@@ -934,11 +964,10 @@ mod tests {
             .map(|k| {
                 let bearing_rad = k as f32 * STEP_RAD;
                 let range = (wall_x - sensor.position.x) / libm::cosf(sensor.theta + bearing_rad);
-                let sigma = crate::drivers::urg::range_sigma_m(range);
                 ScanRay {
                     beam: (k + 32) as u16,
                     bearing_rad,
-                    range_m: Some(range + (noise.next() * sigma).clamp(-3.0 * sigma, 3.0 * sigma)),
+                    range_m: Some(range + noise.range_error_m(range)),
                 }
             })
             .collect();
@@ -948,7 +977,7 @@ mod tests {
     type Fine = OccupancyGrid<601, 101>;
 
     fn fine() -> Box<Fine> {
-        let mut g = crate::test_alloc::boxed_zeroed::<Fine>();
+        let mut g = crate::test_support::boxed_zeroed::<Fine>();
         g.reset(GridGeometry {
             centre: Point2::new(3.0, 0.0),
             resolution_m: 0.01,
@@ -1016,6 +1045,38 @@ mod tests {
         for k in -22..=22 {
             assert!(beam_meets_occupied(&g, sensor, k, 3.5), "beam {k}");
         }
+    }
+
+    #[test]
+    fn surface_estimates_say_how_far_a_wall_is_along_the_beam() {
+        // 1.5 m away (σ 1.5 cm) the beams are under a cell apart: every cell near the wall has
+        // estimates.
+        let mut g = fine();
+        let mut noise = Gauss(3);
+        let sensor = Pose2::new(2.0, 0.0, 0.0);
+        for _ in 0..40 {
+            noisy_wall_scan(&mut g, sensor, 3.5, &mut noise);
+        }
+        // Sub-cell precision, and the distance falls by about a metre per metre eastwards. (Each
+        // estimate is a mean of noisy returns, ±3 mm here, so neighbouring cells' differ by that
+        // much: over one 1 cm cell the gradient tilts by up to 0.4.)
+        for (x, y) in [(3.492f32, 0.005f32), (3.497, -0.012), (3.506, 0.031)] {
+            let (beyond, gradient) = g
+                .surface_near(Point2::new(x, y), Point2::new(1.0, 0.0), 4)
+                .expect("estimates near the wall");
+            assert!((beyond - (3.5 - x)).abs() < 0.005, "at {x}: {beyond}");
+            assert!(
+                (gradient.x + 1.0).abs() < 0.3 && gradient.y.abs() < 0.5,
+                "{gradient:?}"
+            );
+        }
+        // For beams heading west nothing was seen; far from the wall nothing either.
+        assert!(g
+            .surface_near(Point2::new(3.5, 0.0), Point2::new(-1.0, 0.0), 1)
+            .is_none());
+        assert!(g
+            .surface_near(Point2::new(3.0, 0.0), Point2::new(1.0, 0.0), 1)
+            .is_none());
     }
 
     #[test]

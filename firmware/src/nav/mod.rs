@@ -469,7 +469,7 @@ mod tests {
     use crate::map::{GridGeometry, OccupancyGrid};
 
     fn grid() -> Box<OccupancyGrid<101, 101>> {
-        let mut g = crate::test_alloc::boxed_zeroed::<OccupancyGrid<101, 101>>();
+        let mut g = crate::test_support::boxed_zeroed::<OccupancyGrid<101, 101>>();
         g.reset(GridGeometry {
             centre: Point2::new(0.0, 0.0),
             resolution_m: 0.05,

@@ -296,7 +296,7 @@ pub(crate) mod tests {
     use crate::map::GridGeometry;
     use std::boxed::Box;
 
-    pub(crate) use crate::test_alloc::boxed_zeroed;
+    pub(crate) use crate::test_support::boxed_zeroed;
 
     pub(crate) fn empty_grid() -> Box<OccupancyGrid> {
         let mut g = boxed_zeroed::<OccupancyGrid>();
