@@ -95,8 +95,8 @@ pub struct MatchConfig {
     /// Smallest heading variance a match may claim, rad² (so the AHRS keeps a say).
     pub min_heading_var_rad2: f32,
     /// Least weight each of the four surface estimates around a return must have for the return
-    /// to be matched to their zero crossing rather than to the occupied cells (16 is one return
-    /// from within 1 m, 1 one from 4 m); 0 never uses them.
+    /// to be matched to their zero crossing rather than to the occupied cells (4 is one return
+    /// from within 1 m, 1 one from 2 m or farther); 0 never uses them.
     pub surface_min_weight: u8,
     /// Returns nearer than this are matched to the occupied cells, not to the surface estimates,
     /// metres: near the scanner one cell is crossed by beams over a wide fan of angles, and a

@@ -303,8 +303,8 @@ impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
     /// `along` (world frame), bilinearly interpolated between the four cells whose centres
     /// surround `p`: how far beyond `p` along such a beam the surface lies (metres; negative:
     /// `p` is past it) and that distance's gradient (world frame, per metre). `None` unless all
-    /// four cells have an estimate for that direction of at least `min_weight` (16 is one return
-    /// from within 1 m), and unless they lie on one plane (not at a corner). Within a few
+    /// four cells have an estimate for that direction of at least `min_weight` (4 is one return
+    /// from within 1 m, 1 one from 2 m or farther), and unless they lie on one plane (not at a corner). Within a few
     /// centimetres of a surface only: farther, the estimates are cut off by the windows of the
     /// returns that made them.
     pub fn surface_near(&self, p: Point2, along: Point2, min_weight: u8) -> Option<(f32, Point2)> {
@@ -370,7 +370,9 @@ impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
     }
 
     /// Adds one scan: every ray goes through the thesis's chain (robot pose · sensor mount · point),
-    /// self-hits and points off the grid are dropped, crossed cells get a miss and the end cell a hit.
+    /// self-hits and points off the grid are dropped, crossed cells get a miss and the end cell a hit,
+    /// and the cells within the return's range error along its beam fold it into their surface
+    /// estimates (module docs).
     ///
     /// `sensor_pose` is the scanner's pose in the world (robot pose composed with the mount);
     /// `free_range_m` bounds how far a ray with no return is taken as seen-free.
