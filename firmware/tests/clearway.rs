@@ -322,3 +322,107 @@ fn at_a_stand_in_the_robot_goes_the_last_centimetres_its_planning_cell_hides() {
         assert!(matches!(p.step(&view, &at), Decision::NearGoal { .. }));
     });
 }
+
+/// Maps a wall across the whole grid (its face at y = 1.05 m, 2.5 cm cells as under GPS noise)
+/// and returns the highest y on x = 0 where the body's centre keeps the pass radius to the exact
+/// obstacle cells, metres.
+fn wall_and_standing_line(
+    grid: &mut rota_firmware::map::OccupancyGrid,
+    clearance: &mut rota_firmware::map::ClearanceGrid,
+    config: &ClearwayConfig,
+) -> f32 {
+    let boxes = vec![Aabb::new(-13.0, 1.05, 13.0, 1.15)];
+    for x in [-12.0f32, -9.0, -6.0, -3.0, 3.0, 6.0, 9.0, 12.0, 0.0] {
+        for heading in [1.2, core::f32::consts::FRAC_PI_2, 1.9] {
+            observe(grid, clearance, &boxes, &Pose2::new(x, -1.0, heading));
+        }
+    }
+    let mut y = 0.5f32;
+    while clearance.point_clearance(Point2::new(0.0, y + 0.001), 1.0) >= config.pass_radius_m() {
+        y += 0.001;
+    }
+    y
+}
+
+/// Drives the planner from `start` to its stand-in and through the stand-in's last centimetres,
+/// starting `aside` metres east of the stand-in; returns where it was sent last and the decision
+/// there.
+fn settle_at_stand_in(
+    p: &mut ClearwayPlanner,
+    view: &MapView<'_>,
+    start: Pose2,
+    aside: f32,
+) -> (Point2, Decision) {
+    p.step(view, &start);
+    let stand_in = *p.route().last().unwrap();
+    let there = Pose2::new(stand_in.x + aside, stand_in.y, 0.0);
+    let Decision::Drive { target, .. } = p.step(view, &there) else {
+        panic!("no last centimetres from {there:?}");
+    };
+    let at = Pose2::new(target.x, target.y, 0.0);
+    (target, p.step(view, &at))
+}
+
+#[test]
+fn beside_a_wall_the_stand_in_slides_along_it_to_the_point_nearest_the_goal() {
+    big_stack(|| {
+        let (mut grid, mut clearance) = maps_with(0.025);
+        let config = ClearwayConfig {
+            goal_uncertainty_m: 1.0,
+            ..ClearwayConfig::default()
+        };
+        let line = wall_and_standing_line(&mut grid, &mut clearance, &config);
+        // 10 cm nearer the wall than the body can stand: no route reaches it.
+        let goal = Point2::new(0.0, line + 0.10);
+        let view = MapView {
+            grid: &grid,
+            clearance: &clearance,
+        };
+        let mut p = Box::new(ClearwayPlanner::new(config));
+        let start = Pose2::new(0.0, -1.0, core::f32::consts::FRAC_PI_2);
+        p.begin(start.position, goal);
+        // Standing 4 cm east of the stand-in: the straight line to the goal runs into the
+        // standing line at once; the point nearest the goal lies along it, right below the goal.
+        let (target, settled) = settle_at_stand_in(&mut p, &view, start, 0.04);
+        assert!(target.x.abs() <= 0.015, "{target:?}");
+        assert!(
+            (target.distance(goal) - 0.10).abs() <= 0.015,
+            "{target:?}, {} m from the goal",
+            target.distance(goal)
+        );
+        assert!(clearance.point_clearance(target, 1.0) >= config.pass_radius_m() - 1e-3);
+        let Decision::NearGoal { distance_m } = settled else {
+            panic!("{settled:?}");
+        };
+        assert!((distance_m - target.distance(goal)).abs() < 1e-4);
+    });
+}
+
+#[test]
+fn a_stand_in_within_the_goal_tolerance_of_the_goal_is_an_arrival() {
+    big_stack(|| {
+        let (mut grid, mut clearance) = maps_with(0.025);
+        let config = ClearwayConfig {
+            goal_uncertainty_m: 1.0,
+            ..ClearwayConfig::default()
+        };
+        let line = wall_and_standing_line(&mut grid, &mut clearance, &config);
+        // 3 cm nearer the wall than the body can stand: the search finds no route to it (its
+        // planning cell lacks the pass radius), but the last centimetres end within the goal's
+        // 5 cm tolerance of it.
+        let goal = Point2::new(0.0, line + 0.03);
+        let view = MapView {
+            grid: &grid,
+            clearance: &clearance,
+        };
+        let mut p = Box::new(ClearwayPlanner::new(config));
+        let start = Pose2::new(0.0, -1.0, core::f32::consts::FRAC_PI_2);
+        p.begin(start.position, goal);
+        let (target, settled) = settle_at_stand_in(&mut p, &view, start, 0.0);
+        assert!(
+            target.distance(goal) <= config.goal_tolerance_m,
+            "{target:?}"
+        );
+        assert_eq!(settled, Decision::Arrived);
+    });
+}

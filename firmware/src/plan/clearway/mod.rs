@@ -32,6 +32,13 @@ pub const MAX_PATH_CELLS: usize = 4096;
 /// Step of the walk that brings a stand-in closer to the goal than its planning cell's centre,
 /// metres.
 pub const STAND_IN_STEP_M: f32 = 0.01;
+/// Most steps of that walk (each [`STAND_IN_STEP_M`]).
+pub const STAND_IN_STEPS: usize = 40;
+/// The walk is driven only if it brings the robot at least this much nearer the goal, metres.
+pub const STAND_IN_GAIN_M: f32 = 0.01;
+/// How near the robot comes to the walk's end, metres (the goal tolerance would give back most
+/// of what the walk gained).
+pub const STAND_IN_TOLERANCE_M: f32 = 0.015;
 
 /// Clearway's parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -329,28 +336,42 @@ impl<const W: usize, const H: usize> ClearwayPlanner<W, H> {
         }
     }
 
-    /// The stand-in moved from the centre of the planning cell the search found (`at`) towards
-    /// the goal in [`STAND_IN_STEP_M`] steps, for as long as every point of the way keeps the
-    /// body's clearance to the exact obstacle cells, at most two planning cells: the search
+    /// A stand-in nearer the goal than `at` (where the robot stands, at the stand-in the search
+    /// found): from `at` towards the goal, [`STAND_IN_STEP_M`] at a time, each step to whichever of the eight neighbouring
+    /// points comes nearest the goal while keeping the body's clearance to the exact obstacle
+    /// cells, for at most [`STAND_IN_STEPS`] steps and two planning cells from `at`. The search
     /// answers per planning cell (4 fine cells wide), whose centre can lie most of a cell further
-    /// from the goal than the body has to stand.
+    /// from the goal than the body has to stand; and where the goal lies beside a wall, closer
+    /// than the body can stand, the nearest point it can stand at is beside the goal along the
+    /// wall, not on the straight line from `at` (which runs into the wall): the steps slide
+    /// along the wall to it.
     fn closer_stand_in(&self, grid: &ClearanceGrid<W, H>, at: Point2) -> Point2 {
         let pass = self.config.pass_radius_m();
-        let d = at.distance(self.goal);
-        if d <= STAND_IN_STEP_M {
-            return at;
-        }
-        let limit = d.min(grid.cell_size_m() * 2.0);
-        let dir = (self.goal - at) * (1.0 / d);
+        let limit = grid.cell_size_m() * 2.0;
         let mut best = at;
-        let mut walked = STAND_IN_STEP_M;
-        while walked <= limit {
-            let p = at + dir * walked;
-            if grid.point_clearance(p, pass + 0.05) < pass {
+        for _ in 0..STAND_IN_STEPS {
+            let here = best.distance(self.goal);
+            if here <= STAND_IN_STEP_M {
                 break;
             }
-            best = p;
-            walked += STAND_IN_STEP_M;
+            let mut next: Option<(Point2, f32)> = None;
+            for &(dc, dr, len) in astar::NEIGHBOURS.iter() {
+                let step = STAND_IN_STEP_M / len;
+                let p = best + Point2::new(dc as f32 * step, dr as f32 * step);
+                let d = p.distance(self.goal);
+                if d >= here
+                    || p.distance(at) > limit
+                    || next.is_some_and(|(_, nd)| d >= nd)
+                    || grid.point_clearance(p, pass + 0.05) < pass
+                {
+                    continue;
+                }
+                next = Some((p, d));
+            }
+            match next {
+                Some((p, _)) => best = p,
+                None => break,
+            }
         }
         best
     }
@@ -404,9 +425,10 @@ impl<const FW: usize, const FH: usize, const W: usize, const H: usize> Planner<F
                 // would only trade places with it).
                 self.substitute = standing_at;
             }
-            if let Some(at) = self.substitute {
-                let closer = self.closer_stand_in(grid, at);
-                if closer.distance(at) > self.config.goal_tolerance_m {
+            if self.substitute.is_some() {
+                // From where the robot stands (within the goal tolerance of the stand-in).
+                let closer = self.closer_stand_in(grid, here);
+                if closer.distance(self.goal) + STAND_IN_GAIN_M < here.distance(self.goal) {
                     self.approach = Some(closer);
                 }
             }
@@ -414,7 +436,7 @@ impl<const FW: usize, const FH: usize, const W: usize, const H: usize> Planner<F
         if let Some(closer) = self.approach {
             // The last centimetres to a stand-in, checked against the exact obstacle cells (the
             // route's check answers per planning cell) and by the loop's safety check.
-            if here.distance(closer) > self.config.goal_tolerance_m
+            if here.distance(closer) > STAND_IN_TOLERANCE_M
                 && grid.point_clearance(here, 1.0) >= self.config.pass_radius_m() - 0.005
             {
                 return Decision::Drive {
@@ -429,8 +451,12 @@ impl<const FW: usize, const FH: usize, const W: usize, const H: usize> Planner<F
             self.done = true;
             return if self.returning {
                 Decision::BackAtStart
-            } else if self.substitute.is_some() {
-                // A stand-in for a goal no route reaches: not the goal, and not to be called so.
+            } else if self.substitute.is_some()
+                && here.distance(self.goal) > self.config.goal_tolerance_m
+            {
+                // A stand-in for a goal no route reaches: not the goal, and not to be called so
+                // (unless its last centimetres brought the robot within the goal's own tolerance,
+                // where it has arrived whichever way it came).
                 Decision::NearGoal {
                     distance_m: here.distance(self.goal),
                 }
