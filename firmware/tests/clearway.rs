@@ -344,85 +344,69 @@ fn wall_and_standing_line(
     y
 }
 
-/// Drives the planner from `start` to its stand-in and through the stand-in's last centimetres,
-/// starting `aside` metres east of the stand-in; returns where it was sent last and the decision
-/// there.
-fn settle_at_stand_in(
-    p: &mut ClearwayPlanner,
-    view: &MapView<'_>,
-    start: Pose2,
-    aside: f32,
-) -> (Point2, Decision) {
-    p.step(view, &start);
-    let stand_in = *p.route().last().unwrap();
-    let there = Pose2::new(stand_in.x + aside, stand_in.y, 0.0);
-    let Decision::Drive { target, .. } = p.step(view, &there) else {
-        panic!("no last centimetres from {there:?}");
-    };
-    let at = Pose2::new(target.x, target.y, 0.0);
-    (target, p.step(view, &at))
+/// Where the last centimetres to a stand-in beside a wall took the robot: the goal lies
+/// `beyond_m` nearer the wall than the body can stand, the robot starts from `aside_m` east of
+/// the stand-in the search found. (goal, where the robot was sent last, that point's exact
+/// clearance, the decision there, the planner's configuration.)
+fn stand_in_beside_a_wall(
+    beyond_m: f32,
+    aside_m: f32,
+) -> (Point2, Point2, f32, Decision, ClearwayConfig) {
+    big_stack(move || {
+        let (mut grid, mut clearance) = maps_with(0.025);
+        let config = ClearwayConfig {
+            goal_uncertainty_m: 1.0,
+            ..ClearwayConfig::default()
+        };
+        let line = wall_and_standing_line(&mut grid, &mut clearance, &config);
+        let goal = Point2::new(0.0, line + beyond_m);
+        let view = MapView {
+            grid: &grid,
+            clearance: &clearance,
+        };
+        let mut p = Box::new(ClearwayPlanner::new(config));
+        let start = Pose2::new(0.0, -1.0, core::f32::consts::FRAC_PI_2);
+        p.begin(start.position, goal);
+        p.step(&view, &start);
+        let stand_in = *p.route().last().unwrap();
+        let there = Pose2::new(stand_in.x + aside_m, stand_in.y, 0.0);
+        let Decision::Drive { target, .. } = p.step(&view, &there) else {
+            panic!("no last centimetres from {there:?}");
+        };
+        let settled = p.step(&view, &Pose2::new(target.x, target.y, 0.0));
+        let room = clearance.point_clearance(target, 1.0);
+        (goal, target, room, settled, config)
+    })
 }
 
 #[test]
 fn beside_a_wall_the_stand_in_slides_along_it_to_the_point_nearest_the_goal() {
-    big_stack(|| {
-        let (mut grid, mut clearance) = maps_with(0.025);
-        let config = ClearwayConfig {
-            goal_uncertainty_m: 1.0,
-            ..ClearwayConfig::default()
-        };
-        let line = wall_and_standing_line(&mut grid, &mut clearance, &config);
-        // 10 cm nearer the wall than the body can stand: no route reaches it.
-        let goal = Point2::new(0.0, line + 0.10);
-        let view = MapView {
-            grid: &grid,
-            clearance: &clearance,
-        };
-        let mut p = Box::new(ClearwayPlanner::new(config));
-        let start = Pose2::new(0.0, -1.0, core::f32::consts::FRAC_PI_2);
-        p.begin(start.position, goal);
-        // Standing 4 cm east of the stand-in: the straight line to the goal runs into the
-        // standing line at once; the point nearest the goal lies along it, right below the goal.
-        let (target, settled) = settle_at_stand_in(&mut p, &view, start, 0.04);
-        assert!(target.x.abs() <= 0.015, "{target:?}");
-        assert!(
-            (target.distance(goal) - 0.10).abs() <= 0.015,
-            "{target:?}, {} m from the goal",
-            target.distance(goal)
-        );
-        assert!(clearance.point_clearance(target, 1.0) >= config.pass_radius_m() - 1e-3);
-        let Decision::NearGoal { distance_m } = settled else {
-            panic!("{settled:?}");
-        };
-        assert!((distance_m - target.distance(goal)).abs() < 1e-4);
-    });
+    // The goal 10 cm nearer the wall than the body can stand, the robot 4 cm east of the
+    // stand-in: the straight line to the goal runs into the standing line at once; the point
+    // nearest the goal lies along it, right below the goal.
+    let (goal, target, room, settled, config) = stand_in_beside_a_wall(0.10, 0.04);
+    assert!(target.x.abs() <= 0.015, "{target:?}");
+    assert!(
+        (target.distance(goal) - 0.10).abs() <= 0.015,
+        "{target:?}, {} m from the goal",
+        target.distance(goal)
+    );
+    assert!(room >= config.pass_radius_m() - 1e-3);
+    let Decision::NearGoal { distance_m } = settled else {
+        panic!("{settled:?}");
+    };
+    assert!((distance_m - target.distance(goal)).abs() < 1e-4);
 }
 
 #[test]
 fn a_stand_in_within_the_goal_tolerance_of_the_goal_is_an_arrival() {
-    big_stack(|| {
-        let (mut grid, mut clearance) = maps_with(0.025);
-        let config = ClearwayConfig {
-            goal_uncertainty_m: 1.0,
-            ..ClearwayConfig::default()
-        };
-        let line = wall_and_standing_line(&mut grid, &mut clearance, &config);
-        // 3 cm nearer the wall than the body can stand: the search finds no route to it (its
-        // planning cell lacks the pass radius), but the last centimetres end within the goal's
-        // 5 cm tolerance of it.
-        let goal = Point2::new(0.0, line + 0.03);
-        let view = MapView {
-            grid: &grid,
-            clearance: &clearance,
-        };
-        let mut p = Box::new(ClearwayPlanner::new(config));
-        let start = Pose2::new(0.0, -1.0, core::f32::consts::FRAC_PI_2);
-        p.begin(start.position, goal);
-        let (target, settled) = settle_at_stand_in(&mut p, &view, start, 0.0);
-        assert!(
-            target.distance(goal) <= config.goal_tolerance_m,
-            "{target:?}"
-        );
-        assert_eq!(settled, Decision::Arrived);
-    });
+    // 3 cm nearer the wall than the body can stand: the search finds no route to the goal (its
+    // planning cell lacks the pass radius), but the last centimetres end within the goal's 5 cm
+    // tolerance of it.
+    let (goal, target, _, settled, config) = stand_in_beside_a_wall(0.03, 0.0);
+    assert!(
+        target.distance(goal) <= config.goal_tolerance_m,
+        "{target:?}"
+    );
+    assert_eq!(settled, Decision::Arrived);
 }
