@@ -278,20 +278,10 @@ fn at_a_stand_in_the_robot_goes_the_last_centimetres_its_planning_cell_hides() {
     big_stack(|| {
         // 2.5 cm cells, 10 cm planning cells, as under GPS noise.
         let (mut grid, mut clearance) = maps_with(0.025);
-        // A wall across the whole 25 m grid, seen whole from along it, its face placed so the
-        // nearest planning cell centre with the body's clearance (y = 0.7625 m) has 9 cm more.
-        let boxes = vec![Aabb::new(-13.0, 1.05, 13.0, 1.15)];
+        // A wall across the whole 25 m grid, its face placed so the nearest planning cell centre
+        // with the body's clearance (y = 0.7625 m) has 9 cm more.
+        observe_wall_across(&mut grid, &mut clearance);
         let start = Pose2::new(0.0, -1.0, core::f32::consts::FRAC_PI_2);
-        for x in [-12.0f32, -9.0, -6.0, -3.0, 3.0, 6.0, 9.0, 12.0, 0.0] {
-            for heading in [1.2, core::f32::consts::FRAC_PI_2, 1.9] {
-                observe(
-                    &mut grid,
-                    &mut clearance,
-                    &boxes,
-                    &Pose2::new(x, -1.0, heading),
-                );
-            }
-        }
         let goal = Point2::new(0.0, 1.5);
         let view = MapView {
             grid: &grid,
@@ -323,20 +313,29 @@ fn at_a_stand_in_the_robot_goes_the_last_centimetres_its_planning_cell_hides() {
     });
 }
 
-/// Maps a wall across the whole grid (its face at y = 1.05 m, 2.5 cm cells as under GPS noise)
-/// and returns the highest y on x = 0 where the body's centre keeps the pass radius to the exact
-/// obstacle cells, metres.
-fn wall_and_standing_line(
+/// Maps a wall across the whole 25 m grid, its face at y = 1.05 m, seen whole from along it at
+/// y = -1 m.
+fn observe_wall_across(
     grid: &mut rota_firmware::map::OccupancyGrid,
     clearance: &mut rota_firmware::map::ClearanceGrid,
-    config: &ClearwayConfig,
-) -> f32 {
+) {
     let boxes = vec![Aabb::new(-13.0, 1.05, 13.0, 1.15)];
     for x in [-12.0f32, -9.0, -6.0, -3.0, 3.0, 6.0, 9.0, 12.0, 0.0] {
         for heading in [1.2, core::f32::consts::FRAC_PI_2, 1.9] {
             observe(grid, clearance, &boxes, &Pose2::new(x, -1.0, heading));
         }
     }
+}
+
+/// Maps the wall of [`observe_wall_across`] (2.5 cm cells as under GPS noise, say) and returns
+/// the highest y on x = 0 where the body's centre keeps the pass radius to the exact obstacle
+/// cells, metres.
+fn wall_and_standing_line(
+    grid: &mut rota_firmware::map::OccupancyGrid,
+    clearance: &mut rota_firmware::map::ClearanceGrid,
+    config: &ClearwayConfig,
+) -> f32 {
+    observe_wall_across(grid, clearance);
     let mut y = 0.5f32;
     while clearance.point_clearance(Point2::new(0.0, y + 0.001), 1.0) >= config.pass_radius_m() {
         y += 0.001;

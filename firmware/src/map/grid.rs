@@ -624,7 +624,7 @@ impl<const W: usize, const H: usize> OccupancyGrid<W, H> {
         ) else {
             return;
         };
-        let now = occupied(v) && !surface.off_surface(SURFACE_ON);
+        let now = occupied(v) && !surface.off_surface();
         if now == surface.shown() {
             return;
         }
@@ -742,14 +742,13 @@ impl Surface {
             (self.weight[0] & !Self::SHOWN_BIT) | if shown { Self::SHOWN_BIT } else { 0 };
     }
 
-    /// True if every direction that saw returns near this cell puts the surface more than
-    /// `within` (surface units) beyond it (the near half of the band of noisy returns) or short
-    /// of it (the far half).
-    fn off_surface(self, within: i16) -> bool {
+    /// True if every direction that saw returns near this cell puts the surface more than a cell
+    /// beyond it (the near half of the band of noisy returns) or short of it (the far half).
+    fn off_surface(self) -> bool {
         let mut seen = false;
         for k in 0..SURFACE_DIRECTIONS {
             if self.weight(k) > 0 {
-                if (-within..=within).contains(&self.offset[k]) {
+                if (-SURFACE_ON..=SURFACE_ON).contains(&self.offset[k]) {
                     return false;
                 }
                 seen = true;

@@ -337,9 +337,10 @@ impl<const W: usize, const H: usize> ClearwayPlanner<W, H> {
     }
 
     /// A stand-in nearer the goal than `at` (where the robot stands, at the stand-in the search
-    /// found): from `at` towards the goal, [`STAND_IN_STEP_M`] at a time, each step to whichever of the eight neighbouring
-    /// points comes nearest the goal while keeping the body's clearance to the exact obstacle
-    /// cells, for at most [`STAND_IN_STEPS`] steps and two planning cells from `at`. The search
+    /// found): from `at` towards the goal, [`STAND_IN_STEP_M`] at a time, each step to whichever
+    /// of the eight neighbouring points comes nearest the goal while keeping the body's clearance
+    /// to the exact obstacle cells, for at most [`STAND_IN_STEPS`] steps and two planning cells
+    /// from `at`. The search
     /// answers per planning cell (4 fine cells wide), whose centre can lie most of a cell further
     /// from the goal than the body has to stand; and where the goal lies beside a wall, closer
     /// than the body can stand, the nearest point it can stand at is beside the goal along the
@@ -350,8 +351,8 @@ impl<const W: usize, const H: usize> ClearwayPlanner<W, H> {
         let limit = grid.cell_size_m() * 2.0;
         let mut best = at;
         for _ in 0..STAND_IN_STEPS {
-            let here = best.distance(self.goal);
-            if here <= STAND_IN_STEP_M {
+            let gap = best.distance(self.goal);
+            if gap <= STAND_IN_STEP_M {
                 break;
             }
             let mut next: Option<(Point2, f32)> = None;
@@ -359,7 +360,7 @@ impl<const W: usize, const H: usize> ClearwayPlanner<W, H> {
                 let step = STAND_IN_STEP_M / len;
                 let p = best + Point2::new(dc as f32 * step, dr as f32 * step);
                 let d = p.distance(self.goal);
-                if d >= here
+                if d >= gap
                     || p.distance(at) > limit
                     || next.is_some_and(|(_, nd)| d >= nd)
                     || grid.point_clearance(p, pass + 0.05) < pass
