@@ -58,7 +58,11 @@ fn bench(_c: &mut Criterion) {
                 grid.clear_changes();
             })
         });
-        let mut planner = Box::new(ClearwayPlanner::new(ClearwayConfig::default()));
+        // The whole search in one step (the deployed planner spreads a long one over steps).
+        let mut planner = Box::new(ClearwayPlanner::new(ClearwayConfig {
+            search_slices: 1,
+            ..ClearwayConfig::default()
+        }));
         let start = Pose2::new(-4.2, -4.2, 0.0);
         c.bench_function("clearway_full_search_10m", |b| {
             b.iter(|| {

@@ -530,6 +530,11 @@ where
     /// has made no progress (creeping back and forth) for [`PROGRESS_WINDOW`]; counts both
     /// towards giving up at one spot.
     fn watch_blocked(&mut self, now: Instant, pose: &Pose2, decision: &Decision) {
+        if self.planner.busy() {
+            // Holding while the planner thinks is neither progress nor being blocked: both
+            // windows run on, so thinking often cannot hide a robot that gets nowhere.
+            return;
+        }
         let target = match *decision {
             Decision::Drive { target, .. } => target,
             _ => {

@@ -21,6 +21,20 @@ fn planner() -> Box<ClearwayPlanner> {
     Box::new(ClearwayPlanner::new(ClearwayConfig::default()))
 }
 
+/// The decision `p` comes to on this map and pose: its steps until it is no longer busy with a
+/// search spread over steps (as the loop calls it, cycle after cycle).
+fn settle(p: &mut ClearwayPlanner, view: &MapView<'_>, pose: &Pose2) -> Decision {
+    let limit = usize::from(ClearwayConfig::default().search_slices) * 3;
+    for _ in 0..limit {
+        let d = p.step(view, pose);
+        if !p.busy() {
+            return d;
+        }
+        assert_eq!(d, Decision::Hold, "a busy planner holds the robot");
+    }
+    panic!("still busy after {limit} steps");
+}
+
 /// x where the polyline from `start` through `route` crosses y = 0.
 fn crossing_x(start: Point2, route: &[Point2]) -> Option<f32> {
     let mut a = start;
@@ -46,7 +60,7 @@ fn unknown_space_counts_as_free() {
             grid: &grid,
             clearance: &clearance,
         };
-        let d = p.step(&view, &Pose2::new(start.x, start.y, 1.57));
+        let d = settle(&mut p, &view, &Pose2::new(start.x, start.y, 1.57));
         assert_eq!(
             d,
             Decision::Drive {
@@ -78,7 +92,7 @@ fn passes_a_half_metre_doorway_through_its_middle() {
             grid: &grid,
             clearance: &clearance,
         };
-        let d = p.step(&view, &start);
+        let d = settle(&mut p, &view, &start);
         assert!(
             matches!(
                 d,
@@ -127,7 +141,7 @@ fn a_walled_in_goal_is_impossible_and_the_robot_heads_home() {
                 grid: &grid,
                 clearance: &clearance,
             };
-            let d = p.step(&view, pose);
+            let d = settle(&mut p, &view, pose);
             if p.impossible_declared() {
                 declared_at = Some(i);
                 assert_eq!(
@@ -154,6 +168,120 @@ fn a_walled_in_goal_is_impossible_and_the_robot_heads_home() {
 }
 
 #[test]
+fn a_search_flooding_the_whole_grid_is_spread_over_steps_and_decides_as_one_step_would() {
+    big_stack(|| {
+        let (mut grid, mut clearance) = maps();
+        // The walled-in goal's room, seen all round: no route, so the search floods every cell
+        // the robot can reach (the whole grid but the room: unknown space is free).
+        let boxes = vec![
+            Aabb::new(-1.0, 1.0, 1.0, 1.1),
+            Aabb::new(-1.0, 2.9, 1.0, 3.0),
+            Aabb::new(-1.1, 1.0, -1.0, 3.0),
+            Aabb::new(1.0, 1.0, 1.1, 3.0),
+        ];
+        for pose in [
+            Pose2::new(2.5, 2.0, 2.6),
+            Pose2::new(0.0, 4.2, -1.57),
+            Pose2::new(-2.5, 2.0, -0.3),
+            Pose2::new(0.0, -1.0, 1.57),
+        ] {
+            observe(&mut grid, &mut clearance, &boxes, &pose);
+        }
+        let view = MapView {
+            grid: &grid,
+            clearance: &clearance,
+        };
+        let start = Pose2::new(0.0, -1.0, core::f32::consts::FRAC_PI_2);
+        let goal = Point2::new(0.0, 2.0);
+        let mut whole = Box::new(ClearwayPlanner::new(ClearwayConfig {
+            search_slices: 1,
+            ..ClearwayConfig::default()
+        }));
+        whole.begin(start.position, goal);
+        let at_once = whole.step(&view, &start);
+        assert!(!whole.busy());
+        assert!(whole.impossible_declared());
+        assert!(matches!(
+            at_once,
+            Decision::Drive {
+                returning: true,
+                ..
+            }
+        ));
+        assert!(whole.stats().last_expanded > 0);
+
+        let mut sliced = planner();
+        sliced.begin(start.position, goal);
+        let slices = ClearwayConfig::default().search_slices;
+        let mut steps = 0;
+        let decision = loop {
+            let d = sliced.step(&view, &start);
+            steps += 1;
+            if !sliced.busy() {
+                break d;
+            }
+            assert_eq!(d, Decision::Hold);
+            assert!(
+                !sliced.impossible_declared(),
+                "not before the flood is over"
+            );
+        };
+        // The flood of (almost) the whole grid needs more than one slice and at most the
+        // configured number (the way back home is short and fits in the last one's remainder or
+        // one more).
+        assert!(steps > 1, "{steps}");
+        assert!(steps <= usize::from(slices) + 1, "{steps}");
+        assert_eq!(decision, at_once);
+        assert_eq!(sliced.route(), whole.route());
+        assert!(sliced.impossible_declared());
+        // The same search, only spread out: the same two searches, the same route.
+        assert_eq!(sliced.stats().searches, whole.stats().searches);
+    });
+}
+
+#[test]
+fn a_search_under_way_is_dropped_by_a_new_mission() {
+    big_stack(|| {
+        let (mut grid, mut clearance) = maps();
+        let boxes = vec![
+            Aabb::new(-1.0, 1.0, 1.0, 1.1),
+            Aabb::new(-1.0, 2.9, 1.0, 3.0),
+            Aabb::new(-1.1, 1.0, -1.0, 3.0),
+            Aabb::new(1.0, 1.0, 1.1, 3.0),
+        ];
+        for pose in [
+            Pose2::new(2.5, 2.0, 2.6),
+            Pose2::new(0.0, 4.2, -1.57),
+            Pose2::new(-2.5, 2.0, -0.3),
+            Pose2::new(0.0, -1.0, 1.57),
+        ] {
+            observe(&mut grid, &mut clearance, &boxes, &pose);
+        }
+        let view = MapView {
+            grid: &grid,
+            clearance: &clearance,
+        };
+        let start = Pose2::new(0.0, -1.0, core::f32::consts::FRAC_PI_2);
+        let mut p = planner();
+        p.begin(start.position, Point2::new(0.0, 2.0));
+        assert_eq!(p.step(&view, &start), Decision::Hold);
+        assert!(p.busy());
+        // A reachable goal now: the old flood must not answer for it.
+        let goal = Point2::new(3.0, -1.0);
+        p.begin(start.position, goal);
+        assert!(!p.busy());
+        assert_eq!(
+            settle(&mut p, &view, &start),
+            Decision::Drive {
+                target: goal,
+                returning: false
+            }
+        );
+        assert!(!p.impossible_declared());
+    });
+}
+
+#[test]
 fn arrival_is_reported_within_the_goal_tolerance() {
     big_stack(|| {
         let (grid, clearance) = maps();
@@ -164,11 +292,11 @@ fn arrival_is_reported_within_the_goal_tolerance() {
             clearance: &clearance,
         };
         assert!(matches!(
-            p.step(&view, &Pose2::new(0.9, 1.0, 0.0)),
+            settle(&mut p, &view, &Pose2::new(0.9, 1.0, 0.0)),
             Decision::Drive { .. }
         ));
         assert_eq!(
-            p.step(&view, &Pose2::new(0.97, 1.02, 0.0)),
+            settle(&mut p, &view, &Pose2::new(0.97, 1.02, 0.0)),
             Decision::Arrived
         );
     });
@@ -205,7 +333,7 @@ proptest! {
             let mut p = planner();
             p.begin(start.position, goal);
             let view = MapView { grid: &grid, clearance: &clearance };
-            match p.step(&view, &start) {
+            match settle(&mut p, &view, &start) {
                 Decision::Drive { .. } => {}
                 other => return Err(format!("no drive: {other:?}")),
             }
@@ -257,7 +385,7 @@ fn an_unreachable_gps_goal_falls_back_to_the_nearest_reachable_point_within_its_
         // A perfect GPS: the goal is where it says, and there is no route.
         let mut strict = planner();
         strict.begin(start.position, goal);
-        strict.step(&view, &start);
+        settle(&mut strict, &view, &start);
         assert!(strict.impossible_declared());
         // A 1 m uncertain GPS: the nearest reachable point, in front of the wall.
         let mut lenient = Box::new(ClearwayPlanner::new(ClearwayConfig {
@@ -265,7 +393,7 @@ fn an_unreachable_gps_goal_falls_back_to_the_nearest_reachable_point_within_its_
             ..ClearwayConfig::default()
         }));
         lenient.begin(start.position, goal);
-        let d = lenient.step(&view, &start);
+        let d = settle(&mut lenient, &view, &start);
         assert!(!lenient.impossible_declared(), "{d:?}");
         let end = *lenient.route().last().unwrap();
         assert!(end.distance(goal) <= 1.0 + 1e-3, "{end:?}");
@@ -293,12 +421,12 @@ fn at_a_stand_in_the_robot_goes_the_last_centimetres_its_planning_cell_hides() {
         };
         let mut p = Box::new(ClearwayPlanner::new(config));
         p.begin(start.position, goal);
-        p.step(&view, &start);
+        settle(&mut p, &view, &start);
         let stand_in = *p.route().last().unwrap();
         // Standing at the stand-in (a planning cell's centre), the robot is sent on towards the
         // goal, to a point that still keeps the body's clearance to the exact obstacle cells.
         let there = Pose2::new(stand_in.x, stand_in.y, core::f32::consts::FRAC_PI_2);
-        let Decision::Drive { target, .. } = p.step(&view, &there) else {
+        let Decision::Drive { target, .. } = settle(&mut p, &view, &there) else {
             panic!("no last centimetres from {stand_in:?}");
         };
         assert!(
@@ -309,7 +437,10 @@ fn at_a_stand_in_the_robot_goes_the_last_centimetres_its_planning_cell_hides() {
         assert_eq!(p.stop_point(), Some(target));
         // There, it settles: near the goal, not at it.
         let at = Pose2::new(target.x, target.y, core::f32::consts::FRAC_PI_2);
-        assert!(matches!(p.step(&view, &at), Decision::NearGoal { .. }));
+        assert!(matches!(
+            settle(&mut p, &view, &at),
+            Decision::NearGoal { .. }
+        ));
     });
 }
 
@@ -366,13 +497,13 @@ fn stand_in_beside_a_wall(
         let mut p = Box::new(ClearwayPlanner::new(config));
         let start = Pose2::new(0.0, -1.0, core::f32::consts::FRAC_PI_2);
         p.begin(start.position, goal);
-        p.step(&view, &start);
+        settle(&mut p, &view, &start);
         let stand_in = *p.route().last().unwrap();
         let there = Pose2::new(stand_in.x + aside_m, stand_in.y, 0.0);
-        let Decision::Drive { target, .. } = p.step(&view, &there) else {
+        let Decision::Drive { target, .. } = settle(&mut p, &view, &there) else {
             panic!("no last centimetres from {there:?}");
         };
-        let settled = p.step(&view, &Pose2::new(target.x, target.y, 0.0));
+        let settled = settle(&mut p, &view, &Pose2::new(target.x, target.y, 0.0));
         let room = clearance.point_clearance(target, 1.0);
         (goal, target, room, settled, config)
     })

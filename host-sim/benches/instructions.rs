@@ -69,7 +69,11 @@ fn stage(at: usize) -> Stage {
     let mut clearance: Box<ClearanceGrid> = zeroed();
     clearance.reset(&grid);
     let mut planner: Box<ClearwayPlanner> = zeroed();
-    planner.init(ClearwayConfig::default());
+    // Whole searches: a re-plan is measured as the search it is, not as its first slice.
+    planner.init(ClearwayConfig {
+        search_slices: 1,
+        ..ClearwayConfig::default()
+    });
     let start = rec.frames[0].pose.position;
     planner.begin(start, rec.goal);
     for frame in &rec.frames[..at] {

@@ -135,7 +135,11 @@ fn measure_astar(
 
 /// Replays `recordings` (see the module docs); returns the calls made, in order.
 fn replay(recordings: &[Recording]) -> Vec<Call> {
-    let config = ClearwayConfig::default();
+    // Whole searches, as the baseline's are (slicing only spreads the same work over steps).
+    let config = ClearwayConfig {
+        search_slices: 1,
+        ..ClearwayConfig::default()
+    };
     let mut calls = Vec::new();
     for (m, rec) in recordings.iter().enumerate() {
         let Some(first) = rec.frames.first() else {

@@ -6,6 +6,7 @@
 //! `d < r_pref`, so routes keep away from obstacles when that costs little length.
 
 use crate::map::ClearanceGrid;
+use core::task::Poll;
 use heapless::binary_heap::{BinaryHeap, Min};
 
 /// Capacity of the open list. Lazy deletion can push a cell more than once; past this the search
@@ -21,6 +22,8 @@ pub enum SearchError {
     OffGrid,
     /// The open list overflowed; the search is inconclusive.
     OpenListFull,
+    /// More discs to avoid than a search holds ([`MAX_AVOID`]).
+    TooManyAvoided,
 }
 
 impl core::fmt::Display for SearchError {
@@ -29,6 +32,7 @@ impl core::fmt::Display for SearchError {
             SearchError::NoRoute => "no route exists in the map",
             SearchError::OffGrid => "the start or goal lies off the grid",
             SearchError::OpenListFull => "the search's open list overflowed",
+            SearchError::TooManyAvoided => "more spots to avoid than a search holds",
         })
     }
 }
@@ -63,13 +67,72 @@ pub const NEIGHBOURS: [(i32, i32, f32); 8] = [
     (-1, -1, core::f32::consts::SQRT_2),
 ];
 
-/// Search state for a `W` x `H` clearance grid: g-costs, parents and the open list (about
-/// `5·W·H + 8·OPEN_CAPACITY` bytes). All-zero bytes are a valid, idle value.
+/// Most discs a search avoids ([`AStar::begin`]'s `avoid`; more are refused).
+pub const MAX_AVOID: usize = 16;
+
+/// What a search is looking for, fixed when it begins.
+#[derive(Debug, Clone)]
+struct Job {
+    start: (usize, usize),
+    goal: (usize, usize),
+    cost: SearchCost,
+    avoid: heapless::Vec<((usize, usize), f32), MAX_AVOID>,
+    /// Escape disc radius, planning cells.
+    escape_cells: f32,
+    /// Clearance of the start cell when the search began, metres.
+    start_clearance: f32,
+}
+
+impl Job {
+    fn avoided(&self, c: usize, r: usize) -> bool {
+        self.avoid.iter().any(|&((ac, ar), radius_cells)| {
+            let (dc, dr) = (c as f32 - ac as f32, r as f32 - ar as f32);
+            dc * dc + dr * dr <= radius_cells * radius_cells
+        })
+    }
+
+    fn passable<const W: usize, const H: usize>(
+        &self,
+        grid: &ClearanceGrid<W, H>,
+        c: usize,
+        r: usize,
+    ) -> bool {
+        if self.avoided(c, r) {
+            return false;
+        }
+        let d = grid.clearance(c, r);
+        if d >= self.cost.pass_radius_m {
+            return true;
+        }
+        let (dc, dr) = (
+            c as f32 - self.start.0 as f32,
+            r as f32 - self.start.1 as f32,
+        );
+        dc * dc + dr * dr <= self.escape_cells * self.escape_cells
+            && d >= self.start_clearance * 0.9
+    }
+
+    fn heuristic(&self, c: usize, r: usize) -> f32 {
+        let dx = (c as f32 - self.goal.0 as f32).abs();
+        let dy = (r as f32 - self.goal.1 as f32).abs();
+        dx.max(dy) + (core::f32::consts::SQRT_2 - 1.0) * dx.min(dy)
+    }
+}
+
+/// Search state for a `W` x `H` clearance grid: g-costs, parents, the open list and the search
+/// under way (about `5·W·H + 8·OPEN_CAPACITY` bytes). All-zero bytes are a valid, idle value.
+///
+/// A search may be run to its end at once ([`Self::search`]) or in slices
+/// ([`Self::begin`], then [`Self::resume`] with a budget of expanded cells until it answers), so
+/// that no call takes long however much of the grid a search has to flood. The grid is read
+/// afresh in every slice: a slice after the map changed searches the new map from where the
+/// search had got to.
 pub struct AStar<const W: usize, const H: usize> {
     g: [[f32; W]; H],
     parent: [[u8; W]; H],
     open: BinaryHeap<(u32, u32), Min, OPEN_CAPACITY>,
-    /// Number of cells expanded by the last search.
+    job: Option<Job>,
+    /// Number of cells expanded by the last (or current) search so far.
     pub expanded: u32,
 }
 
@@ -80,13 +143,16 @@ impl<const W: usize, const H: usize> AStar<W, H> {
             g: [[UNSEEN; W]; H],
             parent: [[NO_PARENT; W]; H],
             open: BinaryHeap::new(),
+            job: None,
             expanded: 0,
         }
     }
 
     /// Searches from `start` to `goal` (planning cells `(col, row)`), avoiding the discs in `avoid`
-    /// (centre cell, radius in cells), writing the cells of the route, start first, into `path`. A route longer than `path` holds keeps its first cells and
-    /// the goal is dropped from it (the caller re-plans on the way).
+    /// (centre cell, radius in cells), writing the cells of the route, start first, into `path`. A
+    /// route longer than `path` holds keeps its first cells and the goal is dropped from it (the
+    /// caller re-plans on the way). Runs to the end: [`Self::begin`] and [`Self::resume`] slice
+    /// the same search.
     pub fn search<const N: usize>(
         &mut self,
         grid: &ClearanceGrid<W, H>,
@@ -97,60 +163,110 @@ impl<const W: usize, const H: usize> AStar<W, H> {
         path: &mut heapless::Vec<(u16, u16), N>,
     ) -> Result<(), SearchError> {
         path.clear();
+        self.begin(grid, start, goal, cost, avoid)?;
+        loop {
+            if let Poll::Ready(result) = self.resume(grid, u32::MAX, path) {
+                return result;
+            }
+        }
+    }
+
+    /// Starts the search [`Self::search`] describes, forgetting any other, without expanding a
+    /// cell yet. Fails at once for a start or goal off the grid, or more than [`MAX_AVOID`] discs
+    /// to avoid (refused rather than some of them ignored).
+    pub fn begin(
+        &mut self,
+        grid: &ClearanceGrid<W, H>,
+        start: (usize, usize),
+        goal: (usize, usize),
+        cost: &SearchCost,
+        avoid: &[((usize, usize), f32)],
+    ) -> Result<(), SearchError> {
+        self.job = None;
+        self.open.clear();
+        self.expanded = 0;
         if start.0 >= W || start.1 >= H || goal.0 >= W || goal.1 >= H {
             return Err(SearchError::OffGrid);
         }
+        let avoid = heapless::Vec::from_slice(avoid).map_err(|()| SearchError::TooManyAvoided)?;
         for row in self.g.iter_mut() {
             row.fill(UNSEEN);
         }
-        self.open.clear();
-        self.expanded = 0;
-        let cell = grid.cell_size_m();
-        let start_clearance = grid.clearance(start.0, start.1);
-        let escape_cells = cost.escape_radius_m / cell;
-        let avoided = |c: usize, r: usize| {
-            avoid.iter().any(|&((ac, ar), radius_cells)| {
-                let (dc, dr) = (c as f32 - ac as f32, r as f32 - ar as f32);
-                dc * dc + dr * dr <= radius_cells * radius_cells
-            })
-        };
-        let passable = |c: usize, r: usize| {
-            if avoided(c, r) {
-                return false;
-            }
-            let d = grid.clearance(c, r);
-            if d >= cost.pass_radius_m {
-                return true;
-            }
-            let (dc, dr) = (c as f32 - start.0 as f32, r as f32 - start.1 as f32);
-            dc * dc + dr * dr <= escape_cells * escape_cells && d >= start_clearance * 0.9
-        };
-        // A goal the robot cannot stand on is never matched, but the search still floods every
-        // cell reachable from the start, so the caller can pick the nearest one instead.
-        let goal_ok = passable(goal.0, goal.1);
-        let heuristic = |c: usize, r: usize| {
-            let dx = (c as f32 - goal.0 as f32).abs();
-            let dy = (r as f32 - goal.1 as f32).abs();
-            dx.max(dy) + (core::f32::consts::SQRT_2 - 1.0) * dx.min(dy)
+        let job = Job {
+            start,
+            goal,
+            cost: *cost,
+            avoid,
+            escape_cells: cost.escape_radius_m / grid.cell_size_m(),
+            start_clearance: grid.clearance(start.0, start.1),
         };
         self.g[start.1][start.0] = 0.0;
         self.parent[start.1][start.0] = NO_PARENT;
-        let key = |f: f32| f.to_bits();
-        let idx = |c: usize, r: usize| (r * W + c) as u32;
         self.open
-            .push((key(heuristic(start.0, start.1)), idx(start.0, start.1)))
+            .push((
+                job.heuristic(start.0, start.1).to_bits(),
+                (start.1 * W + start.0) as u32,
+            ))
             .map_err(|_| SearchError::OpenListFull)?;
-        let span = (cost.preferred_radius_m - cost.pass_radius_m).max(1e-3);
-        while let Some((f_bits, i)) = self.open.pop() {
+        self.job = Some(job);
+        Ok(())
+    }
+
+    /// True while a search has begun and not yet answered.
+    pub fn in_progress(&self) -> bool {
+        self.job.is_some()
+    }
+
+    /// Goes on with the search under way for at most `budget` expanded cells. `Pending` if that
+    /// was not enough; otherwise its answer (as [`Self::search`]'s, the route written into
+    /// `path`), and the search is over. Without a search under way: `NoRoute`.
+    pub fn resume<const N: usize>(
+        &mut self,
+        grid: &ClearanceGrid<W, H>,
+        budget: u32,
+        path: &mut heapless::Vec<(u16, u16), N>,
+    ) -> Poll<Result<(), SearchError>> {
+        let Some(job) = self.job.take() else {
+            return Poll::Ready(Err(SearchError::NoRoute));
+        };
+        let answer = self.expand(grid, &job, budget, path);
+        if answer.is_pending() {
+            self.job = Some(job);
+        }
+        answer
+    }
+
+    fn expand<const N: usize>(
+        &mut self,
+        grid: &ClearanceGrid<W, H>,
+        job: &Job,
+        budget: u32,
+        path: &mut heapless::Vec<(u16, u16), N>,
+    ) -> Poll<Result<(), SearchError>> {
+        // A goal the robot cannot stand on is never matched, but the search still floods every
+        // cell reachable from the start, so the caller can pick the nearest one instead.
+        let goal_ok = job.passable(grid, job.goal.0, job.goal.1);
+        let idx = |c: usize, r: usize| (r * W + c) as u32;
+        let span = (job.cost.preferred_radius_m - job.cost.pass_radius_m).max(1e-3);
+        let mut spent = 0u32;
+        while let Some(&(f_bits, i)) = self.open.peek() {
             let (c, r) = (i as usize % W, i as usize / W);
             let g = self.g[r][c];
             // Stale entry: a cheaper one for this cell was already expanded.
-            if f32::from_bits(f_bits) > g + heuristic(c, r) + 1e-3 {
+            if f32::from_bits(f_bits) > g + job.heuristic(c, r) + 1e-3 {
+                self.open.pop();
                 continue;
             }
+            if spent >= budget {
+                return Poll::Pending;
+            }
+            self.open.pop();
+            spent += 1;
             self.expanded += 1;
-            if goal_ok && (c, r) == goal {
-                return self.trace(goal, path);
+            if goal_ok && (c, r) == job.goal {
+                path.clear();
+                self.trace(job.goal, path);
+                return Poll::Ready(Ok(()));
             }
             for (k, &(dc, dr, len)) in NEIGHBOURS.iter().enumerate() {
                 let (nc, nr) = (c as i32 + dc, r as i32 + dr);
@@ -158,27 +274,32 @@ impl<const W: usize, const H: usize> AStar<W, H> {
                     continue;
                 }
                 let (nc, nr) = (nc as usize, nr as usize);
-                if !passable(nc, nr) {
+                if !job.passable(grid, nc, nr) {
                     continue;
                 }
                 // No corner cutting: a diagonal step needs both side cells passable.
-                if dc != 0 && dr != 0 && (!passable(nc, r) || !passable(c, nr)) {
+                if dc != 0 && dr != 0 && (!job.passable(grid, nc, r) || !job.passable(grid, c, nr))
+                {
                     continue;
                 }
                 let d = grid.clearance(nc, nr);
-                let shortfall = ((cost.preferred_radius_m - d) / span).max(0.0);
-                let step = len * (1.0 + cost.weight * shortfall * shortfall);
+                let shortfall = ((job.cost.preferred_radius_m - d) / span).max(0.0);
+                let step = len * (1.0 + job.cost.weight * shortfall * shortfall);
                 let ng = g + step;
                 if ng < self.g[nr][nc] {
                     self.g[nr][nc] = ng;
                     self.parent[nr][nc] = k as u8;
-                    self.open
-                        .push((key(ng + heuristic(nc, nr)), idx(nc, nr)))
-                        .map_err(|_| SearchError::OpenListFull)?;
+                    if self
+                        .open
+                        .push(((ng + job.heuristic(nc, nr)).to_bits(), idx(nc, nr)))
+                        .is_err()
+                    {
+                        return Poll::Ready(Err(SearchError::OpenListFull));
+                    }
                 }
             }
         }
-        Err(SearchError::NoRoute)
+        Poll::Ready(Err(SearchError::NoRoute))
     }
 
     /// After a search that found no route: the cell reached by it that lies nearest to `target`
@@ -214,14 +335,10 @@ impl<const W: usize, const H: usize> AStar<W, H> {
         path: &mut heapless::Vec<(u16, u16), N>,
     ) {
         path.clear();
-        let _ = self.trace(cell, path);
+        self.trace(cell, path);
     }
 
-    fn trace<const N: usize>(
-        &self,
-        goal: (usize, usize),
-        path: &mut heapless::Vec<(u16, u16), N>,
-    ) -> Result<(), SearchError> {
+    fn trace<const N: usize>(&self, goal: (usize, usize), path: &mut heapless::Vec<(u16, u16), N>) {
         // Walk back from the goal, then reverse; a route longer than `path` keeps its start end.
         let mut len = 0usize;
         self.walk_back(goal, |_| len += 1);
@@ -234,7 +351,6 @@ impl<const W: usize, const H: usize> AStar<W, H> {
             k += 1;
         });
         path.reverse();
-        Ok(())
     }
 
     /// Calls `f` with each cell from `goal` back along the parents to the start (at most `W·H`

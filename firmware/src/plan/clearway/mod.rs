@@ -13,6 +13,14 @@
 //!   is passed.
 //! - **Keeps its distance.** Clearance below a preferred radius costs extra, so the route runs down
 //!   the middle of corridors and doorways when that costs little length.
+//! - **No step takes long.** A search that finds no route floods every cell it can reach, which
+//!   in a mostly unknown (so free) map is the whole grid: 63 000 cells, about 9 ms. So a search
+//!   expands at most `⌈W·H / search_slices⌉` cells per step ([`ClearwayConfig::search_slices`],
+//!   8 by default: about 1 ms) and, when that is not enough, returns [`Decision::Hold`] and is
+//!   [`Planner::busy`]; the loop steps it again on its next cycles, and it answers within
+//!   `search_slices` steps (80 ms at the simulator's 10 ms cycle, less than the URG's 100 ms scan
+//!   period). Each slice reads the map as it is then. Short searches, most of them, still answer
+//!   in the step that starts them.
 
 pub mod astar;
 pub mod route;
@@ -21,6 +29,7 @@ use crate::geometry::{Footprint, Point2, Pose2};
 use crate::map::ClearanceGrid;
 use crate::plan::{Decision, MapView, Marker, MarkerKind, Planner};
 use astar::{AStar, SearchCost, SearchError};
+use core::task::Poll;
 use route::Route;
 
 /// Around the robot, within this distance, cells need only the start's own clearance in a search
@@ -63,6 +72,11 @@ pub struct ClearwayConfig {
     pub goal_uncertainty_m: f32,
     /// The body the route makes room for (default: the youBot's).
     pub footprint: Footprint,
+    /// Most steps one search is spread over: a step expands at most `⌈W·H / search_slices⌉`
+    /// planning cells, so even a search that floods the whole grid (no route, or none yet to a
+    /// goal beyond unmapped space) answers within this many steps, and no step takes long. 1
+    /// runs every search to its end in the step that starts it.
+    pub search_slices: u16,
 }
 
 impl Default for ClearwayConfig {
@@ -76,6 +90,9 @@ impl Default for ClearwayConfig {
             goal_tolerance_m: 0.05,
             goal_uncertainty_m: 0.0,
             footprint: Footprint::YOUBOT,
+            // Eight slices of the deployed 251 x 251 grid are 7 876 cells each, about 1 ms; the
+            // longest search then ends within 80 ms, before the URG's next scan.
+            search_slices: 8,
         }
     }
 }
@@ -127,10 +144,35 @@ pub struct ClearwayPlanner<const W: usize = 251, const H: usize = 251> {
     substitute: Option<Point2>,
     /// The last centimetres from the stand-in's planning cell towards the goal, once there.
     approach: Option<Point2>,
+    /// The search under way across steps, if any.
+    pending: Option<PendingSearch>,
+    /// Cells the current step may still expand.
+    budget_left: u32,
+}
+
+/// Why a search runs: what its answer is for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Purpose {
+    /// At the goal's stand-in (then at `standing_at`): is there a route to the goal now?
+    StandIn { standing_at: Option<Point2> },
+    /// The route is blocked (or there is none yet): a new one.
+    Replan,
+    /// The goal was just declared impossible: the route back to the start.
+    WayBack,
+}
+
+/// A search begun in an earlier step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct PendingSearch {
+    purpose: Purpose,
+    /// Where the robot was when it began (the route starts there), metres.
+    from: Point2,
+    /// The planning cell searched for.
+    goal_cell: (usize, usize),
 }
 
 /// Most spots a mission remembers as impassable for the footprint (oldest forgotten first).
-pub const MAX_NO_GO: usize = 16;
+pub const MAX_NO_GO: usize = astar::MAX_AVOID;
 /// Radius of a spot reported blocked, metres.
 pub const NO_GO_RADIUS_M: f32 = 0.25;
 
@@ -152,6 +194,8 @@ impl<const W: usize, const H: usize> ClearwayPlanner<W, H> {
             no_go: heapless::Deque::new(),
             substitute: None,
             approach: None,
+            pending: None,
+            budget_left: 0,
         }
     }
 
@@ -168,6 +212,7 @@ impl<const W: usize, const H: usize> ClearwayPlanner<W, H> {
         self.no_go.clear();
         self.substitute = None;
         self.approach = None;
+        self.pending = None;
     }
 
     /// Counters.
@@ -199,11 +244,27 @@ impl<const W: usize, const H: usize> ClearwayPlanner<W, H> {
         }
     }
 
-    fn plan(&mut self, grid: &ClearanceGrid<W, H>, from: Point2) -> Result<(), SearchError> {
+    /// Cells one step may expand ([`ClearwayConfig::search_slices`]).
+    fn slice_budget(&self) -> u32 {
+        match self.config.search_slices {
+            0 | 1 => u32::MAX,
+            n => ((W * H) as u32).div_ceil(u32::from(n)),
+        }
+    }
+
+    /// Begins a search from `from` to the search target for `purpose` and spends what is left of
+    /// this step's budget on it.
+    fn start_search(
+        &mut self,
+        grid: &ClearanceGrid<W, H>,
+        from: Point2,
+        purpose: Purpose,
+    ) -> Poll<Result<(), SearchError>> {
         self.stats.searches += 1;
-        let mut to = self.search_target();
+        self.pending = None;
+        let to = self.search_target();
         let (Some(s), Some(g)) = (grid.cell_at(from), grid.cell_at(to)) else {
-            return Err(SearchError::OffGrid);
+            return Poll::Ready(Err(SearchError::OffGrid));
         };
         let cost = SearchCost {
             pass_radius_m: self.config.pass_radius_m(),
@@ -221,13 +282,47 @@ impl<const W: usize, const H: usize> ClearwayPlanner<W, H> {
                 }
             }
         }
-        let result = self
-            .search
-            .search(grid, s, g, &cost, &avoid, &mut self.path);
+        if let Err(e) = self.search.begin(grid, s, g, &cost, &avoid) {
+            return Poll::Ready(Err(e));
+        }
+        self.pending = Some(PendingSearch {
+            purpose,
+            from,
+            goal_cell: g,
+        });
+        self.continue_search(grid)
+    }
+
+    /// Spends what is left of this step's budget on the search under way; once it answers, takes
+    /// the answer (a stand-in for a goal no route reaches, the route built) and returns it.
+    fn continue_search(&mut self, grid: &ClearanceGrid<W, H>) -> Poll<Result<(), SearchError>> {
+        let Some(pending) = self.pending else {
+            return Poll::Ready(Err(SearchError::NoRoute));
+        };
+        let before = self.search.expanded;
+        let answer = self.search.resume(grid, self.budget_left, &mut self.path);
+        self.budget_left = self
+            .budget_left
+            .saturating_sub(self.search.expanded - before);
+        let Poll::Ready(result) = answer else {
+            return Poll::Pending;
+        };
+        self.pending = None;
         self.stats.last_expanded = self.search.expanded;
+        Poll::Ready(self.finish_search(grid, pending, result))
+    }
+
+    fn finish_search(
+        &mut self,
+        grid: &ClearanceGrid<W, H>,
+        pending: PendingSearch,
+        result: Result<(), SearchError>,
+    ) -> Result<(), SearchError> {
         if result == Err(SearchError::OpenListFull) {
             self.stats.inconclusive += 1;
         }
+        let g = pending.goal_cell;
+        let mut to = self.search_target();
         match result {
             Ok(()) => {
                 if !self.returning {
@@ -250,7 +345,7 @@ impl<const W: usize, const H: usize> ClearwayPlanner<W, H> {
         self.route.build(
             grid,
             &self.path,
-            from,
+            pending.from,
             to,
             self.config.pass_radius_m(),
             self.config.turn_radius_m(),
@@ -281,6 +376,7 @@ impl<const W: usize, const H: usize> ClearwayPlanner<W, H> {
         self.no_go.clear();
         self.substitute = None;
         self.approach = None;
+        self.pending = None;
     }
 
     /// Avoids the spot ahead of `pose` towards `target`, where the robot could not move, from now
@@ -302,13 +398,15 @@ impl<const W: usize, const H: usize> ClearwayPlanner<W, H> {
             // The last centimetres to a stand-in are refused: settle where the robot stands.
             self.done = true;
         }
-        // Re-plan on the next scan.
+        // Re-plan on the next scan (a search under way did not avoid the spot).
         self.route.clear();
+        self.pending = None;
     }
 
-    /// Never: a search runs to its end within one step (see [`Planner::busy`]).
+    /// True while a search is spread over steps ([`ClearwayConfig::search_slices`]; see
+    /// [`Planner::busy`]): the last step returned [`Decision::Hold`] for it.
     pub fn busy(&self) -> bool {
-        false
+        self.pending.is_some()
     }
 
     /// True once the goal has been declared impossible in this mission (see
@@ -411,16 +509,38 @@ impl<const FW: usize, const FH: usize, const W: usize, const H: usize> Planner<F
         }
         let grid = maps.clearance;
         let here = pose.position;
-        if !self.done
-            && !self.returning
-            && self.approach.is_none()
-            && self.substitute.is_some()
-            && here.distance(self.destination()) <= self.config.goal_tolerance_m
-        {
-            // At the stand-in: search once more for the goal itself (the map has changed on the
-            // way), else go the last centimetres the planning grid's cells hide.
-            let standing_at = self.substitute;
-            let _ = self.plan(grid, here);
+        self.budget_left = self.slice_budget();
+        // A search begun in an earlier step goes on first; the robot holds until it answers.
+        let mut finished = None;
+        if let Some(pending) = self.pending {
+            match self.continue_search(grid) {
+                Poll::Pending => return Decision::Hold,
+                Poll::Ready(result) => finished = Some((pending.purpose, result)),
+            }
+        }
+        let stand_in_check = match finished {
+            Some((Purpose::StandIn { standing_at }, _)) => Some(standing_at),
+            Some(_) => None,
+            None if !self.done
+                && !self.returning
+                && self.approach.is_none()
+                && self.substitute.is_some()
+                && here.distance(self.destination()) <= self.config.goal_tolerance_m =>
+            {
+                // At the stand-in: search once more for the goal itself (the map has changed on
+                // the way), else go the last centimetres the planning grid's cells hide.
+                let standing_at = self.substitute;
+                if self
+                    .start_search(grid, here, Purpose::StandIn { standing_at })
+                    .is_pending()
+                {
+                    return Decision::Hold;
+                }
+                Some(standing_at)
+            }
+            None => None,
+        };
+        if let Some(standing_at) = stand_in_check {
             if self.substitute.is_some() {
                 // Still no route to the goal: stay with this stand-in (another one as near
                 // would only trade places with it).
@@ -471,33 +591,55 @@ impl<const FW: usize, const FH: usize, const W: usize, const H: usize> Planner<F
         {
             self.route.pop_front();
         }
-        let blocked = self.route.is_empty()
-            || !self
-                .route
-                .is_clear(grid, here, self.config.pass_radius_m() - 0.005);
-        if blocked {
-            if !self.route.is_empty() {
-                self.stats.replans += 1;
-            }
-            match self.plan(grid, here) {
-                Ok(()) => {}
-                Err(SearchError::NoRoute) | Err(SearchError::OffGrid) => {
-                    if self.returning {
-                        // Even the way back is closed (the map changed): stand still.
-                        self.route.clear();
-                        return Decision::Hold;
-                    }
-                    self.impossible = true;
-                    self.returning = true;
-                    if self.plan(grid, here).is_err() {
-                        self.route.clear();
-                        return Decision::Hold;
-                    }
-                }
-                Err(SearchError::OpenListFull) => {
+        let replanned = match finished {
+            Some((Purpose::Replan, result)) => Some(result),
+            Some((Purpose::WayBack, result)) => {
+                if result.is_err() {
                     self.route.clear();
                     return Decision::Hold;
                 }
+                None
+            }
+            _ => {
+                let blocked = self.route.is_empty()
+                    || !self
+                        .route
+                        .is_clear(grid, here, self.config.pass_radius_m() - 0.005);
+                if blocked {
+                    if !self.route.is_empty() {
+                        self.stats.replans += 1;
+                    }
+                    match self.start_search(grid, here, Purpose::Replan) {
+                        Poll::Pending => return Decision::Hold,
+                        Poll::Ready(result) => Some(result),
+                    }
+                } else {
+                    None
+                }
+            }
+        };
+        match replanned {
+            None | Some(Ok(())) => {}
+            Some(Err(SearchError::NoRoute)) | Some(Err(SearchError::OffGrid)) => {
+                if self.returning {
+                    // Even the way back is closed (the map changed): stand still.
+                    self.route.clear();
+                    return Decision::Hold;
+                }
+                self.impossible = true;
+                self.returning = true;
+                match self.start_search(grid, here, Purpose::WayBack) {
+                    Poll::Pending => return Decision::Hold,
+                    Poll::Ready(Err(_)) => {
+                        self.route.clear();
+                        return Decision::Hold;
+                    }
+                    Poll::Ready(Ok(())) => {}
+                }
+            }
+            Some(Err(SearchError::OpenListFull)) | Some(Err(SearchError::TooManyAvoided)) => {
+                self.route.clear();
+                return Decision::Hold;
             }
         }
         match self.route.vertices().first() {
