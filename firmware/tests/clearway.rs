@@ -6,6 +6,7 @@ mod common;
 use common::{big_stack, maps, maps_with, observe, Aabb};
 use proptest::prelude::*;
 use rota_firmware::geometry::{Point2, Pose2};
+use rota_firmware::map::{ClearanceGrid, OccupancyGrid};
 use rota_firmware::plan::clearway::{ClearwayConfig, ClearwayPlanner};
 use rota_firmware::plan::{Decision, MapView, Planner};
 
@@ -167,26 +168,32 @@ fn a_walled_in_goal_is_impossible_and_the_robot_heads_home() {
     });
 }
 
+/// Maps of a closed room around (0, 2), from (-1, 1) to (1, 3), seen all round (from outside).
+fn seen_room() -> (Box<OccupancyGrid>, Box<ClearanceGrid>) {
+    let (mut grid, mut clearance) = maps();
+    let boxes = vec![
+        Aabb::new(-1.0, 1.0, 1.0, 1.1),
+        Aabb::new(-1.0, 2.9, 1.0, 3.0),
+        Aabb::new(-1.1, 1.0, -1.0, 3.0),
+        Aabb::new(1.0, 1.0, 1.1, 3.0),
+    ];
+    for pose in [
+        Pose2::new(2.5, 2.0, 2.6),
+        Pose2::new(0.0, 4.2, -1.57),
+        Pose2::new(-2.5, 2.0, -0.3),
+        Pose2::new(0.0, -1.0, 1.57),
+    ] {
+        observe(&mut grid, &mut clearance, &boxes, &pose);
+    }
+    (grid, clearance)
+}
+
 #[test]
 fn a_search_flooding_the_whole_grid_is_spread_over_steps_and_decides_as_one_step_would() {
     big_stack(|| {
-        let (mut grid, mut clearance) = maps();
         // The walled-in goal's room, seen all round: no route, so the search floods every cell
         // the robot can reach (the whole grid but the room: unknown space is free).
-        let boxes = vec![
-            Aabb::new(-1.0, 1.0, 1.0, 1.1),
-            Aabb::new(-1.0, 2.9, 1.0, 3.0),
-            Aabb::new(-1.1, 1.0, -1.0, 3.0),
-            Aabb::new(1.0, 1.0, 1.1, 3.0),
-        ];
-        for pose in [
-            Pose2::new(2.5, 2.0, 2.6),
-            Pose2::new(0.0, 4.2, -1.57),
-            Pose2::new(-2.5, 2.0, -0.3),
-            Pose2::new(0.0, -1.0, 1.57),
-        ] {
-            observe(&mut grid, &mut clearance, &boxes, &pose);
-        }
+        let (grid, clearance) = seen_room();
         let view = MapView {
             grid: &grid,
             clearance: &clearance,
@@ -242,21 +249,7 @@ fn a_search_flooding_the_whole_grid_is_spread_over_steps_and_decides_as_one_step
 #[test]
 fn a_search_under_way_is_dropped_by_a_new_mission() {
     big_stack(|| {
-        let (mut grid, mut clearance) = maps();
-        let boxes = vec![
-            Aabb::new(-1.0, 1.0, 1.0, 1.1),
-            Aabb::new(-1.0, 2.9, 1.0, 3.0),
-            Aabb::new(-1.1, 1.0, -1.0, 3.0),
-            Aabb::new(1.0, 1.0, 1.1, 3.0),
-        ];
-        for pose in [
-            Pose2::new(2.5, 2.0, 2.6),
-            Pose2::new(0.0, 4.2, -1.57),
-            Pose2::new(-2.5, 2.0, -0.3),
-            Pose2::new(0.0, -1.0, 1.57),
-        ] {
-            observe(&mut grid, &mut clearance, &boxes, &pose);
-        }
+        let (grid, clearance) = seen_room();
         let view = MapView {
             grid: &grid,
             clearance: &clearance,

@@ -122,9 +122,9 @@ impl Job {
 /// Search state for a `W` x `H` clearance grid: g-costs, parents, the open list and the search
 /// under way (about `5·W·H + 8·OPEN_CAPACITY` bytes). All-zero bytes are a valid, idle value.
 ///
-/// A search may be run to its end at once ([`Self::search`]) or in slices
-/// ([`Self::begin`], then [`Self::resume`] with a budget of expanded cells until it answers), so
-/// that no call takes long however much of the grid a search has to flood. The grid is read
+/// A search is begun ([`Self::begin`]) and then run ([`Self::resume`]) with a budget of expanded
+/// cells, again until it answers: at once with an unlimited budget, or in slices so that no call
+/// takes long however much of the grid a search has to flood. The grid is read
 /// afresh in every slice: a slice after the map changed searches the new map from where the
 /// search had got to.
 pub struct AStar<const W: usize, const H: usize> {
@@ -148,32 +148,10 @@ impl<const W: usize, const H: usize> AStar<W, H> {
         }
     }
 
-    /// Searches from `start` to `goal` (planning cells `(col, row)`), avoiding the discs in `avoid`
-    /// (centre cell, radius in cells), writing the cells of the route, start first, into `path`. A
-    /// route longer than `path` holds keeps its first cells and the goal is dropped from it (the
-    /// caller re-plans on the way). Runs to the end: [`Self::begin`] and [`Self::resume`] slice
-    /// the same search.
-    pub fn search<const N: usize>(
-        &mut self,
-        grid: &ClearanceGrid<W, H>,
-        start: (usize, usize),
-        goal: (usize, usize),
-        cost: &SearchCost,
-        avoid: &[((usize, usize), f32)],
-        path: &mut heapless::Vec<(u16, u16), N>,
-    ) -> Result<(), SearchError> {
-        path.clear();
-        self.begin(grid, start, goal, cost, avoid)?;
-        loop {
-            if let Poll::Ready(result) = self.resume(grid, u32::MAX, path) {
-                return result;
-            }
-        }
-    }
-
-    /// Starts the search [`Self::search`] describes, forgetting any other, without expanding a
-    /// cell yet. Fails at once for a start or goal off the grid, or more than [`MAX_AVOID`] discs
-    /// to avoid (refused rather than some of them ignored).
+    /// Starts a search from `start` to `goal` (planning cells `(col, row)`), avoiding the discs in
+    /// `avoid` (centre cell, radius in cells), forgetting any other, without expanding a cell yet
+    /// ([`Self::resume`] does the work). Fails at once for a start or goal off the grid, or more
+    /// than [`MAX_AVOID`] discs to avoid (refused rather than some of them ignored).
     pub fn begin(
         &mut self,
         grid: &ClearanceGrid<W, H>,
@@ -218,8 +196,10 @@ impl<const W: usize, const H: usize> AStar<W, H> {
     }
 
     /// Goes on with the search under way for at most `budget` expanded cells. `Pending` if that
-    /// was not enough; otherwise its answer (as [`Self::search`]'s, the route written into
-    /// `path`), and the search is over. Without a search under way: `NoRoute`.
+    /// was not enough; otherwise its answer, and the search is over: `Ok` with the cells of the
+    /// route, start first, written into `path` (a route longer than `path` holds keeps its first
+    /// cells and the goal is dropped from it: the caller re-plans on the way), or why there is
+    /// none. Without a search under way: `NoRoute`.
     pub fn resume<const N: usize>(
         &mut self,
         grid: &ClearanceGrid<W, H>,
