@@ -75,7 +75,7 @@ pub struct ClearwayConfig {
     /// Most steps one search is spread over: a step expands at most `⌈W·H / search_slices⌉`
     /// planning cells, so even a search that floods the whole grid (no route, or none yet to a
     /// goal beyond unmapped space) answers within this many steps, and no step takes long. 1
-    /// runs every search to its end in the step that starts it.
+    /// (or 0) runs every search to its end in the step that starts it.
     pub search_slices: u16,
 }
 
