@@ -16,6 +16,7 @@
 //! urg_baud = 115200
 //! gp9_baud = 115200
 //! status_interval_s = 1.0   # one status line this often (0 = never)
+//! goal_uncertainty_m = 5.0  # how far the true goal may lie from the given one (0 = exact)
 //!
 //! [ethercat]
 //! cycle_ms = 2.0            # process-data period on the bus
@@ -41,6 +42,10 @@ pub const MAX_CELL_M: f64 = 1.0;
 pub const MAX_CENTRE_M: f64 = 100_000.0;
 /// The youBot's top speed, metres per second (thesis: 0.8 m/s).
 pub const MAX_SPEED_M_S: f64 = 0.8;
+/// Default [`Config::goal_uncertainty_m`], metres: twice the GP9's 2.5 m CEP (docs/gp9.md).
+pub const DEFAULT_GOAL_UNCERTAINTY_M: f64 = 5.0;
+/// Largest goal uncertainty, metres (a larger one is a unit mistake: the map spans 10 m).
+pub const MAX_GOAL_UNCERTAINTY_M: f64 = 100.0;
 
 /// Why a configuration was refused. Each message names the key or the file.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -121,6 +126,13 @@ pub struct Config {
     pub gp9_baud: u32,
     /// Period of the one-line status on stderr, seconds; 0 = no status lines.
     pub status_interval_s: f64,
+    /// How far the true goal may lie from the one given, metres: the map's frame is set by the
+    /// GP9's fixes, so the goal is only as exact as they are. When no route reaches the goal the
+    /// robot goes to the reachable point nearest it within this distance, and says "impossible"
+    /// only when there is none. Default 5 m: twice the GP9's 2.5 m CEP (docs/gp9.md), as the
+    /// simulator runs it under datasheet noise; 0 takes the goal as exact (the thesis's perfect
+    /// GPS).
+    pub goal_uncertainty_m: f64,
     /// EtherCAT settings.
     pub ethercat: EthercatSettings,
 }
@@ -140,6 +152,7 @@ impl Default for Config {
             urg_baud: 115_200,
             gp9_baud: 115_200,
             status_interval_s: 1.0,
+            goal_uncertainty_m: DEFAULT_GOAL_UNCERTAINTY_M,
             ethercat: EthercatSettings::default(),
         }
     }
@@ -221,6 +234,15 @@ impl Config {
                 0.1,
                 MAX_SETTING_S,
                 "s",
+            )?;
+        }
+        if self.goal_uncertainty_m != 0.0 {
+            within(
+                "goal_uncertainty_m",
+                self.goal_uncertainty_m,
+                0.01,
+                MAX_GOAL_UNCERTAINTY_M,
+                "m",
             )?;
         }
         let e = &self.ethercat;
@@ -337,6 +359,9 @@ mod tests {
             "cycle_ms = -1",
             "urg_baud = 0",
             "status_interval_s = -1",
+            "goal_uncertainty_m = -1",
+            "goal_uncertainty_m = nan",
+            "goal_uncertainty_m = 1e9",
             "[ethercat]\ncycle_ms = 100",
             "[ethercat]\nmax_missed_cycles = 0",
         ] {

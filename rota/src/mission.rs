@@ -66,13 +66,22 @@ where
     maps.reset(grid);
     match m.planner {
         PlannerKind::Clearway => {
-            let mut p = Box::new(ClearwayPlanner::new(ClearwayConfig::default()));
+            let mut p = Box::new(ClearwayPlanner::new(clearway_config(config)));
             drive(m, config, io, stop, &mut maps, &mut *p, NavMode::Omni)
         }
         PlannerKind::Thesis => {
             let mut p = Box::new(ThesisPlanner::new(ThesisConfig::default()));
             drive(m, config, io, stop, &mut maps, &mut *p, NavMode::Thesis)
         }
+    }
+}
+
+/// Clearway's parameters on this robot: the firmware's defaults, with the goal only as exact as
+/// the GP9 that sets the map's frame ([`Config::goal_uncertainty_m`]).
+pub fn clearway_config(config: &Config) -> ClearwayConfig {
+    ClearwayConfig {
+        goal_uncertainty_m: config.goal_uncertainty_m as f32,
+        ..ClearwayConfig::default()
     }
 }
 
@@ -265,5 +274,21 @@ pub fn stop_wheels<B: BaseLink>(base: &mut B) {
     for _ in 0..5 {
         let _ = base.exchange(&commands, &mut statuses);
         std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_robot_plans_with_the_goal_as_uncertain_as_its_gps() {
+        // By default the GP9's 2.5 m CEP, twice: a goal the GPS frame puts in a wall or out of
+        // reach is stood in for, not declared impossible at once.
+        assert_eq!(clearway_config(&Config::default()).goal_uncertainty_m, 5.0);
+        let exact = Config::parse("goal_uncertainty_m = 0\n").expect("valid");
+        assert_eq!(clearway_config(&exact).goal_uncertainty_m, 0.0);
+        let wide = Config::parse("goal_uncertainty_m = 7.5\n").expect("valid");
+        assert_eq!(clearway_config(&wide).goal_uncertainty_m, 7.5);
     }
 }
