@@ -43,7 +43,7 @@ pub const MAX_CENTRE_M: f64 = 100_000.0;
 /// The youBot's top speed, metres per second (thesis: 0.8 m/s).
 pub const MAX_SPEED_M_S: f64 = 0.8;
 /// Default [`Config::goal_uncertainty_m`], metres: twice the GP9's 2.5 m CEP (docs/gp9.md).
-pub const DEFAULT_GOAL_UNCERTAINTY_M: f64 = 5.0;
+pub const DEFAULT_GOAL_UNCERTAINTY_M: f64 = 2.0 * rota_firmware::drivers::gp9::CEP_M as f64;
 /// Largest goal uncertainty, metres (a larger one is a unit mistake: the map spans 10 m).
 pub const MAX_GOAL_UNCERTAINTY_M: f64 = 100.0;
 

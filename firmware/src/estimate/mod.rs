@@ -105,9 +105,9 @@ impl Default for EstimatorConfig {
             max_turn_rate_rad_s: 4.0,
             heading_sigma_rad: 1.0f32.to_radians(),
             heading_max_error_rad: 10.0f32.to_radians(),
-            gps_sigma_m: 2.5 / 1.1774,
+            gps_sigma_m: crate::drivers::gp9::CEP_M / 1.1774,
             gps_correlation_s: 120.0,
-            gps_max_error_m: 6.0 * 2.5 / 1.1774,
+            gps_max_error_m: 6.0 * crate::drivers::gp9::CEP_M / 1.1774,
         }
     }
 }

@@ -24,6 +24,10 @@ mod tests;
 pub use geo::{latlon_to_north_east, north_east_to_latlon, GeoPoint};
 pub use rota_protocol::gp9::GpsStatus;
 
+/// The GP9's position accuracy: circular error probable, metres (docs/gp9.md §5). The estimator's
+/// GPS σ and a mission's goal uncertainty both follow from it.
+pub const CEP_M: f32 = 2.5;
+
 use embedded_hal_nb::nb;
 use embedded_hal_nb::serial::{Read, Write};
 use rota_protocol::gp9::registers::{

@@ -190,11 +190,6 @@ impl<const W: usize, const H: usize> AStar<W, H> {
         Ok(())
     }
 
-    /// True while a search has begun and not yet answered.
-    pub fn in_progress(&self) -> bool {
-        self.job.is_some()
-    }
-
     /// Goes on with the search under way for at most `budget` expanded cells. `Pending` if that
     /// was not enough; otherwise its answer, and the search is over: `Ok` with the cells of the
     /// route, start first, written into `path` (a route longer than `path` holds keeps its first
