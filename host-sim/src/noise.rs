@@ -91,6 +91,14 @@ impl NoiseModel {
         }
     }
 
+    /// The wheels' mean grip: the fraction of their rim speed they cover on the ground on
+    /// average, over the random slip and the four wheels' constant losses (1 without noise,
+    /// 0.99 under datasheet noise, 0.9675 under harsh). What a robot with these wheels measures
+    /// when it calibrates its odometry by driving a known distance.
+    pub fn mean_wheel_grip(self) -> f64 {
+        1.0 - self.wheel_slip() / 2.0 - self.wheel_grip_bias().iter().sum::<f64>() / 4.0
+    }
+
     /// Constant grip loss per wheel (FL, FR, BL, BR), fractions of rim speed, on top of the
     /// random slip; the base emulator's `SimBaseConfig::grip_bias`.
     pub fn wheel_grip_bias(self) -> [f64; 4] {

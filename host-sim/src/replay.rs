@@ -538,7 +538,7 @@ fn run<P: Planner>(
         lon_deg: p.gp9_home[1],
     };
     let goal = firmware_goal((p.goal[0], p.goal[1]), p.goal_as_latlon, home);
-    let mut controller = Controller::new(controller_config(nav_mode), maps, planner, goal);
+    let mut controller = Controller::new(controller_config(nav_mode, p.noise), maps, planner, goal);
     let (mut urg_host, mut urg_dev): (HostPort, DevicePort) = ByteLink::new().split();
     let (mut gp9_host, mut gp9_dev) = ByteLink::new().split();
     let events = capture.events.as_slice();

@@ -202,19 +202,32 @@ pub fn goal_uncertainty_m(noise: NoiseModel) -> f32 {
     (2.0 * noise.gps_cep_m()) as f32
 }
 
-/// The controller configuration of a simulated mission.
-pub fn controller_config(nav_mode: NavMode) -> ControllerConfig {
-    controller_config_for(nav_mode, &FirmwareSetup::default())
+/// The controller configuration of a simulated mission whose wheels `noise` models.
+pub fn controller_config(nav_mode: NavMode, noise: NoiseModel) -> ControllerConfig {
+    controller_config_for(nav_mode, noise, &FirmwareSetup::default())
 }
 
 /// [`controller_config`] for a firmware told `setup`.
-pub fn controller_config_for(nav_mode: NavMode, setup: &FirmwareSetup) -> ControllerConfig {
+pub fn controller_config_for(
+    nav_mode: NavMode,
+    noise: NoiseModel,
+    setup: &FirmwareSetup,
+) -> ControllerConfig {
     let mut config = ControllerConfig {
         nav_mode,
         ..Default::default()
     };
     config.nav.footprint = setup.footprint;
+    config.estimator.odometry_scale = odometry_scale(noise);
     config
+}
+
+/// The odometry calibration of a simulated youBot whose wheels `noise` models: their mean grip
+/// ([`NoiseModel::mean_wheel_grip`]), as an operator would measure it on the robot's floor by
+/// driving a known distance (`rota`'s `odometry_scale`). Without it every metre the wheels
+/// report is a centimetre long under datasheet noise.
+pub fn odometry_scale(noise: NoiseModel) -> f32 {
+    noise.mean_wheel_grip() as f32
 }
 
 /// The goal as the firmware gets it: world metres, or latitude/longitude through `home`.
@@ -243,6 +256,19 @@ mod tests {
         let w = World::parse(t, WorldFormat::Scene, &opts).unwrap();
         let g = grid_geometry_for(&w, NoiseModel::None);
         assert_eq!((g.centre.x, g.centre.y, g.resolution_m), (0.0, 0.0, 0.01));
+    }
+
+    #[test]
+    fn the_firmware_odometry_is_calibrated_for_the_simulated_wheels() {
+        assert_eq!(odometry_scale(NoiseModel::None), 1.0);
+        assert!((odometry_scale(NoiseModel::Datasheet) - 0.99).abs() < 1e-6);
+        // Harsh: 2.5 % mean slip, and the front-left wheel's 3 % over the four wheels.
+        assert!((odometry_scale(NoiseModel::Harsh) - 0.9675).abs() < 1e-6);
+        let c = controller_config(NavMode::Omni, NoiseModel::Datasheet);
+        assert_eq!(
+            c.estimator.odometry_scale,
+            odometry_scale(NoiseModel::Datasheet)
+        );
     }
 
     #[test]

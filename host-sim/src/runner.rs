@@ -569,8 +569,12 @@ where
         scratch: Vec::with_capacity(4096),
     };
     let goal = firmware_goal(spec.goal, spec.goal_as_latlon, home);
-    let mut controller =
-        Controller::new_sized(controller_config_for(nav_mode, setup), maps, planner, goal);
+    let mut controller = Controller::new_sized(
+        controller_config_for(nav_mode, spec.noise, setup),
+        maps,
+        planner,
+        goal,
+    );
 
     let mut robot = TrueRobot::new(spec.start);
     let mut pose = robot.pose;

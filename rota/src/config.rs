@@ -17,6 +17,7 @@
 //! gp9_baud = 115200
 //! status_interval_s = 1.0   # one status line this often (0 = never)
 //! goal_uncertainty_m = 5.0  # how far the true goal may lie from the given one (0 = exact)
+//! odometry_scale = 1.0      # the wheel odometry's calibration on this floor (0.8-1.2)
 //!
 //! [ethercat]
 //! cycle_ms = 2.0            # process-data period on the bus
@@ -44,6 +45,9 @@ pub const MAX_CENTRE_M: f64 = 100_000.0;
 pub const MAX_SPEED_M_S: f64 = 0.8;
 /// Default [`Config::goal_uncertainty_m`], metres: twice the GP9's 2.5 m CEP (docs/gp9.md).
 pub const DEFAULT_GOAL_UNCERTAINTY_M: f64 = 2.0 * rota_firmware::drivers::gp9::CEP_M as f64;
+/// The odometry calibrations [`Config::odometry_scale`] may give: the firmware's own range
+/// (`rota_firmware::estimate::ODOMETRY_SCALE_RANGE`), written as decimals.
+pub const ODOMETRY_SCALE_RANGE: (f64, f64) = (0.8, 1.2);
 /// Largest goal uncertainty, metres (a larger one is a unit mistake: the map spans 10 m).
 pub const MAX_GOAL_UNCERTAINTY_M: f64 = 100.0;
 
@@ -133,6 +137,11 @@ pub struct Config {
     /// simulator runs it under datasheet noise; 0 takes the goal as exact (the thesis's perfect
     /// GPS).
     pub goal_uncertainty_m: f64,
+    /// The wheel odometry's calibration: the factor its distance and turn are multiplied by
+    /// (dimensionless, 0.8–1.2; 1 = the wheels' own figures). Wheels slip, so on most floors
+    /// they report more travel than the robot makes; drive a known distance, divide it by what
+    /// the odometry says, and set that here.
+    pub odometry_scale: f64,
     /// EtherCAT settings.
     pub ethercat: EthercatSettings,
 }
@@ -153,6 +162,7 @@ impl Default for Config {
             gp9_baud: 115_200,
             status_interval_s: 1.0,
             goal_uncertainty_m: DEFAULT_GOAL_UNCERTAINTY_M,
+            odometry_scale: 1.0,
             ethercat: EthercatSettings::default(),
         }
     }
@@ -245,6 +255,8 @@ impl Config {
                 "m",
             )?;
         }
+        let (lo, hi) = ODOMETRY_SCALE_RANGE;
+        within("odometry_scale", self.odometry_scale, lo, hi, "(a factor)")?;
         let e = &self.ethercat;
         within("ethercat.cycle_ms", e.cycle_ms, 0.5, 10.0, "ms")?;
         within(
@@ -325,6 +337,15 @@ mod tests {
     }
 
     #[test]
+    fn the_odometry_calibration_range_is_the_firmwares() {
+        let (lo, hi) = ODOMETRY_SCALE_RANGE;
+        assert_eq!(
+            (lo as f32, hi as f32),
+            rota_firmware::estimate::ODOMETRY_SCALE_RANGE
+        );
+    }
+
+    #[test]
     fn the_shipped_example_is_the_defaults() {
         let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/rota.toml");
         assert_eq!(Config::load(&example), Ok(Config::default()));
@@ -362,6 +383,9 @@ mod tests {
             "goal_uncertainty_m = -1",
             "goal_uncertainty_m = nan",
             "goal_uncertainty_m = 1e9",
+            "odometry_scale = 0",
+            "odometry_scale = 2",
+            "odometry_scale = nan",
             "[ethercat]\ncycle_ms = 100",
             "[ethercat]\nmax_missed_cycles = 0",
         ] {

@@ -10,6 +10,7 @@ use crate::hostio::PortIo;
 use log::{debug, info, warn};
 use rota_firmware::controller::{Controller, ControllerConfig, FaultReason, Goal, Maps, Phase};
 use rota_firmware::drivers::base::{BaseLink, BaseState, STATUS_LEN, WHEELS};
+use rota_firmware::estimate::EstimatorConfig;
 use rota_firmware::map::{ClearanceGrid, OccupancyGrid};
 use rota_firmware::nav::NavMode;
 use rota_firmware::plan::clearway::{ClearwayConfig, ClearwayPlanner};
@@ -85,6 +86,15 @@ pub fn clearway_config(config: &Config) -> ClearwayConfig {
     }
 }
 
+/// The pose filter's parameters on this robot: the firmware's defaults, with the wheel odometry
+/// calibrated for this floor ([`Config::odometry_scale`]).
+pub fn estimator_config(config: &Config) -> EstimatorConfig {
+    EstimatorConfig {
+        odometry_scale: config.odometry_scale as f32,
+        ..EstimatorConfig::default()
+    }
+}
+
 fn drive<S, B, P>(
     m: &Mission,
     config: &Config,
@@ -106,6 +116,7 @@ where
     if let Some(v) = config.max_speed_m_s {
         cc.nav.max_speed_m_s = v as f32;
     }
+    cc.estimator = estimator_config(config);
     let mut controller = Controller::new(cc, maps, planner, m.goal);
     let clock = std::time::Instant::now();
     let cycle = config.cycle();
@@ -290,5 +301,12 @@ mod tests {
         assert_eq!(clearway_config(&exact).goal_uncertainty_m, 0.0);
         let wide = Config::parse("goal_uncertainty_m = 7.5\n").expect("valid");
         assert_eq!(clearway_config(&wide).goal_uncertainty_m, 7.5);
+    }
+
+    #[test]
+    fn the_pose_filter_takes_the_odometry_calibration() {
+        assert_eq!(estimator_config(&Config::default()).odometry_scale, 1.0);
+        let slipping = Config::parse("odometry_scale = 0.985\n").expect("valid");
+        assert_eq!(estimator_config(&slipping).odometry_scale, 0.985);
     }
 }

@@ -31,6 +31,9 @@ use crate::geometry::{wrap_angle, Point2, Pose2};
 use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
 pub use scan_match::{MatchConfig, MatchError, MatchResult, ScanMatcher};
 
+/// The odometry calibrations [`EstimatorConfig::odometry_scale`] may give (dimensionless): slip
+/// loses travel, never much of it, and a factor outside this is a mistake, not a floor.
+pub const ODOMETRY_SCALE_RANGE: (f32, f32) = (0.8, 1.2);
 /// χ² gate for two degrees of freedom at 99.9 %.
 const GATE_2DOF: f32 = 13.82;
 /// χ² gate for three degrees of freedom at 99.9 %.
@@ -76,6 +79,13 @@ pub struct EstimatorConfig {
     pub odometry_heading_var_per_m: f32,
     /// Odometry heading variance per radian turned, rad²/rad.
     pub odometry_heading_var_per_rad: f32,
+    /// The odometry's calibration: the factor the wheels' distance and turn are multiplied by
+    /// (1 = their own figures). Wheels that slip cover less ground than their rims turn through,
+    /// and that loss, unlike slip's random part, is a bias that builds up along every stretch the
+    /// matcher cannot see along (a corridor's axis, open space); a robot measures the factor by
+    /// driving a known distance on its floor. Dimensionless; refused outside
+    /// [`ODOMETRY_SCALE_RANGE`] (1 is used instead).
+    pub odometry_scale: f32,
     /// Fastest the base can really move, m/s: a faster odometry step is a corrupt reading.
     pub max_speed_m_s: f32,
     /// Fastest the base can really turn, rad/s.
@@ -101,6 +111,7 @@ impl Default for EstimatorConfig {
             odometry_var_per_m: 0.02 * 0.02,
             odometry_heading_var_per_m: 0.02 * 0.02,
             odometry_heading_var_per_rad: 0.03 * 0.03,
+            odometry_scale: 1.0,
             max_speed_m_s: 2.0,
             max_turn_rate_rad_s: 4.0,
             heading_sigma_rad: 1.0f32.to_radians(),
@@ -192,6 +203,18 @@ impl Estimator {
         self.initialised().then_some(self.p)
     }
 
+    /// The odometry calibration in use ([`EstimatorConfig::odometry_scale`], or 1 where that is
+    /// out of range), dimensionless.
+    pub fn odometry_scale(&self) -> f32 {
+        let k = self.config.odometry_scale;
+        let (lo, hi) = ODOMETRY_SCALE_RANGE;
+        if (lo..=hi).contains(&k) {
+            k
+        } else {
+            1.0
+        }
+    }
+
     /// True once enough fixes have been averaged.
     pub fn initialised(&self) -> bool {
         self.init_count >= self.config.init_fixes.max(1)
@@ -243,10 +266,11 @@ impl Estimator {
         }
         let theta = self.x.z;
         let (s, c) = (libm::sinf(theta), libm::cosf(theta));
-        let (dx, dy) = (rel.position.x, rel.position.y);
+        let k = self.odometry_scale();
+        let (dx, dy) = (rel.position.x * k, rel.position.y * k);
         self.x.x += c * dx - s * dy;
         self.x.y += s * dx + c * dy;
-        self.x.z = wrap_angle(theta + rel.theta);
+        self.x.z = wrap_angle(theta + rel.theta * k);
         // Jacobian of the composition with respect to the state.
         let f = Matrix3::new(
             1.0,
@@ -656,6 +680,40 @@ mod tests {
         assert!((p.position.x).abs() < 1e-4 && (p.position.y - 1.0).abs() < 1e-4);
         // And the uncertainty grew with the distance.
         assert!(e.covariance().unwrap()[(0, 0)] > 1e-4);
+    }
+
+    #[test]
+    fn a_calibrated_odometry_is_scaled_and_an_absurd_calibration_is_not_used() {
+        let run = |scale: f32| {
+            let mut e = Estimator::new(EstimatorConfig {
+                init_fixes: 1,
+                odometry_scale: scale,
+                ..Default::default()
+            });
+            e.correct_heading(0.0);
+            e.correct_position(at(0), Point2::new(0.0, 0.0));
+            e.predict(at(0), Pose2::new(0.0, 0.0, 0.0));
+            // The wheels report 2 m ahead and a quarter turn, in 200 small steps.
+            for k in 1..=200u64 {
+                let f = k as f32 / 200.0;
+                e.predict(
+                    at(10 * k),
+                    Pose2::new(2.0 * f, 0.0, core::f32::consts::FRAC_PI_2 * f),
+                );
+            }
+            (e.odometry_scale(), e.pose().unwrap())
+        };
+        let (_, wheels) = run(1.0);
+        let (k, calibrated) = run(0.98);
+        assert_eq!(k, 0.98);
+        // The same path, 2 % smaller and 2 % less turned.
+        assert!((calibrated.position.norm() - 0.98 * wheels.position.norm()).abs() < 1e-4);
+        assert!((calibrated.theta - 0.98 * wheels.theta).abs() < 1e-4);
+        for absurd in [0.0, 5.0, f32::NAN, -1.0] {
+            let (k, pose) = run(absurd);
+            assert_eq!(k, 1.0, "{absurd}");
+            assert_eq!(pose, wheels, "{absurd}");
+        }
     }
 
     #[test]
