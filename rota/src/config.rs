@@ -17,7 +17,7 @@
 //! gp9_baud = 115200
 //! status_interval_s = 1.0   # one status line this often (0 = never)
 //! goal_uncertainty_m = 5.0  # how far the true goal may lie from the given one (0 = exact)
-//! odometry_scale = 1.0      # the wheel odometry's calibration on this floor (0.8-1.2)
+//! odometry_scale = 1.0      # the wheel odometry's calibration on this floor (0.8-1.03)
 //!
 //! [ethercat]
 //! cycle_ms = 2.0            # process-data period on the bus
@@ -47,7 +47,7 @@ pub const MAX_SPEED_M_S: f64 = 0.8;
 pub const DEFAULT_GOAL_UNCERTAINTY_M: f64 = 2.0 * rota_firmware::drivers::gp9::CEP_M as f64;
 /// The odometry calibrations [`Config::odometry_scale`] may give: the firmware's own range
 /// (`rota_firmware::estimate::ODOMETRY_SCALE_RANGE`), written as decimals.
-pub const ODOMETRY_SCALE_RANGE: (f64, f64) = (0.8, 1.2);
+pub const ODOMETRY_SCALE_RANGE: (f64, f64) = (0.8, 1.03);
 /// Largest goal uncertainty, metres (a larger one is a unit mistake: the map spans 10 m).
 pub const MAX_GOAL_UNCERTAINTY_M: f64 = 100.0;
 
@@ -138,7 +138,7 @@ pub struct Config {
     /// GPS).
     pub goal_uncertainty_m: f64,
     /// The wheel odometry's calibration: the factor its distance and turn are multiplied by
-    /// (dimensionless, 0.8–1.2; 1 = the wheels' own figures). Wheels slip, so on most floors
+    /// (dimensionless, 0.8–1.03; 1 = the wheels' own figures). Wheels slip, so on most floors
     /// they report more travel than the robot makes; drive a known distance, divide it by what
     /// the odometry says, and set that here.
     pub odometry_scale: f64,

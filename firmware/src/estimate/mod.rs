@@ -31,9 +31,13 @@ use crate::geometry::{wrap_angle, Point2, Pose2};
 use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
 pub use scan_match::{MatchConfig, MatchError, MatchResult, ScanMatcher};
 
-/// The odometry calibrations [`EstimatorConfig::odometry_scale`] may give (dimensionless): slip
-/// loses travel, never much of it, and a factor outside this is a mistake, not a floor.
-pub const ODOMETRY_SCALE_RANGE: (f32, f32) = (0.8, 1.2);
+/// The odometry calibrations [`EstimatorConfig::odometry_scale`] may give (dimensionless). Slip
+/// loses travel, never much of it, so a factor far below 1 is a mistake, not a floor. Above 1
+/// only a little: the raw-scan guard moves the returns it remembers out of view with the
+/// uncalibrated odometry and allows it [`crate::nav::scan_guard::DRIFT_PER_M`] (3 % of the
+/// distance) of error, which a calibration that stretched the odometry by more would outrun.
+pub const ODOMETRY_SCALE_RANGE: (f32, f32) = (0.8, 1.03);
+
 /// χ² gate for two degrees of freedom at 99.9 %.
 const GATE_2DOF: f32 = 13.82;
 /// χ² gate for three degrees of freedom at 99.9 %.
@@ -83,8 +87,8 @@ pub struct EstimatorConfig {
     /// (1 = their own figures). Wheels that slip cover less ground than their rims turn through,
     /// and that loss, unlike slip's random part, is a bias that builds up along every stretch the
     /// matcher cannot see along (a corridor's axis, open space); a robot measures the factor by
-    /// driving a known distance on its floor. Dimensionless; refused outside
-    /// [`ODOMETRY_SCALE_RANGE`] (1 is used instead).
+    /// driving a known distance on its floor. Dimensionless; outside [`ODOMETRY_SCALE_RANGE`] it
+    /// is ignored and 1 is used (`rota` refuses such a configuration before it gets here).
     pub odometry_scale: f32,
     /// Fastest the base can really move, m/s: a faster odometry step is a corrupt reading.
     pub max_speed_m_s: f32,
@@ -693,27 +697,44 @@ mod tests {
             e.correct_heading(0.0);
             e.correct_position(at(0), Point2::new(0.0, 0.0));
             e.predict(at(0), Pose2::new(0.0, 0.0, 0.0));
-            // The wheels report 2 m ahead and a quarter turn, in 200 small steps.
+            // The wheels report 2 m straight ahead, then a quarter turn on the spot, in small
+            // steps.
             for k in 1..=200u64 {
-                let f = k as f32 / 200.0;
-                e.predict(
-                    at(10 * k),
-                    Pose2::new(2.0 * f, 0.0, core::f32::consts::FRAC_PI_2 * f),
-                );
+                e.predict(at(10 * k), Pose2::new(0.01 * k as f32, 0.0, 0.0));
+            }
+            for k in 1..=100u64 {
+                let turn = core::f32::consts::FRAC_PI_2 * k as f32 / 100.0;
+                e.predict(at(2000 + 10 * k), Pose2::new(2.0, 0.0, turn));
             }
             (e.odometry_scale(), e.pose().unwrap())
         };
         let (_, wheels) = run(1.0);
+        assert!((wheels.position.x - 2.0).abs() < 1e-4 && wheels.position.y.abs() < 1e-4);
+        assert!((wheels.theta - core::f32::consts::FRAC_PI_2).abs() < 1e-4);
         let (k, calibrated) = run(0.98);
         assert_eq!(k, 0.98);
-        // The same path, 2 % smaller and 2 % less turned.
-        assert!((calibrated.position.norm() - 0.98 * wheels.position.norm()).abs() < 1e-4);
-        assert!((calibrated.theta - 0.98 * wheels.theta).abs() < 1e-4);
+        // 2 % less distance and 2 % less turn than the wheels say.
+        assert!(
+            (calibrated.position.x - 1.96).abs() < 1e-4,
+            "{calibrated:?}"
+        );
+        assert!(calibrated.position.y.abs() < 1e-4, "{calibrated:?}");
+        assert!((calibrated.theta - 0.98 * core::f32::consts::FRAC_PI_2).abs() < 1e-4);
         for absurd in [0.0, 5.0, f32::NAN, -1.0] {
             let (k, pose) = run(absurd);
             assert_eq!(k, 1.0, "{absurd}");
             assert_eq!(pose, wheels, "{absurd}");
         }
+    }
+
+    #[test]
+    fn a_calibration_never_outruns_what_the_scan_guard_allows_for() {
+        // The guard's remembered returns move with the uncalibrated odometry and allow it
+        // DRIFT_PER_M of error: a calibration may shrink the odometry's travel (it then
+        // overstates how far the robot has come from a return, the safe way), but may not
+        // stretch it by more than that.
+        assert!(ODOMETRY_SCALE_RANGE.1 <= 1.0 + crate::nav::scan_guard::DRIFT_PER_M);
+        assert!(ODOMETRY_SCALE_RANGE.0 < 1.0 && ODOMETRY_SCALE_RANGE.1 > 1.0);
     }
 
     #[test]
