@@ -27,6 +27,7 @@
 
 pub mod scan_match;
 
+use crate::drivers::gp9::{CEP_M, CEP_PER_SIGMA};
 use crate::geometry::{wrap_angle, Point2, Pose2};
 use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
 pub use scan_match::{MatchConfig, MatchError, MatchResult, ScanMatcher};
@@ -120,9 +121,9 @@ impl Default for EstimatorConfig {
             max_turn_rate_rad_s: 4.0,
             heading_sigma_rad: 1.0f32.to_radians(),
             heading_max_error_rad: 10.0f32.to_radians(),
-            gps_sigma_m: crate::drivers::gp9::CEP_M / 1.1774,
+            gps_sigma_m: CEP_M / CEP_PER_SIGMA,
             gps_correlation_s: 120.0,
-            gps_max_error_m: 6.0 * crate::drivers::gp9::CEP_M / 1.1774,
+            gps_max_error_m: 6.0 * CEP_M / CEP_PER_SIGMA,
         }
     }
 }

@@ -27,6 +27,9 @@ pub use rota_protocol::gp9::GpsStatus;
 /// The GP9's position accuracy: circular error probable, metres (docs/gp9.md §5). The estimator's
 /// GPS σ and a mission's goal uncertainty both follow from it.
 pub const CEP_M: f32 = 2.5;
+/// A circular Gaussian's CEP (its median radial error) in units of its σ per axis:
+/// `σ = CEP / CEP_PER_SIGMA`.
+pub const CEP_PER_SIGMA: f32 = 1.1774;
 
 use embedded_hal_nb::nb;
 use embedded_hal_nb::serial::{Read, Write};
