@@ -395,6 +395,55 @@ fn an_unreachable_gps_goal_falls_back_to_the_nearest_reachable_point_within_its_
 }
 
 #[test]
+fn a_gps_goal_carried_far_past_a_wall_is_not_called_impossible_within_the_search_radius() {
+    big_stack(|| {
+        let (mut grid, mut clearance) = maps();
+        // The goal 1.9 m behind a wall the robot sees whole: the nearest point the body can
+        // stand at, in front of the wall, is about 2.2 m from it.
+        let boxes = vec![Aabb::new(-5.0, 1.0, 5.0, 1.1)];
+        let start = Pose2::new(0.0, -1.0, core::f32::consts::FRAC_PI_2);
+        for pose in [
+            start,
+            Pose2::new(-2.0, -1.0, 1.2),
+            Pose2::new(2.0, -1.0, 1.9),
+        ] {
+            observe(&mut grid, &mut clearance, &boxes, &pose);
+        }
+        let goal = Point2::new(0.0, 3.0);
+        let view = MapView {
+            grid: &grid,
+            clearance: &clearance,
+        };
+        let config = |search: f32| ClearwayConfig {
+            goal_uncertainty_m: 1.0,
+            goal_search_radius_m: search,
+            ..ClearwayConfig::default()
+        };
+        // The uncertainty alone (1 m) holds no reachable point: impossible.
+        let mut narrow = Box::new(ClearwayPlanner::new(config(0.0)));
+        narrow.begin(start.position, goal);
+        settle(&mut narrow, &view, &start);
+        assert!(narrow.impossible_declared());
+        // A 2.5 m search radius does: the nearest reachable point, in front of the wall, and
+        // the wedged-robot radius stays the uncertainty's.
+        let mut wide = Box::new(ClearwayPlanner::new(config(2.5)));
+        wide.begin(start.position, goal);
+        let d = settle(&mut wide, &view, &start);
+        assert!(!wide.impossible_declared(), "{d:?}");
+        let end = *wide.route().last().unwrap();
+        assert!(end.distance(goal) <= 2.5 + 1e-3, "{end:?}");
+        assert!(end.distance(goal) > 2.0, "{end:?}");
+        assert!(end.y < 1.0 - 0.2, "stand-in in front of the wall: {end:?}");
+        assert_eq!(wide.goal_uncertainty_m(), 1.0);
+        // A search radius smaller than the uncertainty changes nothing.
+        let mut small = Box::new(ClearwayPlanner::new(config(0.5)));
+        small.begin(start.position, goal);
+        settle(&mut small, &view, &start);
+        assert!(small.impossible_declared());
+    });
+}
+
+#[test]
 fn at_a_stand_in_the_robot_goes_the_last_centimetres_its_planning_cell_hides() {
     big_stack(|| {
         // 2.5 cm cells, 10 cm planning cells, as under GPS noise.

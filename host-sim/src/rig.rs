@@ -10,7 +10,7 @@ use crate::noise::NoiseModel;
 use crate::truth::geodesy::latlon_at;
 use crate::world::{Pose, World};
 use rota_firmware::controller::{ControllerConfig, Goal};
-use rota_firmware::drivers::gp9::GeoPoint;
+use rota_firmware::drivers::gp9::{GeoPoint, NEAR_CERTAIN_PER_CEP};
 use rota_firmware::geometry::{Footprint, Point2};
 use rota_firmware::map::{GridGeometry, OccupancyGrid};
 use rota_firmware::nav::NavMode;
@@ -190,6 +190,7 @@ pub fn with_planner_for<R: PlannerRun>(
 pub fn clearway_config(noise: NoiseModel, setup: &FirmwareSetup) -> ClearwayConfig {
     ClearwayConfig {
         goal_uncertainty_m: goal_uncertainty_m(noise),
+        goal_search_radius_m: goal_search_radius_m(noise),
         footprint: setup.footprint,
         ..ClearwayConfig::default()
     }
@@ -200,6 +201,13 @@ pub fn clearway_config(noise: NoiseModel, setup: &FirmwareSetup) -> ClearwayConf
 /// perfect GPS.
 pub fn goal_uncertainty_m(noise: NoiseModel) -> f32 {
     (2.0 * noise.gps_cep_m()) as f32
+}
+
+/// How far from the given goal the firmware looks for a stand-in before it calls the goal
+/// impossible, metres: the GP9's 99.9 % radius (7.9 m under datasheet noise, 15.8 m under
+/// harsh noise, nothing with a perfect GPS; see `ClearwayConfig::goal_search_radius_m`).
+pub fn goal_search_radius_m(noise: NoiseModel) -> f32 {
+    (f64::from(NEAR_CERTAIN_PER_CEP) * noise.gps_cep_m()) as f32
 }
 
 /// The controller configuration of a simulated mission whose wheels `noise` models.
@@ -287,5 +295,8 @@ mod tests {
         assert_eq!(goal_uncertainty_m(NoiseModel::Harsh), 10.0);
         assert_eq!(goal_uncertainty_m(NoiseModel::Datasheet), 5.0);
         assert_eq!(goal_uncertainty_m(NoiseModel::None), 0.0);
+        assert!((goal_search_radius_m(NoiseModel::Datasheet) - 7.89).abs() < 0.01);
+        assert!((goal_search_radius_m(NoiseModel::Harsh) - 15.79).abs() < 0.01);
+        assert_eq!(goal_search_radius_m(NoiseModel::None), 0.0);
     }
 }

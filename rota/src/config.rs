@@ -17,6 +17,7 @@
 //! gp9_baud = 115200
 //! status_interval_s = 1.0   # one status line this often (0 = never)
 //! goal_uncertainty_m = 5.0  # how far the true goal may lie from the given one (0 = exact)
+//! goal_search_radius_m = 7.9 # how far off a stand-in may lie before "impossible"
 //! odometry_scale = 1.0      # the wheel odometry's calibration on this floor (0.8-1.03)
 //!
 //! [ethercat]
@@ -45,6 +46,9 @@ pub const MAX_CENTRE_M: f64 = 100_000.0;
 pub const MAX_SPEED_M_S: f64 = 0.8;
 /// Default [`Config::goal_uncertainty_m`], metres: twice the GP9's 2.5 m CEP (docs/gp9.md).
 pub const DEFAULT_GOAL_UNCERTAINTY_M: f64 = 2.0 * rota_firmware::drivers::gp9::CEP_M as f64;
+/// Default [`Config::goal_search_radius_m`], metres: the GP9's 99.9 % radius
+/// (`NEAR_CERTAIN_PER_CEP` × 2.5 m CEP = 7.89 m), rounded up to a decimal that prints as one.
+pub const DEFAULT_GOAL_SEARCH_RADIUS_M: f64 = 7.9;
 /// The odometry calibrations [`Config::odometry_scale`] may give: the firmware's own range
 /// (`rota_firmware::estimate::ODOMETRY_SCALE_RANGE`), written as decimals.
 pub const ODOMETRY_SCALE_RANGE: (f64, f64) = (0.8, 1.03);
@@ -137,6 +141,14 @@ pub struct Config {
     /// simulator runs it under datasheet noise; 0 takes the goal as exact (the thesis's perfect
     /// GPS).
     pub goal_uncertainty_m: f64,
+    /// How far from the given goal the point standing in for it may lie, metres, where that is
+    /// farther than `goal_uncertainty_m`: the goal is called impossible only when nothing within
+    /// this distance is reachable. A GPS error has no bound, and one start-up fix in sixteen lies
+    /// beyond twice the CEP; such a fix can carry the goal past an outer wall, farther than
+    /// `goal_uncertainty_m` from anywhere the robot can go. Default 7.9 m: the GP9's 99.9 %
+    /// radius. A robot wedged on the way still counts as near the goal only within
+    /// `goal_uncertainty_m` of it. Unused when `goal_uncertainty_m` is 0.
+    pub goal_search_radius_m: f64,
     /// The wheel odometry's calibration: the factor its distance and turn are multiplied by
     /// (dimensionless, 0.8–1.03; 1 = the wheels' own figures). Wheels slip, so on most floors
     /// they report more travel than the robot makes; drive a known distance, divide it by what
@@ -162,6 +174,7 @@ impl Default for Config {
             gp9_baud: 115_200,
             status_interval_s: 1.0,
             goal_uncertainty_m: DEFAULT_GOAL_UNCERTAINTY_M,
+            goal_search_radius_m: DEFAULT_GOAL_SEARCH_RADIUS_M,
             odometry_scale: 1.0,
             ethercat: EthercatSettings::default(),
         }
@@ -250,6 +263,15 @@ impl Config {
             within(
                 "goal_uncertainty_m",
                 self.goal_uncertainty_m,
+                0.01,
+                MAX_GOAL_UNCERTAINTY_M,
+                "m",
+            )?;
+        }
+        if self.goal_search_radius_m != 0.0 {
+            within(
+                "goal_search_radius_m",
+                self.goal_search_radius_m,
                 0.01,
                 MAX_GOAL_UNCERTAINTY_M,
                 "m",
@@ -383,6 +405,9 @@ mod tests {
             "goal_uncertainty_m = -1",
             "goal_uncertainty_m = nan",
             "goal_uncertainty_m = 1e9",
+            "goal_search_radius_m = -1",
+            "goal_search_radius_m = inf",
+            "goal_search_radius_m = 1e9",
             "odometry_scale = 0",
             "odometry_scale = 2",
             "odometry_scale = nan",
@@ -394,6 +419,15 @@ mod tests {
                 "{bad} was taken"
             );
         }
+    }
+
+    #[test]
+    fn the_default_search_radius_is_the_gp9s_near_certain_radius_rounded_up() {
+        use rota_firmware::drivers::gp9::{CEP_M, NEAR_CERTAIN_PER_CEP};
+        let exact = f64::from(NEAR_CERTAIN_PER_CEP) * f64::from(CEP_M);
+        assert!(DEFAULT_GOAL_SEARCH_RADIUS_M >= exact, "{exact}");
+        assert!(DEFAULT_GOAL_SEARCH_RADIUS_M - exact < 0.05, "{exact}");
+        assert!(DEFAULT_GOAL_SEARCH_RADIUS_M > DEFAULT_GOAL_UNCERTAINTY_M);
     }
 
     #[test]

@@ -78,10 +78,12 @@ where
 }
 
 /// Clearway's parameters on this robot: the firmware's defaults, with the goal only as exact as
-/// the GP9 that sets the map's frame ([`Config::goal_uncertainty_m`]).
+/// the GP9 that sets the map's frame ([`Config::goal_uncertainty_m`],
+/// [`Config::goal_search_radius_m`]).
 pub fn clearway_config(config: &Config) -> ClearwayConfig {
     ClearwayConfig {
         goal_uncertainty_m: config.goal_uncertainty_m as f32,
+        goal_search_radius_m: config.goal_search_radius_m as f32,
         ..ClearwayConfig::default()
     }
 }
@@ -301,6 +303,12 @@ mod tests {
         assert_eq!(clearway_config(&exact).goal_uncertainty_m, 0.0);
         let wide = Config::parse("goal_uncertainty_m = 7.5\n").expect("valid");
         assert_eq!(clearway_config(&wide).goal_uncertainty_m, 7.5);
+        assert_eq!(
+            clearway_config(&Config::default()).goal_search_radius_m,
+            7.9
+        );
+        let far = Config::parse("goal_search_radius_m = 12\n").expect("valid");
+        assert_eq!(clearway_config(&far).goal_search_radius_m, 12.0);
     }
 
     #[test]

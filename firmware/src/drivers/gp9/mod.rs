@@ -30,6 +30,10 @@ pub const CEP_M: f32 = 2.5;
 /// A circular Gaussian's CEP (its median radial error) in units of its σ per axis:
 /// `σ = CEP / CEP_PER_SIGMA`.
 pub const CEP_PER_SIGMA: f32 = 1.1774;
+/// The radius that holds 99.9 % of a circular Gaussian's errors, in units of its CEP:
+/// `√(−2 ln 0.001) / CEP_PER_SIGMA` (3.717 σ). Twice the CEP holds only 94 %: one fix in
+/// sixteen lies farther off.
+pub const NEAR_CERTAIN_PER_CEP: f32 = 3.157;
 
 use embedded_hal_nb::nb;
 use embedded_hal_nb::serial::{Read, Write};

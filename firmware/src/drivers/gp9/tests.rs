@@ -470,3 +470,14 @@ proptest::proptest! {
         proptest::prop_assert_eq!(d.state(), Gp9State::Running);
     }
 }
+
+#[test]
+fn the_near_certain_radius_holds_99_9_percent_of_a_circular_gaussian() {
+    // Rayleigh: P(r > k σ) = exp(−k²/2).
+    let k = NEAR_CERTAIN_PER_CEP * CEP_PER_SIGMA;
+    let outside = libm::expf(-k * k / 2.0);
+    assert!((outside - 0.001).abs() < 2e-5, "{outside}");
+    // And the CEP itself is the median: P(r > CEP) = 1/2.
+    let median = libm::expf(-CEP_PER_SIGMA * CEP_PER_SIGMA / 2.0);
+    assert!((median - 0.5).abs() < 1e-4, "{median}");
+}

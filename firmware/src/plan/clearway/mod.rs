@@ -67,9 +67,19 @@ pub struct ClearwayConfig {
     pub goal_tolerance_m: f32,
     /// How far the true goal may lie from the one given, metres: the GPS's error for a goal given
     /// as latitude/longitude. When no route reaches the given goal, the robot goes to the reachable
-    /// point nearest to it within this distance instead, and says "impossible" only when there is
-    /// none. 0 (the default, the thesis's perfect GPS) disables this.
+    /// point nearest to it within this distance (or [`Self::goal_search_radius_m`], if farther)
+    /// instead, and says "impossible" only when there is none. 0 (the default, the thesis's
+    /// perfect GPS) disables this.
     pub goal_uncertainty_m: f32,
+    /// How far from the given goal its stand-in may lie, metres, where that is farther than
+    /// [`Self::goal_uncertainty_m`]: the goal is declared impossible only when no point within
+    /// this distance is reachable. A GPS's error has no bound, and a region that holds it most of
+    /// the time (two CEP, 94 %; one start-up fix in sixteen lies farther off) misses the
+    /// reachable space when such a fix carries the goal beyond an outer wall, and a reachable
+    /// goal is called impossible. With a GP9 this is its 99.9 % radius
+    /// (3.16 CEP, [`crate::drivers::gp9::NEAR_CERTAIN_PER_CEP`]). A wedged robot still counts as
+    /// near the goal only within `goal_uncertainty_m` of it. 0 (the default) adds nothing.
+    pub goal_search_radius_m: f32,
     /// The body the route makes room for (default: the youBot's).
     pub footprint: Footprint,
     /// Most steps one search is spread over: a step expands at most `⌈W·H / search_slices⌉`
@@ -89,6 +99,7 @@ impl Default for ClearwayConfig {
             waypoint_tolerance_m: 0.08,
             goal_tolerance_m: 0.05,
             goal_uncertainty_m: 0.0,
+            goal_search_radius_m: 0.0,
             footprint: Footprint::YOUBOT,
             // Eight slices of the deployed 251 x 251 grid are 7 876 cells each, about 1 ms; the
             // longest search then ends within 80 ms, before the URG's next scan.
@@ -332,7 +343,11 @@ impl<const W: usize, const H: usize> ClearwayPlanner<W, H> {
             Err(SearchError::NoRoute)
                 if !self.returning && self.config.goal_uncertainty_m > 0.0 =>
             {
-                let radius = self.config.goal_uncertainty_m / grid.cell_size_m();
+                let reach_m = self
+                    .config
+                    .goal_uncertainty_m
+                    .max(self.config.goal_search_radius_m);
+                let radius = reach_m / grid.cell_size_m();
                 let Some(cell) = self.search.nearest_reached(g, radius) else {
                     return Err(SearchError::NoRoute);
                 };
