@@ -427,7 +427,7 @@ mod tests {
         let exact = f64::from(NEAR_CERTAIN_PER_CEP) * f64::from(CEP_M);
         assert!(DEFAULT_GOAL_SEARCH_RADIUS_M >= exact, "{exact}");
         assert!(DEFAULT_GOAL_SEARCH_RADIUS_M - exact < 0.05, "{exact}");
-        assert!(DEFAULT_GOAL_SEARCH_RADIUS_M > DEFAULT_GOAL_UNCERTAINTY_M);
+        const { assert!(DEFAULT_GOAL_SEARCH_RADIUS_M > DEFAULT_GOAL_UNCERTAINTY_M) };
     }
 
     #[test]

@@ -258,14 +258,9 @@ impl Navigator {
         if let Some(until) = self.escape_until {
             if now >= until {
                 self.escape_until = None;
-            } else if let Some(dir) = safety::escape_direction(
-                grid,
-                pose,
-                ESCAPE_REACH_M,
-                scan,
-                through,
-                &self.config.footprint,
-            ) {
+            } else if let Some(dir) =
+                safety::escape_direction(grid, pose, ESCAPE_REACH_M, scan, through, &self.config)
+            {
                 let back = BodyVelocity {
                     vx_m_s: dir.x * ESCAPE_SPEED_M_S,
                     vy_m_s: dir.y * ESCAPE_SPEED_M_S,

@@ -109,36 +109,95 @@ fn map_stays_clear<const W: usize, const H: usize>(
     clear
 }
 
-/// The robot-frame direction away from the nearest known obstacles within `reach_m` of the body
-/// (a unit vector), if there are any: where to back off to when every wanted motion is refused.
-/// Both the map's cells and the newest scan's returns `scan` push; distances are to `footprint`.
+/// Translation directions an escape chooses from, evenly round the body.
+pub const ESCAPE_DIRECTIONS: usize = 16;
+/// How far ahead each escape direction is tried, metres: farther than one back-off goes, so a
+/// direction that leads deeper into a pinch shows it.
+pub const ESCAPE_PROBE_M: f32 = 0.1;
+/// Positions along that probe at which the body is checked.
+const ESCAPE_PROBE_STEPS: usize = 5;
+
+/// The robot-frame direction (a unit vector) in which to back off when every wanted motion is
+/// refused, if any known obstacle lies within `reach_m` of the body: of
+/// [`ESCAPE_DIRECTIONS`] translations, the one along which the body, moved up to
+/// [`ESCAPE_PROBE_M`], keeps the most room to the nearest obstacle (the map's cells and the
+/// newest scan's returns `scan`, each less the clearance the safety check wants from it). Ties
+/// go to the direction most opposite the pull of the nearest obstacles.
+///
+/// A push away from the nearest obstacles, summed, is a gradient: wedged between two obstacles
+/// on opposite corners (two cylinders, an inner corner and a post), the pushes cancel across the
+/// pinch and the sum points along it, often deeper in (`cylinder-forest` seed 2,
+/// `thesis-complex` seed 18 ended stuck that way). Trying whole moves finds the way the body
+/// came in, which is the one that opens up. Bounded: `ESCAPE_DIRECTIONS · ESCAPE_PROBE_STEPS`
+/// distance tests per point near the body.
 pub fn escape_direction<const W: usize, const H: usize>(
     grid: &ClearanceGrid<W, H>,
     pose: &Pose2,
     reach_m: f32,
     scan: &[GuardPoint],
     through: Option<&SeenThrough<'_>>,
-    footprint: &Footprint,
+    config: &NavConfig,
 ) -> Option<Point2> {
+    let footprint = &config.footprint;
     let mut near: heapless::Vec<Point2, MAX_NEAR> = heapless::Vec::new();
     collect_near(
         grid,
         pose,
-        footprint.circumradius_m() + reach_m,
+        footprint.circumradius_m() + reach_m.max(ESCAPE_PROBE_M) + config.safety_margin_m,
         through,
         &mut near,
     );
-    // Push away from every close point, the closest the hardest.
-    let mut push = Point2::default();
-    for p in near.iter().copied().chain(scan.iter().map(|g| g.position)) {
+    let map_want = grid.fine_resolution_m() * core::f32::consts::FRAC_1_SQRT_2
+        + POSE_ALLOWANCE_M
+        + config.safety_margin_m;
+    let points = || {
+        near.iter().map(move |&p| (p, map_want)).chain(
+            scan.iter()
+                .map(|g| (g.position, g.want_m.max(config.safety_margin_m))),
+        )
+    };
+    // Nothing close: nothing to escape from. The pull of what is close breaks ties.
+    let mut pull = Point2::default();
+    let mut close = false;
+    for (p, _) in points() {
         let d = footprint.distance_m(p);
         if d < reach_m && p.norm() > 1e-6 {
+            close = true;
             let w = 1.0 / (d.max(0.002) * d.max(0.002));
-            push = push - p * (w / p.norm());
+            pull = pull + p * (w / p.norm());
         }
     }
-    let n = push.norm();
-    (n > 1e-6).then(|| push * (1.0 / n))
+    if !close {
+        return None;
+    }
+    let pull = if pull.norm() > 1e-6 {
+        pull * (1.0 / pull.norm())
+    } else {
+        pull
+    };
+    let reach = footprint.circumradius_m() + ESCAPE_PROBE_M + reach_m;
+    let mut best: Option<(Point2, f32, f32)> = None;
+    for k in 0..ESCAPE_DIRECTIONS {
+        let a = k as f32 * core::f32::consts::TAU / ESCAPE_DIRECTIONS as f32;
+        let dir = Point2::new(libm::cosf(a), libm::sinf(a));
+        let mut room = f32::MAX;
+        for (p, want) in points() {
+            if p.norm() > reach + want {
+                continue;
+            }
+            for step in 1..=ESCAPE_PROBE_STEPS {
+                let shift = dir * (ESCAPE_PROBE_M * step as f32 / ESCAPE_PROBE_STEPS as f32);
+                room = room.min(footprint.distance_m(p - shift) - want);
+            }
+        }
+        // Room to the millimetre: closer than that is a tie.
+        let room = libm::roundf(room * 1000.0);
+        let away = -dir.dot(pull);
+        if best.is_none_or(|(_, r, w)| room > r || (room == r && away > w)) {
+            best = Some((dir, room, away));
+        }
+    }
+    best.map(|(dir, _, _)| dir)
 }
 
 /// What the laser has seen: the URG looks forward over 240°, so the space behind the robot is
@@ -377,6 +436,75 @@ mod tests {
             vy_m_s: vy,
             omega_rad_s: w,
         }
+    }
+
+    /// Returns of a cylinder (centre and radius, robot frame, metres) every 5 mm of its rim
+    /// facing the body, as the scan guard holds them.
+    fn cylinder(centre: Point2, radius: f32, out: &mut heapless::Vec<GuardPoint, 2048>) {
+        let n = (core::f32::consts::TAU * radius / 0.005) as usize;
+        for k in 0..n {
+            let a = k as f32 * core::f32::consts::TAU / n as f32;
+            let p = centre + Point2::new(libm::cosf(a), libm::sinf(a)) * radius;
+            let _ = out.push(GuardPoint {
+                position: p,
+                want_m: 0.035,
+            });
+        }
+    }
+
+    /// The smallest of each return's distance to the body moved by `shift` less the clearance
+    /// it wants, metres.
+    fn surplus(scan: &[GuardPoint], c: &NavConfig, shift: Point2) -> f32 {
+        scan.iter()
+            .map(|g| c.footprint.distance_m(g.position - shift) - g.want_m)
+            .fold(f32::MAX, f32::min)
+    }
+
+    #[test]
+    fn wedged_between_two_cylinders_the_escape_backs_out_of_the_pinch_not_into_it() {
+        // Where `cylinder-forest` seed 2 ended stuck: one cylinder 5 cm off the front-left
+        // corner, another 6 cm off the rear-right one (the youBot's footprint).
+        let c = NavConfig::default();
+        let mut scan = heapless::Vec::new();
+        cylinder(Point2::new(0.373, 0.443), 0.215, &mut scan);
+        cylinder(Point2::new(-0.547, -0.359), 0.246, &mut scan);
+        let grid: ClearanceGrid<51, 51> = ClearanceGrid::new();
+        let pose = Pose2::new(0.0, 0.0, 0.0);
+        // The summed push away from what is close points across the pinch, where within
+        // 10 cm the rear-right cylinder comes nearer than the safety check allows.
+        let mut push = Point2::default();
+        for g in scan.iter() {
+            let d = c.footprint.distance_m(g.position);
+            if d < 0.1 {
+                push = push - g.position * (1.0 / (d * d * g.position.norm()));
+            }
+        }
+        let push = push * (1.0 / push.norm());
+        let worst_along = |dir: Point2| {
+            (1..=10)
+                .map(|k| surplus(&scan, &c, dir * (0.01 * k as f32)))
+                .fold(f32::MAX, f32::min)
+        };
+        assert!(worst_along(push) < 0.0, "push {push:?}");
+        // The escape takes the move that opens up: along it the body never comes closer to
+        // either cylinder than it is, and the safety check lets it go.
+        let dir = escape_direction(&grid, &pose, 0.1, &scan, None, &c).expect("a way out");
+        let now = surplus(&scan, &c, Point2::default());
+        assert!(now > 0.0);
+        assert!(worst_along(dir) >= now - 1e-3, "{dir:?}");
+        assert!(
+            surplus(&scan, &c, dir * ESCAPE_PROBE_M) > now + 0.01,
+            "{dir:?}"
+        );
+        let back = v(dir.x * 0.05, dir.y * 0.05, 0.0);
+        assert_eq!(make_safe(&grid, &pose, back, &c, &scan, None), back);
+        // Nothing within reach: no escape.
+        let far: heapless::Vec<GuardPoint, 4> = heapless::Vec::from_slice(&[GuardPoint {
+            position: Point2::new(1.5, 0.0),
+            want_m: 0.035,
+        }])
+        .unwrap();
+        assert_eq!(escape_direction(&grid, &pose, 0.1, &far, None, &c), None);
     }
 
     #[test]
