@@ -158,6 +158,10 @@ pub struct FirmwareSetup {
     /// The footprint the firmware plans routes and checks commands with (default: the firmware's
     /// own youBot constants).
     pub footprint: Footprint,
+    /// How far from the given goal clearway may look for a stand-in, metres, instead of the GPS's
+    /// 99.9 % radius ([`goal_search_radius_m`]); it never looks less far than the goal's
+    /// uncertainty. `Some(0.0)` is the planner before the search radius existed.
+    pub goal_search_radius_m: Option<f32>,
 }
 
 /// Builds the planner `kind` names, configured as a robot with the GPS that `noise` models would
@@ -190,7 +194,9 @@ pub fn with_planner_for<R: PlannerRun>(
 pub fn clearway_config(noise: NoiseModel, setup: &FirmwareSetup) -> ClearwayConfig {
     ClearwayConfig {
         goal_uncertainty_m: goal_uncertainty_m(noise),
-        goal_search_radius_m: goal_search_radius_m(noise),
+        goal_search_radius_m: setup
+            .goal_search_radius_m
+            .unwrap_or_else(|| goal_search_radius_m(noise)),
         footprint: setup.footprint,
         ..ClearwayConfig::default()
     }

@@ -46,7 +46,11 @@ fn through_the_gap(footprint: Footprint) -> MissionResult {
         faults: Vec::new(),
         base: Default::default(),
     };
-    run_mission_with(&world, &spec, None, &FirmwareSetup { footprint })
+    let setup = FirmwareSetup {
+        footprint,
+        ..FirmwareSetup::default()
+    };
+    run_mission_with(&world, &spec, None, &setup)
 }
 
 #[test]

@@ -3,11 +3,23 @@
 
 use rota_firmware::plan::PlannerKind;
 use rota_host_sim::noise::NoiseModel;
-use rota_host_sim::runner::{run_mission, MissionResult, MissionSpec, Outcome};
+use rota_host_sim::rig::FirmwareSetup;
+use rota_host_sim::runner::{run_mission, run_mission_with, MissionResult, MissionSpec, Outcome};
 use rota_host_sim::world::{World, WorldOptions};
 use std::path::Path;
 
 fn mission(world: &str, planner: PlannerKind, noise: NoiseModel, seed: u64) -> MissionResult {
+    mission_with(world, planner, noise, seed, &FirmwareSetup::default())
+}
+
+/// [`mission`] with a firmware told `setup`.
+fn mission_with(
+    world: &str,
+    planner: PlannerKind,
+    noise: NoiseModel,
+    seed: u64,
+    setup: &FirmwareSetup,
+) -> MissionResult {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../worlds")
         .join(world);
@@ -24,7 +36,7 @@ fn mission(world: &str, planner: PlannerKind, noise: NoiseModel, seed: u64) -> M
         faults: Vec::new(),
         base: Default::default(),
     };
-    run_mission(&w, &spec, None)
+    run_mission_with(&w, &spec, None, setup)
 }
 
 fn assert_reached(r: &MissionResult, what: &str) {
@@ -234,12 +246,29 @@ fn harsh_noise_never_leads_to_contact() {
 #[test]
 fn harsh_noise_an_unreachable_gps_goal_is_declared_and_the_robot_gets_home() {
     // Harsh noise, seed 1: the GPS puts the goal of this office world 12 m off, outside the
-    // world, so no reachable point lies within its uncertainty and the goal is impossible; the
-    // robot drives back through the offices. 1 % of the URG's steps are spurious short returns, which used to
-    // enter the map as phantom cells that closed a door behind the robot, and it then stood idle
-    // in `Returning` until the time cap. Now the map takes only confirmed returns, the safety
-    // check lets the newest scan overrule map cells it sees past, and where the planner still
-    // finds no way back the robot retraces its driven path.
+    // world. With the stand-in sought only within the goal's 10 m uncertainty (the planner
+    // before `goal_search_radius_m`), no reachable point lies there and the goal is impossible;
+    // the robot drives back through the offices. 1 % of the URG's steps are spurious short
+    // returns, which used to enter the map as phantom cells that closed a door behind the robot,
+    // and it then stood idle in `Returning` until the time cap. Now the map takes only confirmed
+    // returns, the safety check lets the newest scan overrule map cells it sees past, and where
+    // the planner still finds no way back the robot retraces its driven path.
+    let within_uncertainty = FirmwareSetup {
+        goal_search_radius_m: Some(0.0),
+        ..FirmwareSetup::default()
+    };
+    let r = mission_with(
+        "generated/office-1.toml",
+        PlannerKind::Clearway,
+        NoiseModel::Harsh,
+        1,
+        &within_uncertainty,
+    );
+    assert_eq!(r.collisions, 0);
+    assert_eq!(r.outcome, Outcome::Impossible);
+    assert!(r.returned_to_start, "ended at {} s", r.sim_time_s);
+    // With the GPS's 99.9 % radius (15.8 m under harsh noise) the world is within reach of the
+    // GPS goal: not impossible, a verdict of another kind, and untouched.
     let r = mission(
         "generated/office-1.toml",
         PlannerKind::Clearway,
@@ -247,8 +276,8 @@ fn harsh_noise_an_unreachable_gps_goal_is_declared_and_the_robot_gets_home() {
         1,
     );
     assert_eq!(r.collisions, 0);
-    assert_eq!(r.outcome, Outcome::Impossible);
-    assert!(r.returned_to_start, "ended at {} s", r.sim_time_s);
+    assert_ne!(r.outcome, Outcome::Impossible);
+    assert_ne!(r.outcome, Outcome::Timeout, "ended at {} s", r.sim_time_s);
     // The walled-in office, same seed: this test's mission until the map's surface estimates
     // (650b2e9) showed the west room's wall reachable within the goal's 12 m uncertainty; the
     // robot now seeks the reachable point nearest the GPS goal there and ends wedged against
