@@ -356,20 +356,27 @@ proptest! {
     }
 }
 
+/// Maps a wall across the whole 10 m grid (y = 1.0 to 1.1 m) as seen from three poses 2 m in
+/// front of it, and returns the maps and the first pose (facing the wall).
+fn a_wall_across_seen_whole() -> (Box<OccupancyGrid>, Box<ClearanceGrid>, Pose2) {
+    let (mut grid, mut clearance) = maps();
+    let boxes = vec![Aabb::new(-5.0, 1.0, 5.0, 1.1)];
+    let start = Pose2::new(0.0, -1.0, core::f32::consts::FRAC_PI_2);
+    for pose in [
+        start,
+        Pose2::new(-2.0, -1.0, 1.2),
+        Pose2::new(2.0, -1.0, 1.9),
+    ] {
+        observe(&mut grid, &mut clearance, &boxes, &pose);
+    }
+    (grid, clearance, start)
+}
+
 #[test]
 fn an_unreachable_gps_goal_falls_back_to_the_nearest_reachable_point_within_its_uncertainty() {
     big_stack(|| {
-        let (mut grid, mut clearance) = maps();
         // The goal sits just behind a wall the robot sees whole: no way round it.
-        let boxes = vec![Aabb::new(-5.0, 1.0, 5.0, 1.1)];
-        let start = Pose2::new(0.0, -1.0, core::f32::consts::FRAC_PI_2);
-        for pose in [
-            start,
-            Pose2::new(-2.0, -1.0, 1.2),
-            Pose2::new(2.0, -1.0, 1.9),
-        ] {
-            observe(&mut grid, &mut clearance, &boxes, &pose);
-        }
+        let (grid, clearance, start) = a_wall_across_seen_whole();
         let goal = Point2::new(0.0, 1.5);
         let view = MapView {
             grid: &grid,
@@ -397,18 +404,9 @@ fn an_unreachable_gps_goal_falls_back_to_the_nearest_reachable_point_within_its_
 #[test]
 fn a_gps_goal_carried_far_past_a_wall_is_not_called_impossible_within_the_search_radius() {
     big_stack(|| {
-        let (mut grid, mut clearance) = maps();
         // The goal 1.9 m behind a wall the robot sees whole: the nearest point the body can
         // stand at, in front of the wall, is about 2.2 m from it.
-        let boxes = vec![Aabb::new(-5.0, 1.0, 5.0, 1.1)];
-        let start = Pose2::new(0.0, -1.0, core::f32::consts::FRAC_PI_2);
-        for pose in [
-            start,
-            Pose2::new(-2.0, -1.0, 1.2),
-            Pose2::new(2.0, -1.0, 1.9),
-        ] {
-            observe(&mut grid, &mut clearance, &boxes, &pose);
-        }
+        let (grid, clearance, start) = a_wall_across_seen_whole();
         let goal = Point2::new(0.0, 3.0);
         let view = MapView {
             grid: &grid,
