@@ -259,23 +259,14 @@ impl Config {
                 "s",
             )?;
         }
-        if self.goal_uncertainty_m != 0.0 {
-            within(
-                "goal_uncertainty_m",
-                self.goal_uncertainty_m,
-                0.01,
-                MAX_GOAL_UNCERTAINTY_M,
-                "m",
-            )?;
-        }
-        if self.goal_search_radius_m != 0.0 {
-            within(
-                "goal_search_radius_m",
-                self.goal_search_radius_m,
-                0.01,
-                MAX_GOAL_UNCERTAINTY_M,
-                "m",
-            )?;
+        // 0 turns each off; anything else is a distance on the map's scale.
+        for (key, v) in [
+            ("goal_uncertainty_m", self.goal_uncertainty_m),
+            ("goal_search_radius_m", self.goal_search_radius_m),
+        ] {
+            if v != 0.0 {
+                within(key, v, 0.01, MAX_GOAL_UNCERTAINTY_M, "m")?;
+            }
         }
         let (lo, hi) = ODOMETRY_SCALE_RANGE;
         within("odometry_scale", self.odometry_scale, lo, hi, "(a factor)")?;

@@ -57,12 +57,7 @@ pub fn make_safe<const W: usize, const H: usize>(
     if near.is_empty() && !overflowed && !scan.iter().any(scan_reach) {
         return v;
     }
-    // A cell's obstacle may lie anywhere in the cell, up to half its diagonal from the centre we
-    // test, and the pose estimate is off by a few millimetres: the clearance wanted from each
-    // cell's centre grows by both.
-    let want = grid.fine_resolution_m() * core::f32::consts::FRAC_1_SQRT_2
-        + POSE_ALLOWANCE_M
-        + config.safety_margin_m;
+    let want = map_cell_want_m(grid, config);
     // Translation and rotation together first, scaled down as one; then either alone (turning in
     // place, or sliding without turning, may be possible where the combination is not).
     let candidates = SCALES
@@ -79,7 +74,7 @@ pub fn make_safe<const W: usize, const H: usize>(
         let sweep = Sweep::new(&cand, config);
         let clear = scan
             .iter()
-            .all(|g| sweep.keeps_clear(g.position, g.want_m.max(config.safety_margin_m)))
+            .all(|g| sweep.keeps_clear(g.position, scan_want_m(g, config)))
             && near.iter().all(|&p| sweep.keeps_clear(p, want))
             && (!overflowed || map_stays_clear(grid, pose, reach, through, &sweep, want));
         if clear {
@@ -87,6 +82,24 @@ pub fn make_safe<const W: usize, const H: usize>(
         }
     }
     BodyVelocity::default()
+}
+
+/// The clearance the safety check wants from a map cell's centre, metres: a cell's obstacle may
+/// lie anywhere in the cell, up to half its diagonal from the centre tested, and the pose
+/// estimate is off by a few millimetres, so the margin grows by both.
+fn map_cell_want_m<const W: usize, const H: usize>(
+    grid: &ClearanceGrid<W, H>,
+    config: &NavConfig,
+) -> f32 {
+    grid.fine_resolution_m() * core::f32::consts::FRAC_1_SQRT_2
+        + POSE_ALLOWANCE_M
+        + config.safety_margin_m
+}
+
+/// The clearance the safety check wants from a scan return, metres: its own (the range error
+/// bound plus a margin), never less than the configured margin.
+fn scan_want_m(g: &GuardPoint, config: &NavConfig) -> f32 {
+    g.want_m.max(config.safety_margin_m)
 }
 
 /// The exhaustive map check for when the near-cell buffer overflowed: walks every occupied cell
@@ -147,14 +160,11 @@ pub fn escape_direction<const W: usize, const H: usize>(
         through,
         &mut near,
     );
-    let map_want = grid.fine_resolution_m() * core::f32::consts::FRAC_1_SQRT_2
-        + POSE_ALLOWANCE_M
-        + config.safety_margin_m;
+    let map_want = map_cell_want_m(grid, config);
     let points = || {
-        near.iter().map(move |&p| (p, map_want)).chain(
-            scan.iter()
-                .map(|g| (g.position, g.want_m.max(config.safety_margin_m))),
-        )
+        near.iter()
+            .map(move |&p| (p, map_want))
+            .chain(scan.iter().map(|g| (g.position, scan_want_m(g, config))))
     };
     // Nothing close: nothing to escape from. The pull of what is close breaks ties.
     let mut pull = Point2::default();
@@ -170,27 +180,25 @@ pub fn escape_direction<const W: usize, const H: usize>(
     if !close {
         return None;
     }
-    let pull = if pull.norm() > 1e-6 {
-        pull * (1.0 / pull.norm())
-    } else {
-        pull
-    };
     let reach = footprint.circumradius_m() + ESCAPE_PROBE_M + reach_m;
     let mut best: Option<(Point2, f32, f32)> = None;
     for k in 0..ESCAPE_DIRECTIONS {
         let a = k as f32 * core::f32::consts::TAU / ESCAPE_DIRECTIONS as f32;
         let dir = Point2::new(libm::cosf(a), libm::sinf(a));
+        let shifts: [Point2; ESCAPE_PROBE_STEPS] = core::array::from_fn(|i| {
+            dir * (ESCAPE_PROBE_M * (i + 1) as f32 / ESCAPE_PROBE_STEPS as f32)
+        });
         let mut room = f32::MAX;
         for (p, want) in points() {
             if p.norm() > reach + want {
                 continue;
             }
-            for step in 1..=ESCAPE_PROBE_STEPS {
-                let shift = dir * (ESCAPE_PROBE_M * step as f32 / ESCAPE_PROBE_STEPS as f32);
+            for &shift in &shifts {
                 room = room.min(footprint.distance_m(p - shift) - want);
             }
         }
-        // Room to the millimetre: closer than that is a tie.
+        // Room to the millimetre: closer than that is a tie. The pull's length is the same for
+        // every direction, so it ranks them unnormalised.
         let room = libm::roundf(room * 1000.0);
         let away = -dir.dot(pull);
         if best.is_none_or(|(_, r, w)| room > r || (room == r && away > w)) {
