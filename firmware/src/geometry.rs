@@ -108,6 +108,20 @@ impl Pose2 {
         (p - self.position).rotated(-self.theta)
     }
 
+    /// [`Self::inverse_transform`] with its trigonometry done once, for mapping many points.
+    pub fn inverse_transformer(&self) -> impl Fn(Point2) -> Point2 + Copy {
+        let (sin, cos) = (libm::sinf(-self.theta), libm::cosf(-self.theta));
+        let origin = self.position;
+        move |p| (p - origin).rotated_by(sin, cos)
+    }
+
+    /// [`Self::transform`] with its trigonometry done once, for mapping many points.
+    pub fn transformer(&self) -> impl Fn(Point2) -> Point2 + Copy {
+        let (sin, cos) = (libm::sinf(self.theta), libm::cosf(self.theta));
+        let origin = self.position;
+        move |p| origin + p.rotated_by(sin, cos)
+    }
+
     /// Composition `self · other` (other expressed in self's frame).
     pub fn compose(&self, other: &Pose2) -> Pose2 {
         Pose2 {

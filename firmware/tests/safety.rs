@@ -106,6 +106,68 @@ proptest! {
     }
 }
 
+/// `rays` with each range off by deterministic noise within the URG's ±3σ below 1 m, every
+/// seventh a full 2.5σ short.
+fn noisy(rays: &[ScanRay]) -> Vec<ScanRay> {
+    rays.iter()
+        .enumerate()
+        .map(|(k, r)| {
+            let u = ((k * 37 + 11) % 101) as f32 / 100.0;
+            let e = if k % 7 == 0 { -0.025 } else { (u - 0.5) * 0.05 };
+            ScanRay {
+                range_m: r.range_m.map(|m| m + e),
+                ..*r
+            }
+        })
+        .collect()
+}
+
+/// What `make_safe` lets through of driving forward at 0.3 m/s between two jambs `gap` metres
+/// beside the body on either side, seen through [`noisy`] ranges, on an empty map.
+fn forward_between_jambs(gap: f32) -> BodyVelocity {
+    let y = BODY_HALF_WIDTH_M + gap;
+    // The jambs of a doorway the robot is entering: 0.25 m deep, beside the scanner.
+    let jambs = [
+        Aabb::new(0.2, y, 0.45, y + 0.4),
+        Aabb::new(0.2, -y - 0.4, 0.45, -y),
+    ];
+    let pose = Pose2::new(0.0, 0.0, 0.0);
+    let rays = noisy(&scan(&jambs, &pose));
+    let mut guard = ScanGuard::new();
+    guard.update(rays.iter().copied(), &URG_MOUNT, pose);
+    let mut returns: heapless::Vec<GuardPoint, MAX_GUARD_POINTS> = heapless::Vec::new();
+    guard.current_into(&pose, &mut returns);
+    let (_grid, clearance) = maps();
+    let through = guard.seen_through(&pose, &URG_MOUNT);
+    let v = BodyVelocity {
+        vx_m_s: 0.3,
+        vy_m_s: 0.0,
+        omega_rad_s: 0.0,
+    };
+    make_safe(
+        &clearance,
+        &pose,
+        v,
+        &NavConfig::default(),
+        &returns,
+        through.as_ref(),
+    )
+}
+
+#[test]
+fn between_noisy_jambs_six_centimetres_beside_the_body_the_robot_drives_on() {
+    big_stack(|| {
+        // A 0.5 m doorway for the 0.38 m body: 6 cm either side. Held one by one, the returns
+        // measured 2.5 cm short would stop it (they want their 3 cm bound plus 5 mm); the
+        // surface their neighbours agree on is good to about 1 cm.
+        let v = forward_between_jambs(0.06);
+        assert!(v.vx_m_s > 0.1, "{v:?}");
+        // With 1.5 cm either side the jambs' near ends ahead are too close to drive on.
+        let v = forward_between_jambs(0.015);
+        assert!(v.vx_m_s < 0.1, "{v:?}");
+    });
+}
+
 #[test]
 fn a_map_shifted_by_30_cm_does_not_let_the_robot_touch() {
     big_stack(|| {

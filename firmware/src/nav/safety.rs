@@ -7,10 +7,14 @@
 //! - the newest scan's confirmed returns in the robot frame ([`super::scan_guard`]): they do not
 //!   depend on the map or the pose estimate, so a drifted estimate cannot let the robot into
 //!   anything the laser sees;
-//! - the map's occupied cells near the robot, for the URG's blind sector behind it. Inside the
-//!   field of view a cell the newest scan saw past ([`SeenThrough`]) is left out: the scan is
-//!   the truth about now there, and a phantom cell (a spurious return, a cell the pose error
-//!   moved off its obstacle) must not wedge the robot.
+//! - the map's occupied cells near the robot, for the URG's blind sector behind it. A cell the
+//!   scan accounts for ([`SeenThrough::accounts_for`]) is left out: inside the field of view, one
+//!   the newest scan saw past or ended on (the scan is the truth about now there, and a phantom
+//!   cell, a spurious return or a cell the pose error moved off its obstacle, must not wedge the
+//!   robot; a cell on the obstacle the scan sees is held by that return, where it is now);
+//!   behind, one a remembered return stands beside. Under range noise and pose error a surface
+//!   is mapped a cell or two in front of itself, and held off such cells a body never fits
+//!   through a gap the scan shows open.
 //!
 //! If a point lies in the sweep, the command is scaled down until it is clear (first as a whole,
 //! then rotation or translation alone), down to a stop. A point already within the margin may not
@@ -99,7 +103,11 @@ fn map_cell_want_m<const W: usize, const H: usize>(
 /// The clearance the safety check wants from a scan return, metres: its own (the range error
 /// bound plus a margin), never less than the configured margin.
 fn scan_want_m(g: &GuardPoint, config: &NavConfig) -> f32 {
-    g.want_m.max(config.safety_margin_m)
+    if g.raw {
+        g.want_m
+    } else {
+        g.want_m.max(config.safety_margin_m)
+    }
 }
 
 /// The exhaustive map check for when the near-cell buffer overflowed: walks every occupied cell
@@ -116,7 +124,7 @@ fn map_stays_clear<const W: usize, const H: usize>(
     grid.for_each_obstacle_near(pose.position, reach, |centre| {
         if clear {
             let p = pose.inverse_transform(centre);
-            clear = p.norm() > reach || seen_past(through, p) || sweep.keeps_clear(p, want);
+            clear = p.norm() > reach || accounted_for(through, p) || sweep.keeps_clear(p, want);
         }
     });
     clear
@@ -421,17 +429,17 @@ fn collect_near<const W: usize, const H: usize, const N: usize>(
     let mut full = false;
     grid.for_each_obstacle_near(pose.position, reach, |centre| {
         let p = pose.inverse_transform(centre);
-        if !full && p.norm() <= reach && !seen_past(through, p) && out.push(p).is_err() {
+        if !full && p.norm() <= reach && !accounted_for(through, p) && out.push(p).is_err() {
             full = true;
         }
     });
     full
 }
 
-/// True if the newest scan saw past robot-frame point `p` (inside the field of view, where the
-/// scan is the truth about now: see [`SeenThrough`]).
-fn seen_past(through: Option<&SeenThrough<'_>>, p: Point2) -> bool {
-    through.is_some_and(|t| t.sees_past(p))
+/// True if the newest scan (or a remembered return) accounts for robot-frame map point `p` (see
+/// [`SeenThrough::accounts_for`]).
+fn accounted_for(through: Option<&SeenThrough<'_>>, p: Point2) -> bool {
+    through.is_some_and(|t| t.accounts_for(p))
 }
 
 #[cfg(test)]
@@ -456,6 +464,7 @@ mod tests {
             let _ = out.push(GuardPoint {
                 position: p,
                 want_m: 0.035,
+                raw: false,
             });
         }
     }
@@ -510,6 +519,7 @@ mod tests {
         let far: heapless::Vec<GuardPoint, 4> = heapless::Vec::from_slice(&[GuardPoint {
             position: Point2::new(1.5, 0.0),
             want_m: 0.035,
+            raw: false,
         }])
         .unwrap();
         assert_eq!(escape_direction(&grid, &pose, 0.1, &far, None, &c), None);

@@ -12,6 +12,16 @@
 //! ±3 % of the range beyond: `docs/devices.md`) plus [`EXTRA_MARGIN_M`], so a return measured
 //! farther than it is cannot let the body reach the obstacle.
 //!
+//! Where a return and its [`SURFACE_BEAMS`] neighbours either side lie on one smooth surface
+//! (consecutive beams, each within [`SURFACE_TOLERANCE`] bounds of the least-squares line through
+//! their ranges, not grazed), the surface is held instead, at that line's range on the return's
+//! beam, wanting that estimate's bound: a seventh of the variance of one return, so 1.1 cm where
+//! a lone return wants 3 cm. Seen by a hundred beams, a surface always has some measured 2.5σ
+//! short, and held one by one those stopped a 0.38 m body in a 0.5 m doorway (6 cm either side)
+//! and kept it 4 cm off any wall. The raw return is kept as well: the body may never enter it
+//! ([`RAW_MARGIN_M`]). A post or wall end seen by fewer beams than the window, or standing out of
+//! the surface behind it, is a return on its own, with its own bound.
+//!
 //! The URG sees 240°: the sector behind the robot is blind, and a door post the robot drives past
 //! leaves the field of view while the rear half of the body is still beside it. So returns within
 //! [`MEMORY_RANGE_M`] of the robot that leave the field of view are remembered in the odometry
@@ -30,6 +40,25 @@ use crate::geometry::{Point2, Pose2};
 
 /// Most returns kept: one per measured URG-04LX step.
 pub const MAX_RETURNS: usize = crate::drivers::urg::STEPS;
+/// Most points kept from one scan: a surface point and its raw return per step.
+const MAX_POINTS: usize = 2 * MAX_RETURNS;
+/// Beams either side of a return whose ranges, where they lie on one smooth surface with it,
+/// locate that surface together.
+pub const SURFACE_BEAMS: usize = 3;
+/// Steepest change of range along the beams, relative to the range, at which they still do:
+/// tan 70°, the incidence beyond which a surface is grazed (per radian of bearing), plus what the
+/// noise adds to the measured slope.
+const SURFACE_MAX_SLOPE: f32 = 2.75;
+/// How far, in its own error bounds, a return may lie off the line through its neighbours and
+/// still be the same surface: a return 2.5σ short of a line its neighbours put 1σ long is noise,
+/// and such returns are the very ones a body beside the surface must not be held off by.
+const SURFACE_TOLERANCE: f32 = 1.5;
+/// Allowance for the bend of the range along a flat surface (the mean of the ranges across
+/// the beams overstates the range at the middle one by the curvature; 1.5 mm at 70° incidence
+/// 0.25 m away, the closest such a surface comes beside the body), metres.
+const SURFACE_BEND_M: f32 = 0.003;
+/// Clearance a raw return behind a surface point needs, metres: it may not lie inside the body.
+pub const RAW_MARGIN_M: f32 = EXTRA_MARGIN_M;
 /// Clearance kept from a return beyond its range error bound, metres.
 pub const EXTRA_MARGIN_M: f32 = 0.005;
 /// Distance within which another return confirms one, metres.
@@ -45,7 +74,7 @@ pub const MEMORY_RANGE_M: f32 = 1.1;
 /// Most returns remembered out of view; when full, the farthest give way to nearer ones.
 pub const MAX_MEMORY: usize = 1024;
 /// Capacity of the output of [`ScanGuard::current_into`].
-pub const MAX_GUARD_POINTS: usize = MAX_RETURNS + MAX_MEMORY;
+pub const MAX_GUARD_POINTS: usize = MAX_POINTS + MAX_MEMORY;
 /// Extra clearance a remembered return wants per metre driven since it was seen, metres per
 /// metre (odometry error from wheel slip).
 pub const DRIFT_PER_M: f32 = 0.03;
@@ -75,12 +104,16 @@ pub struct GuardPoint {
     pub position: Point2,
     /// Clearance the body must keep from it, metres.
     pub want_m: f32,
+    /// True for the raw return behind a surface point (see the module docs): the body only has
+    /// to stay out of it by `want_m`, and the navigator's own margin does not apply (the surface
+    /// point carries it).
+    pub raw: bool,
 }
 
 /// The confirmed returns of the newest scan (see the module docs).
 #[derive(Debug, Clone)]
 pub struct ScanGuard {
-    points: heapless::Vec<GuardPoint, MAX_RETURNS>,
+    points: heapless::Vec<GuardPoint, MAX_POINTS>,
     /// All returns of the newest scan, confirmed or not, robot frame at that scan (to confirm the
     /// next scan's).
     previous: heapless::Vec<Point2, MAX_RETURNS>,
@@ -109,13 +142,21 @@ const THROUGH_ALLOWANCE_M: f32 = 0.02;
 /// Beams either side of a point's bearing that must all see past it.
 const THROUGH_BEAMS: usize = 1;
 
-/// The newest scan as evidence of free space, for the map-based part of the safety check: inside
-/// the field of view, a map cell the scan's beams pass beyond is not there now (a phantom from a
-/// spurious return, or a cell the pose error has shifted off its obstacle, which the scan's own
-/// returns then hold against the robot instead). Built by [`ScanGuard::seen_through`].
+/// The newest scan (and the returns remembered out of view) as evidence about the map, for the
+/// map-based part of the safety check: inside the field of view, a map cell the scan's beams pass
+/// beyond is not there now (a phantom from a spurious return, or a cell the pose error has
+/// shifted off its obstacle, which the scan's own returns then hold against the robot instead),
+/// and one they end on is held by those returns; behind, a remembered return holds the cell it
+/// stands beside. Built by [`ScanGuard::seen_through`].
 #[derive(Debug, Clone, Copy)]
 pub struct SeenThrough<'a> {
     through: &'a [f32],
+    /// The newest scan's unconfirmed returns, a bit per beam.
+    lone: &'a [u32; LONE_WORDS],
+    /// Returns remembered out of view, odometry frame.
+    memory: &'a [MemoryPoint],
+    /// Odometry pose now.
+    odometry_now: Pose2,
     bearing0_rad: f32,
     /// The scanner's pose in the robot frame now (moved by the odometry since the scan).
     sensor: Pose2,
@@ -127,23 +168,137 @@ impl SeenThrough<'_> {
     /// farther than `p` by more than their range error bound plus [`THROUGH_ALLOWANCE_M`]. A
     /// missing return (no echo, an error code, a dropped step) never counts as seeing past.
     pub fn sees_past(&self, p: Point2) -> bool {
+        self.beams_around(p)
+            .is_some_and(|(r, beams)| beams.into_iter().all(|(m, _)| past(m, r)))
+    }
+
+    /// True if the newest scan accounts for robot-frame point `p` (metres) by itself: each beam
+    /// [`Self::sees_past`] looks at either saw past `p`, or ended on it (a confirmed return within
+    /// [`KEEP_RANGE_M`] whose range lies within its error bound plus [`THROUGH_ALLOWANCE_M`] of
+    /// `p`'s). Such a return is itself held against the robot, at where the obstacle is now, with
+    /// the clearance its own error needs; a map cell there says nothing more, and a map cell's
+    /// smear (range noise, pose error) must not close a gap the scan shows open (a 0.5 m
+    /// doorway's jambs, mapped 2–3 cm into it, kept the 0.38 m body out).
+    ///
+    /// Out of view, a remembered return within [`CONFIRM_RADIUS_M`] of `p` accounts for it the
+    /// same way: the obstacle the map cell stands for was seen there, and is held where the scan
+    /// saw it, with the clearance its error and the odometry's drift since need.
+    pub fn accounts_for(&self, p: Point2) -> bool {
+        match self.beams_around(p) {
+            Some((r, beams)) => beams.into_iter().all(|(m, confirmed)| {
+                past(m, r)
+                    || (confirmed
+                        && m <= KEEP_RANGE_M
+                        && (m - r).abs() <= range_error_bound_m(m) + THROUGH_ALLOWANCE_M)
+            }),
+            None => {
+                // Distances are the same in either frame: move `p` once, not every memory.
+                let q = self.odometry_now.transform(p);
+                let r2 = CONFIRM_RADIUS_M * CONFIRM_RADIUS_M;
+                // The memory is sorted by x: only the slice within the radius east and west.
+                let first = self
+                    .memory
+                    .partition_point(|m| m.odometry.x < q.x - CONFIRM_RADIUS_M);
+                self.memory[first..]
+                    .iter()
+                    .take_while(|m| m.odometry.x <= q.x + CONFIRM_RADIUS_M)
+                    .any(|m| {
+                        let d = m.odometry - q;
+                        d.dot(d) <= r2
+                    })
+            }
+        }
+    }
+
+    /// `p`'s range from the scanner and, for the beam at its bearing and [`THROUGH_BEAMS`] either
+    /// side, the measured range (0: no return) and whether that return was confirmed; `None` out
+    /// of the field of view or past the scan's beams.
+    fn beams_around(&self, p: Point2) -> Option<(f32, [(f32, bool); 2 * THROUGH_BEAMS + 1])> {
         let q = self.sensor.inverse_transform(p);
         let r = q.norm();
         let bearing = q.angle();
         if !(r >= FOV_RANGE_M.0 && r <= FOV_RANGE_M.1 && bearing.abs() <= FOV_HALF_RAD) {
-            return false;
+            return None;
         }
         let k = libm::roundf((bearing - self.bearing0_rad) / STEP_RAD);
         if !k.is_finite() || k < THROUGH_BEAMS as f32 {
-            return false;
+            return None;
         }
-        let k = k as usize;
-        (k - THROUGH_BEAMS..=k + THROUGH_BEAMS).all(|j| {
-            self.through
-                .get(j)
-                .is_some_and(|&m| m > r + range_error_bound_m(m) + THROUGH_ALLOWANCE_M)
-        })
+        let first = k as usize - THROUGH_BEAMS;
+        let mut beams = [(0.0, false); 2 * THROUGH_BEAMS + 1];
+        for (i, b) in beams.iter_mut().enumerate() {
+            let j = first + i;
+            let m = *self.through.get(j)?;
+            let lone = self
+                .lone
+                .get(j / 32)
+                .is_some_and(|w| w & (1 << (j % 32)) != 0);
+            *b = (m, !lone);
+        }
+        Some((r, beams))
     }
+}
+
+/// Where the returns `now[i - K..=i + K]` (`K` = [`SURFACE_BEAMS`]; beam order, robot frame, with
+/// their ranges and beam indices; the window shifted inwards at the scan's ends) all lie on one
+/// smooth surface, that surface's range at beam `i` and the bound of its error, metres: the
+/// least-squares line through their ranges read at beam `i`, good to `1/√(2K+1)` of one return's
+/// error bound at the window's middle (more towards its ends) plus [`SURFACE_BEND_M`]. `None` where
+/// a beam is missing, a range lies farther from that line than [`SURFACE_TOLERANCE`] of its error
+/// bound (an edge, a thin post in front of a wall: each return then
+/// stands for itself), or the surface is grazed ([`SURFACE_MAX_SLOPE`]).
+///
+/// One return's error bound is its 3σ, and a surface seen by a hundred beams always has some
+/// of them measured 2.5σ short: held one by one, a jamb 6 cm beside the body looks 3.5 cm away
+/// at every other scan, and a 0.38 m body could never enter a 0.5 m doorway. Together they are
+/// good to 1.1 cm.
+fn surface_range(now: &[Option<(Point2, f32, u16)>], i: usize) -> Option<(f32, f32)> {
+    let n = 2 * SURFACE_BEAMS + 1;
+    if now.len() < n || i >= now.len() {
+        return None;
+    }
+    // The window centred on `i`, shifted inwards at the ends of the scan (the last beams either
+    // side, beside the body's front half, are the ones a doorway's jambs are seen by).
+    let first = i.saturating_sub(SURFACE_BEAMS).min(now.len() - n);
+    let window = &now[first..first + n];
+    let (_, _, beam) = now[i]?;
+    let mid = SURFACE_BEAMS as f32;
+    let (mut sum, mut moment, mut square) = (0.0f32, 0.0f32, 0.0f32);
+    for (k, entry) in window.iter().enumerate() {
+        let (_, r, b) = (*entry)?;
+        if i32::from(b) - i32::from(beam) != (first + k) as i32 - i as i32 {
+            return None;
+        }
+        let d = k as f32 - mid;
+        sum += r;
+        moment += d * r;
+        square += d * d;
+    }
+    let mean = sum / n as f32;
+    let slope = moment / square;
+    // The slope is itself measured through the noise (its 3σ is one bound over √Σd²): a surface
+    // beside the scanner, at 0.25 m, changes range by only 5 mm a beam even at 70°.
+    if slope.abs()
+        > SURFACE_MAX_SLOPE * mean * STEP_RAD + range_error_bound_m(mean) / libm::sqrtf(square)
+    {
+        return None;
+    }
+    let line = |k: usize| mean + slope * (k as f32 - mid);
+    let on_line = window.iter().enumerate().all(|(k, entry)| {
+        entry.is_some_and(|(_, r, _)| {
+            (r - line(k)).abs() <= SURFACE_TOLERANCE * range_error_bound_m(r)
+        })
+    });
+    // The least-squares line read at beam `i`: its variance grows away from the window's middle.
+    let at = (i - first) as f32 - mid;
+    let spread = libm::sqrtf(1.0 / n as f32 + at * at / square);
+    let range = line(i - first);
+    on_line.then(|| (range, range_error_bound_m(range) * spread + SURFACE_BEND_M))
+}
+
+/// True if a beam that measured `m` metres (0: no return) saw past a point `r` metres out.
+fn past(m: f32, r: f32) -> bool {
+    m > r + range_error_bound_m(m) + THROUGH_ALLOWANCE_M
 }
 
 impl Default for ScanGuard {
@@ -226,6 +381,7 @@ impl ScanGuard {
         }
         self.points.clear();
         let r2 = CONFIRM_RADIUS_M * CONFIRM_RADIUS_M;
+        let from_previous = shift.map(|s| s.transformer());
         for (i, entry) in now.iter().enumerate() {
             let Some((p, range, beam)) = *entry else {
                 continue;
@@ -240,16 +396,30 @@ impl ScanGuard {
                     })
             });
             let by_previous = !by_neighbour
-                && shift.is_some_and(|s| {
+                && from_previous.is_some_and(|moved| {
                     self.previous.iter().any(|&q| {
-                        let d = s.transform(q) - p;
+                        let d = moved(q) - p;
                         d.dot(d) <= r2
                     })
                 });
-            if by_neighbour || by_previous {
+            if let Some((mean, bound)) = surface_range(&now, i) {
+                // The surface the neighbouring beams see with this one, at this bearing.
+                let sensor = mount.position;
+                let _ = self.points.push(GuardPoint {
+                    position: sensor + (p - sensor) * (mean / range),
+                    want_m: bound + EXTRA_MARGIN_M,
+                    raw: false,
+                });
+                let _ = self.points.push(GuardPoint {
+                    position: p,
+                    want_m: RAW_MARGIN_M,
+                    raw: true,
+                });
+            } else if by_neighbour || by_previous {
                 let _ = self.points.push(GuardPoint {
                     position: p,
                     want_m: range_error_bound_m(range) + EXTRA_MARGIN_M,
+                    raw: false,
                 });
             } else if let Some(w) = self.lone.get_mut(usize::from(beam) / 32) {
                 *w |= 1 << (beam % 32);
@@ -266,45 +436,58 @@ impl ScanGuard {
     /// scan (taken at odometry pose `prev`; `shift` takes its robot frame into the new one at
     /// `odometry`) that have left the view.
     fn remember(&mut self, odometry: &Pose2, prev: &Pose2, shift: &Pose2, mount: &Pose2) {
+        let (to_robot, to_sensor) = (odometry.inverse_transformer(), mount.inverse_transformer());
+        let (moved, seen_from) = (shift.transformer(), prev.transformer());
         let out_of_view = |p: Point2| {
             if p.norm() > MEMORY_RANGE_M {
                 return false;
             }
-            let q = mount.inverse_transform(p);
+            let q = to_sensor(p);
             let r = q.norm();
             !(q.angle().abs() <= FOV_HALF_RAD && r >= FOV_RANGE_M.0 && r <= FOV_RANGE_M.1)
         };
-        self.memory
-            .retain(|m| out_of_view(odometry.inverse_transform(m.odometry)));
+        self.memory.retain(|m| out_of_view(to_robot(m.odometry)));
         let travel = self.travel_m;
-        for g in self.points.iter() {
-            let p = shift.transform(g.position);
+        let here = |x: &MemoryPoint| to_robot(x.odometry).norm();
+        // The farthest remembered return, found again only when it gives way.
+        let farthest = |memory: &[MemoryPoint]| {
+            memory
+                .iter()
+                .enumerate()
+                .map(|(i, x)| (i, here(x)))
+                .max_by(|a, b| a.1.total_cmp(&b.1))
+        };
+        let mut far = None;
+        // The raw returns behind surface points are not remembered: out of view, the surface
+        // points (with the odometry's drift on top) hold the obstacle.
+        for g in self.points.iter().filter(|g| !g.raw) {
+            let p = moved(g.position);
             if !out_of_view(p) {
                 continue;
             }
             let m = MemoryPoint {
-                odometry: prev.transform(g.position),
+                odometry: seen_from(g.position),
                 want_m: g.want_m,
                 travel_m: travel,
             };
             if let Err(m) = self.memory.push(m) {
                 // Full: the farthest remembered return gives way, if it is farther than this one
                 // (the nearest are the ones a sweep can reach).
-                let here = |x: &MemoryPoint| odometry.inverse_transform(x.odometry).norm();
-                let d = p.norm();
-                if let Some((i, far)) = self
-                    .memory
-                    .iter()
-                    .enumerate()
-                    .map(|(i, x)| (i, here(x)))
-                    .max_by(|a, b| a.1.total_cmp(&b.1))
-                {
-                    if far > d {
+                if far.is_none() {
+                    far = farthest(&self.memory);
+                }
+                if let Some((i, d)) = far {
+                    if d > p.norm() {
                         self.memory[i] = m;
+                        far = farthest(&self.memory);
                     }
                 }
             }
         }
+        // Sorted east to west in the odometry frame, so [`SeenThrough::accounts_for`] looks only
+        // at the slice near a map cell.
+        self.memory
+            .sort_unstable_by(|a, b| a.odometry.x.total_cmp(&b.odometry.x));
     }
 
     /// The kept returns in the robot frame at odometry pose `odometry_now`, written to `out`: the
@@ -322,17 +505,20 @@ impl ScanGuard {
         let Some(shift) = relative(odometry_now, &at) else {
             return;
         };
+        let moved = shift.transformer();
         for g in &self.points {
             let _ = out.push(GuardPoint {
-                position: shift.transform(g.position),
-                want_m: g.want_m,
+                position: moved(g.position),
+                ..*g
             });
         }
         let travel_now = self.travel_m + shift.position.norm() + TURN_LEVER_M * shift.theta.abs();
+        let to_robot = odometry_now.inverse_transformer();
         for m in &self.memory {
             let _ = out.push(GuardPoint {
-                position: odometry_now.inverse_transform(m.odometry),
+                position: to_robot(m.odometry),
                 want_m: m.want_m + DRIFT_PER_M * (travel_now - m.travel_m).max(0.0),
+                raw: false,
             });
         }
     }
@@ -343,6 +529,9 @@ impl ScanGuard {
         let shift = relative(odometry_now, &self.odometry_at_scan?)?;
         Some(SeenThrough {
             through: &self.through,
+            lone: &self.lone,
+            memory: &self.memory,
+            odometry_now: *odometry_now,
             bearing0_rad: self.bearing0_rad,
             sensor: shift.compose(mount),
         })
@@ -437,6 +626,142 @@ mod tests {
 }
 
 #[cfg(test)]
+mod surface_tests {
+    use super::*;
+
+    /// Deterministic range noise for beam `k`: spread over ±2.5σ of the URG below 1 m, with every
+    /// seventh beam a full 2.5σ short (the return that, held alone, stops the robot).
+    fn noise(k: i32) -> f32 {
+        let u = ((k * 37 + 11).rem_euclid(101)) as f32 / 100.0;
+        if k % 7 == 0 {
+            -0.025
+        } else {
+            (u - 0.5) * 0.05
+        }
+    }
+
+    /// A wall along the robot's left side at `lateral` metres from the scanner's line, seen by the
+    /// beams between `from` and `to` (bearings, radians), each return off by [`noise`]; beam
+    /// indices consecutive from 0.
+    fn wall_left(lateral: f32, from: f32, to: f32) -> impl Iterator<Item = ScanRay> + Clone {
+        let first = libm::roundf(from / STEP_RAD) as i32;
+        let last = libm::roundf(to / STEP_RAD) as i32;
+        (first..=last).map(move |k| {
+            let bearing = k as f32 * STEP_RAD;
+            ScanRay {
+                beam: (k - first) as u16,
+                bearing_rad: bearing,
+                range_m: Some(lateral / libm::sinf(bearing) + noise(k)),
+            }
+        })
+    }
+
+    fn points(g: &ScanGuard) -> heapless::Vec<GuardPoint, MAX_GUARD_POINTS> {
+        let mut out = heapless::Vec::new();
+        g.current_into(&Pose2::default(), &mut out);
+        out
+    }
+
+    #[test]
+    fn a_noisy_wall_is_held_where_its_beams_agree_and_no_raw_return_is_dropped() {
+        let mut g = ScanGuard::new();
+        // 0.25 m to the left, seen from 60° to 110° (a doorway's jamb beside the scanner).
+        g.update(
+            wall_left(0.25, 1.05, 1.92),
+            &Pose2::default(),
+            Pose2::default(),
+        );
+        let out = points(&g);
+        let (surface, raw): (
+            heapless::Vec<GuardPoint, 1024>,
+            heapless::Vec<GuardPoint, 1024>,
+        ) = (
+            out.iter().filter(|p| !p.raw).copied().collect(),
+            out.iter().filter(|p| p.raw).copied().collect(),
+        );
+        // Every return is there raw, and every one is also a surface point.
+        let beams = wall_left(0.25, 1.05, 1.92).count();
+        assert_eq!((surface.len(), raw.len()), (beams, beams));
+        for p in &surface {
+            // The surface points lie within their own bound of the true wall, and that bound is
+            // well under one return's 3 cm.
+            assert!(
+                (p.position.y - 0.25).abs() <= p.want_m - EXTRA_MARGIN_M,
+                "{p:?} off the wall"
+            );
+            assert!(p.want_m < 0.03, "{p:?}");
+        }
+        // Away from the scan's ends (where the window is shifted inwards), well under 2 cm.
+        let tight = surface.iter().filter(|p| p.want_m < 0.02).count();
+        assert!(tight >= beams - 2 * SURFACE_BEAMS, "{tight} of {beams}");
+        // The returns measured 2.5 cm short are kept where they were measured, only not held
+        // against the body beyond staying out of it.
+        assert!(raw.iter().any(|p| p.position.y < 0.23));
+        assert!(raw.iter().all(|p| p.want_m == RAW_MARGIN_M));
+    }
+
+    #[test]
+    fn a_post_in_front_of_a_wall_and_a_wall_edge_stand_for_themselves() {
+        let mut g = ScanGuard::new();
+        // A wall 1 m ahead over 41 beams; beam 20 (straight ahead) sees a post 0.1 m in front of
+        // it, and the wall ends after beam 40 (nothing beyond).
+        let rays = (0..41u16).map(|b| {
+            let bearing = (f32::from(b) - 20.0) * STEP_RAD;
+            let wall = 1.0 / libm::cosf(bearing);
+            ScanRay {
+                beam: b,
+                bearing_rad: bearing,
+                range_m: Some(if b == 20 { 0.9 } else { wall }),
+            }
+        });
+        g.update(rays.clone(), &Pose2::default(), Pose2::default());
+        // Seen twice, so the post's lone return is confirmed.
+        g.update(rays, &Pose2::default(), Pose2::default());
+        let out = points(&g);
+        let post: heapless::Vec<GuardPoint, 8> = out
+            .iter()
+            .filter(|p| p.position.x < 0.95)
+            .copied()
+            .collect();
+        // The post: one point, at its own range, wanting the full range error bound.
+        assert_eq!(post.len(), 1, "{post:?}");
+        assert!((post[0].position.x - 0.9).abs() < 1e-4);
+        assert!(!post[0].raw && (post[0].want_m - 0.035).abs() < 1e-6);
+        // Its neighbours within three beams are not averaged with it either.
+        for p in out.iter().filter(|p| !p.raw) {
+            let beam = libm::roundf(libm::atan2f(p.position.y, p.position.x) / STEP_RAD) as i32;
+            if beam.abs() <= SURFACE_BEAMS as i32 && beam != 0 {
+                assert!((p.want_m - 0.035).abs() < 1e-4, "{p:?}");
+            }
+        }
+        // Away from the post, and at the wall's last beams, the wall is averaged.
+        assert!(out.iter().any(|p| !p.raw && p.want_m < 0.02));
+        let edge = out
+            .iter()
+            .filter(|p| !p.raw)
+            .max_by(|a, b| a.position.y.total_cmp(&b.position.y))
+            .unwrap();
+        assert!(edge.want_m < 0.035, "{edge:?}");
+    }
+
+    #[test]
+    fn beams_that_do_not_follow_on_are_not_averaged() {
+        let mut g = ScanGuard::new();
+        // Seven returns on a wall, but with a beam index missing between them (an error code
+        // dropped): no surface is claimed across the gap.
+        let rays = [0u16, 1, 2, 4, 5, 6, 7].into_iter().map(|b| ScanRay {
+            beam: b,
+            bearing_rad: f32::from(b) * STEP_RAD,
+            range_m: Some(1.0),
+        });
+        g.update(rays, &Pose2::default(), Pose2::default());
+        assert!(points(&g)
+            .iter()
+            .all(|p| !p.raw && (p.want_m - 0.035).abs() < 1e-6));
+    }
+}
+
+#[cfg(test)]
 mod memory_tests {
     use super::*;
 
@@ -478,6 +803,13 @@ mod memory_tests {
         assert!(near < 0.01, "{out:?}");
         // Its allowance grew with the driving.
         assert!(out.iter().all(|p| p.want_m > 0.035));
+        // Out of view, the remembered post accounts for a map cell where it stands, and for none
+        // a hand's breadth away from it.
+        let seen = g.seen_through(&robot, &mount).unwrap();
+        assert!(seen.accounts_for(Point2::new(-0.3, 0.3)));
+        assert!(seen.accounts_for(Point2::new(-0.27, 0.32)));
+        assert!(!seen.accounts_for(Point2::new(-0.3, 0.42)));
+        assert!(!seen.accounts_for(Point2::new(-0.45, 0.3)));
     }
 }
 
