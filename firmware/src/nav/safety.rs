@@ -101,7 +101,9 @@ fn map_cell_want_m<const W: usize, const H: usize>(
 }
 
 /// The clearance the safety check wants from a scan return, metres: its own (the range error
-/// bound plus a margin), never less than the configured margin.
+/// bound plus a margin, or a surface estimate's), never less than the configured margin; a raw
+/// return behind a surface point only its own (it may not enter the body: the surface point
+/// carries the margin).
 fn scan_want_m(g: &GuardPoint, config: &NavConfig) -> f32 {
     if g.raw {
         g.want_m
