@@ -100,12 +100,12 @@ impl Pose2 {
 
     /// Maps a point from the robot frame to the world frame.
     pub fn transform(&self, p: Point2) -> Point2 {
-        self.position + p.rotated(self.theta)
+        self.transformer()(p)
     }
 
     /// Maps a point from the world frame into the robot frame.
     pub fn inverse_transform(&self, p: Point2) -> Point2 {
-        (p - self.position).rotated(-self.theta)
+        self.inverse_transformer()(p)
     }
 
     /// [`Self::inverse_transform`] with its trigonometry done once, for mapping many points.

@@ -215,12 +215,11 @@ impl SeenThrough<'_> {
     /// of the field of view or past the scan's beams.
     fn beams_around(&self, p: Point2) -> Option<(f32, [(f32, bool); 2 * THROUGH_BEAMS + 1])> {
         let q = self.sensor.inverse_transform(p);
-        let r = q.norm();
-        let bearing = q.angle();
-        if !(r >= FOV_RANGE_M.0 && r <= FOV_RANGE_M.1 && bearing.abs() <= FOV_HALF_RAD) {
+        if !in_view(q) {
             return None;
         }
-        let k = libm::roundf((bearing - self.bearing0_rad) / STEP_RAD);
+        let r = q.norm();
+        let k = libm::roundf((q.angle() - self.bearing0_rad) / STEP_RAD);
         if !k.is_finite() || k < THROUGH_BEAMS as f32 {
             return None;
         }
@@ -228,12 +227,7 @@ impl SeenThrough<'_> {
         let mut beams = [(0.0, false); 2 * THROUGH_BEAMS + 1];
         for (i, b) in beams.iter_mut().enumerate() {
             let j = first + i;
-            let m = *self.through.get(j)?;
-            let lone = self
-                .lone
-                .get(j / 32)
-                .is_some_and(|w| w & (1 << (j % 32)) != 0);
-            *b = (m, !lone);
+            *b = (*self.through.get(j)?, !is_lone(self.lone, j));
         }
         Some((r, beams))
     }
@@ -294,6 +288,19 @@ fn surface_range(now: &[Option<(Point2, f32, u16)>], i: usize) -> Option<(f32, f
     let spread = libm::sqrtf(1.0 / n as f32 + at * at / square);
     let range = line(i - first);
     on_line.then(|| (range, range_error_bound_m(range) * spread + SURFACE_BEND_M))
+}
+
+/// True if scanner-frame point `q` (metres) lies where the URG surely measures: inside its field of
+/// view and its range.
+fn in_view(q: Point2) -> bool {
+    let r = q.norm();
+    q.angle().abs() <= FOV_HALF_RAD && r >= FOV_RANGE_M.0 && r <= FOV_RANGE_M.1
+}
+
+/// True if beam `beam`'s return is marked in the lone-return bit set `lone` (unconfirmed).
+fn is_lone(lone: &[u32; LONE_WORDS], beam: usize) -> bool {
+    lone.get(beam / 32)
+        .is_some_and(|w| w & (1 << (beam % 32)) != 0)
 }
 
 /// True if a beam that measured `m` metres (0: no return) saw past a point `r` metres out.
@@ -442,9 +449,7 @@ impl ScanGuard {
             if p.norm() > MEMORY_RANGE_M {
                 return false;
             }
-            let q = to_sensor(p);
-            let r = q.norm();
-            !(q.angle().abs() <= FOV_HALF_RAD && r >= FOV_RANGE_M.0 && r <= FOV_RANGE_M.1)
+            !in_view(to_sensor(p))
         };
         self.memory.retain(|m| out_of_view(to_robot(m.odometry)));
         let travel = self.travel_m;
@@ -541,9 +546,7 @@ impl ScanGuard {
     /// and nothing confirmed it: a spurious short return, which the map should not take either
     /// (it would leave a phantom cell that only a later beam crossing that very cell removes).
     pub fn is_confirmed(&self, beam: u16) -> bool {
-        self.lone
-            .get(usize::from(beam) / 32)
-            .is_none_or(|w| w & (1 << (beam % 32)) == 0)
+        !is_lone(&self.lone, usize::from(beam))
     }
 
     /// Returns remembered out of view.
